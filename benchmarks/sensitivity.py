@@ -26,13 +26,16 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+from sweep.signal import zero_phase_design_factor
 from sweep.validation import EN50318_2002_RANGES, MODELS, QUANTITIES, VALIDATION_NUMERICS, in_range, run_validation
 from sweep.validation.run import quantities
 
 BASE = VALIDATION_NUMERICS
 D = MODELS["en50318"].dynamics
 EN = MODELS["en50318"].design()
-FC_3DB = 20.0 / (2.0**0.5 - 1.0) ** (1.0 / 8.0)
+# The former convention (single pass designed at 20 Hz, so -6 dB at 20 Hz as applied)
+# written in today's (cut-off = -3 dB as applied): 20 Hz / 1.1165 = 17.91 Hz.
+FC_FORMER = 20.0 / zero_phase_design_factor(4)
 
 # name, description, group, kwargs of run_validation
 VARIANTS = [
@@ -69,10 +72,11 @@ VARIANTS = [
     ("force_110", "static force 110 N (115 N)", "static force", {"static_force_N": 110.0}),
     ("force_120", "static force 120 N", "static force", {"static_force_N": 120.0}),
     # Analysis only: the base run's force filtered otherwise (no new run). The project's filter
-    # (sweep.stats) is a 4th-order Butterworth at 20 Hz applied forward and backward, so its
-    # overall gain at 20 Hz is 1/2 (-6 dB); with the cut-off at 20 / (sqrt(2) - 1)^(1/8) =
-    # 22.33 Hz the forward-backward gain at 20 Hz is 1/sqrt(2) (-3 dB).
-    ("filter_3db", "analysis only: filter -3 dB at 20 Hz (cut-off 22.33 Hz)", "filter", {"_cutoff_hz": FC_3DB}),
+    # (sweep.signal.LowPass, NOTES §6) puts the -3 dB point of the applied zero-phase filter
+    # at 20 Hz (single pass designed at 22.33 Hz); the row below is the convention used
+    # before 2026-12-15, the single pass designed at 20 Hz (-6 dB at 20 Hz as applied).
+    ("filter_6db", "analysis only: former filter, -6 dB at 20 Hz (single pass at 20 Hz)", "filter",
+     {"_cutoff_hz": FC_FORMER}),
 ]
 
 SHORT = {"mean_N": "mean", "std_N": "σ", "stat_max_N": "F_m+3σ", "stat_min_N": "F_m−3σ", "max_N": "max",

@@ -21,7 +21,7 @@ from helpers import small_design
 from sweep.catenary.mesh import build_mesh
 from sweep.dynamics import DynamicsSettings
 from sweep.dynamics.batch import CaseSpec, run_cases
-from sweep.dynamics.cases import prepare_case
+from sweep.dynamics.cases import UniformProfile, prepare_case
 from sweep.irregularity.keypoints import keypoint_frame
 from sweep.pantograph import dsa380_like, faiveley_cx, tune_uplift
 from sweep.stats.contact import force_statistics, lowpass_force
@@ -42,6 +42,13 @@ def states():
     return design, ideal, tcud, rigid.z_r
 
 
+def dense_profile(length_m: float = 150.0) -> UniformProfile:
+    """A rigid z_r like the filtered irregularity (`irregularity.rigid_profile = "filtered"`):
+    a 0.1 m grid with content between the key points (8 m and 37 m wavelengths)."""
+    x = np.arange(0.0, length_m + 0.05, 0.1)
+    return UniformProfile(0.0, 0.1, 0.002 * np.sin(2 * np.pi * x / 8.0) + 0.003 * np.sin(2 * np.pi * x / 37.0))
+
+
 def spec(state, speed_kmh=300.0, name="c", pantograph=None, z_r=None, **settings):
     p = tune_uplift(pantograph or faiveley_cx(), speed_kmh)
     return CaseSpec(name, state, p, speed_kmh, *RUN_M, z_r, DynamicsSettings(**settings))
@@ -54,6 +61,7 @@ def mixed_batch(states):
         spec(tcud, 250.0, "tcud-250", geometric_window_m=15.0),  # a window that moves along
         spec(ideal, 320.0, "rigid-320", z_r=z_r),
         spec(tcud, 280.0, "dsa-280", pantograph=dsa380_like()),
+        spec(ideal, 290.0, "rigid-filtered-290", z_r=dense_profile()),
     ]
 
 
@@ -117,18 +125,21 @@ def test_bad_case_input_fails_without_stopping_the_batch(states):
     assert res[1].ok
 
 
-@pytest.mark.parametrize("speed_kmh", [300.0])
-def test_linearised_model_agrees_with_reference(states, speed_kmh):
+@pytest.mark.parametrize("method", ["tcud", "rigid"])
+def test_linearised_model_agrees_with_reference(states, method):
     """Issue 4's acceptance: filtered contact-force RMS difference <= 1 % of sigma, mean and
-    sigma within 0.5 %, on the irregular (tcud) section with the default 0.25 m elements
-    (observed: RMS 0.31 %, sigma +0.03 %, mean -0.007 %; with 0.5 m elements RMS 0.93 %;
-    the 5-span paper section: RMS 0.34 %, docs/convergence_kernel.md). Irregular geometry
-    so that the droppers slacken unevenly."""
+    sigma within 0.5 %, at 300 km/h with the default 0.25 m elements, on the irregular (tcud)
+    section (observed: RMS 0.31 %, sigma +0.03 %, mean -0.007 %; with 0.5 m elements RMS
+    0.93 %; the 5-span paper section: RMS 0.34 %, docs/convergence_kernel.md) and on the
+    nominal section with a dense rigid z_r (the previous method, filtered profile).
+    Irregular geometry or z_r so that the droppers slacken unevenly."""
     design, _, _, _ = states
-    kp = keypoint_frame(design)
-    offsets = kp.assign(offset_m=0.004 * np.sin(2 * np.pi * kp["x_m"].to_numpy() / 37.0))
-    tcud = prepare_case(design, offsets, "tcud", 0.25).state
-    s = spec(tcud, speed_kmh)
+    if method == "tcud":
+        kp = keypoint_frame(design)
+        offsets = kp.assign(offset_m=0.004 * np.sin(2 * np.pi * kp["x_m"].to_numpy() / 37.0))
+        s = spec(prepare_case(design, offsets, "tcud", 0.25).state, 300.0)
+    else:
+        s = spec(solve_tcud(build_mesh(design, 0.25)), 300.0, z_r=dense_profile())
     k = run_cases([s], backend="taichi")[0].output
     r = run_cases([s], backend="reference")[0].output
     dt = s.settings.time_step_s

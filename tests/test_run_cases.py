@@ -17,10 +17,11 @@ from sweep.dynamics.cases import METHODS
 from sweep.dynamics.reference import DynamicsSettings
 from sweep.errors import ScenarioError
 from sweep.pantograph.presets import PRESETS as PANTOGRAPHS
-from sweep.dynamics.cases import LinearProfile
+from sweep.dynamics.cases import LinearProfile, UniformProfile
 from sweep.run.cases import expand_cases, make_batches, run_context
 from sweep.run.comparison import comparison_table
 from sweep.run.plan import build_plan
+from sweep.run.profiles import RealisationProfiles
 from sweep.scenario import load_scenario
 from sweep.scenario.schema import BackendName, DynamicsSection, MethodName, PantographPresetName
 
@@ -110,13 +111,21 @@ def test_shared_computations_and_geometries(tmp_path):
     assert len(set(tcud.values())) == 3 and not set(tcud.values()) & nominal
 
 
-def test_batches_group_by_geometry(tmp_path):
+def _profiles(n: int) -> dict[int, RealisationProfiles]:
+    """Realisation k: key points at k m, filtered series at 10 + k m (told apart below)."""
+    return {k: RealisationProfiles(LinearProfile(np.array([0.0, 1.0]), np.array([k, k], float)),
+                                   UniformProfile(0.0, 0.5, np.full(3, 10.0 + k))) for k in range(n)}
+
+
+@pytest.mark.parametrize("rigid_profile", ["filtered", "keypoints"])
+def test_batches_group_by_geometry(tmp_path, rigid_profile):
     """Batches hold cases of one geometry, at most batch_cases; with several workers every
-    worker gets a batch; rigid tasks carry their realisation's offsets, tcud batches theirs."""
-    plan = plan_of(tmp_path, BASE + STOCHASTIC)
+    worker gets a batch; rigid tasks carry their realisation's z_r (the filtered series, or
+    with rigid_profile = "keypoints" the key points), tcud batches their key points."""
+    plan = plan_of(tmp_path, BASE + STOCHASTIC + f'rigid_profile = "{rigid_profile}"\n')
     computed = [c for c in expand_cases(plan) if c.computed]
-    offsets = {k: LinearProfile(np.array([0.0, 1.0]), np.array([k, k], float)) for k in range(3)}
-    batches = make_batches(plan, run_context(plan, "cpu"), computed, offsets)
+    profiles = _profiles(3)
+    batches = make_batches(plan, run_context(plan, "cpu"), computed, profiles)
     assert sum(len(b.tasks) for b in batches) == len(computed) == 2 + 2 * 3 * 2
     by_id = {c.case_id: c for c in computed}
     for b in batches:
@@ -126,15 +135,31 @@ def test_batches_group_by_geometry(tmp_path):
             c = by_id[t.case_id]
             assert (t.z_r is not None) == (c.method == "rigid")
             if c.method == "rigid":
-                assert t.z_r.z_m[0] == c.realisation
+                expected = profiles[c.realisation].filtered if rigid_profile == "filtered" \
+                    else profiles[c.realisation].keypoints
+                assert t.z_r is expected
             assert t.pantograph.static_contact_force_N(t.speed_kmh) == pytest.approx(0.00097 * t.speed_kmh**2 + 70)
         if by_id[b.tasks[0].case_id].method == "tcud":
-            assert b.geometry_offsets.z_m[0] == by_id[b.tasks[0].case_id].realisation
+            assert b.geometry_offsets is profiles[by_id[b.tasks[0].case_id].realisation].keypoints
         else:
             assert b.geometry_offsets is None
     assert len(batches) == 4  # nominal geometry (8 cases) + 3 tcud geometries
-    split = make_batches(plan, run_context(plan, "cpu"), computed, offsets, workers=4)
+    split = make_batches(plan, run_context(plan, "cpu"), computed, profiles, workers=4)
     assert max(len(b.tasks) for b in split) <= 4 and len(split) >= 4
+
+
+def test_rigid_profile_is_part_of_the_rigid_ids_only(tmp_path):
+    """irregularity.rigid_profile changes the ids of the rigid cases and no other (tcud's
+    result and geometry do not depend on it); the default is "filtered"."""
+    a = {(c.method, c.speed_kmh, c.realisation): c for c in expand_cases(plan_of(tmp_path, BASE + STOCHASTIC))}
+    b = {(c.method, c.speed_kmh, c.realisation): c
+         for c in expand_cases(plan_of(tmp_path, BASE + STOCHASTIC + 'rigid_profile = "keypoints"\n', "k.toml"))}
+    f = {(c.method, c.speed_kmh, c.realisation): c
+         for c in expand_cases(plan_of(tmp_path, BASE + STOCHASTIC + 'rigid_profile = "filtered"\n', "f.toml"))}
+    assert {k: c.case_id for k, c in a.items()} == {k: c.case_id for k, c in f.items()}
+    for key, c in a.items():
+        assert (c.case_id != b[key].case_id) == (key[0] == "rigid")
+        assert c.geometry_id == b[key].geometry_id
 
 
 def test_speed_range_and_defaults(tmp_path):

@@ -48,13 +48,13 @@ def test_component_above_cutoff_is_removed():
     assert s["std_N"] == pytest.approx(30 / np.sqrt(2), rel=1e-3)
 
 
-def test_filter_gain_at_cutoff_is_half_power():
-    """Zero-phase Butterworth: a 20 Hz sine comes out with amplitude 1/2 (|H|^2 of the
-    single pass is 1/2, applied twice)."""
+def test_filter_gain_at_cutoff_is_minus_3_db():
+    """Zero-phase Butterworth, cut-off = -3 dB as applied (NOTES §6): a 20 Hz sine comes out
+    with amplitude 1/sqrt(2) (the single pass designed at 22.33 Hz, applied twice)."""
     t = np.arange(0, 4.0, DT)
     y = lowpass_force(np.sin(2 * np.pi * 20.0 * t), DT, 20.0)
     mid = slice(1000, 3000)
-    assert np.max(np.abs(y[mid])) == pytest.approx(0.5, rel=2e-3)
+    assert np.max(np.abs(y[mid])) == pytest.approx(1 / np.sqrt(2), rel=2e-3)
 
 
 def test_contact_loss_counted_on_unfiltered_force_in_window_only():

@@ -22,8 +22,10 @@ Every key, its unit and default::
     max_gap_m         longest run without valid samples that is interpolated (m)   2.0
     margin_m          record kept beyond each end of the section so the filter's
                       edge transients fall outside it (m)                          50.0
-    cutoff_per_m      low-pass cut-off, spatial frequency (1/m)                    0.13
-    filter_order      Butterworth order (the zero-phase filter applies it twice)   4
+    filter_order      Butterworth order of one pass                                4
+    filter_mode       "zero_phase" (forward-backward) | "causal" (one pass)        "zero_phase"
+    cutoff_per_m      low-pass cut-off, spatial frequency (1/m): the -3 dB point
+                      of the filter as applied (`sweep.signal.LowPass`)            0.13
     psd_segment_m     Welch segment length (m)                                     400.0
     psd_model         "parametric" (smooth background + peaks at 1/span, 2/span and
                       1/dropper spacing) | "welch_smoothed"                        "parametric"
@@ -34,6 +36,10 @@ Every key, its unit and default::
     seed              base seed; realisation k uses SeedSequence([seed, k])        0
     target_rms_m      optional RMS (m) over the section of each *filtered*
                       realisation; raw and filtered are scaled by the same factor
+    rigid_profile     what the previous method (``rigid``) puts in the contact law as
+                      z_r: "filtered" (the whole filtered irregularity at the contact
+                      point, NOTES §5) | "keypoints" (the key-point offsets joined by
+                      straight lines, the geometry TCUD builds in)                 "filtered"
 
 Single-key checks and the checks between keys are field validators (raising
 ``ValueError``), so a pydantic error's location is the offending key; the scenario loader
@@ -49,6 +55,7 @@ from typing import Literal
 from pydantic import Field, ValidationInfo, field_validator
 
 from sweep.scenario.base import StrictModel
+from sweep.signal import zero_phase_design_factor
 
 
 class IrregularityConfig(StrictModel):
@@ -64,8 +71,11 @@ class IrregularityConfig(StrictModel):
     grid_step_m: float = Field(0.1, allow_inf_nan=False, description="resampling step in m")
     max_gap_m: float = Field(2.0, allow_inf_nan=False, description="longest gap interpolated in m")
     margin_m: float = Field(50.0, allow_inf_nan=False, description="record kept beyond each end of the section in m")
-    cutoff_per_m: float = Field(0.13, allow_inf_nan=False, description="low-pass cut-off in 1/m")
-    filter_order: int = Field(4, description="Butterworth order")
+    # Order and mode before the cut-off: its check reads them (the design frequency).
+    filter_order: int = Field(4, description="Butterworth order of one pass")
+    filter_mode: Literal["zero_phase", "causal"] = Field(
+        "zero_phase", description="forward-backward (zero-phase) or one causal pass")
+    cutoff_per_m: float = Field(0.13, allow_inf_nan=False, description="low-pass -3 dB cut-off in 1/m, as applied")
     psd_segment_m: float = Field(400.0, allow_inf_nan=False, description="Welch segment length in m")
     psd_model: Literal["parametric", "welch_smoothed"] = Field(
         "parametric", description="PSD model fitted for stochastic realisations")
@@ -73,6 +83,8 @@ class IrregularityConfig(StrictModel):
     seed: int = Field(0, description="base seed of the realisations")
     target_rms_m: float | None = Field(
         None, allow_inf_nan=False, description="RMS of each filtered realisation over the section in m")
+    rigid_profile: Literal["filtered", "keypoints"] = Field(
+        "filtered", description="z_r of the rigid method: the whole filtered profile or the key points joined")
     # Declared last: their checks read ``source`` (validated before them).
     record: str | None = Field(None, validate_default=True,
                                description="record file, relative to the scenario's directory")
@@ -99,9 +111,14 @@ class IrregularityConfig(StrictModel):
         step = info.data.get("grid_step_m")
         if not v > 0.0:
             raise ValueError("a cut-off > 0 1/m")
-        if step is not None and not v < 0.5 / step:
+        order, mode = info.data.get("filter_order"), info.data.get("filter_mode")
+        design = v
+        if order is not None and mode == "zero_phase":
+            design = v * zero_phase_design_factor(order)
+        if step is not None and not design < 0.5 / step:
             raise ValueError(
-                f"a cut-off below the grid's Nyquist frequency 1/(2*grid_step_m) = {0.5 / step:g} 1/m"
+                f"a cut-off whose design frequency ({design:g} 1/m for filter_mode {mode!r}, order {order}) lies "
+                f"below the grid's Nyquist frequency 1/(2*grid_step_m) = {0.5 / step:g} 1/m"
             )
         return v
 

@@ -26,7 +26,7 @@ import pandas as pd
 from sweep.catenary.design import CatenaryDesign
 from sweep.errors import InputError
 from sweep.irregularity.config import IrregularityConfig
-from sweep.irregularity.filtering import zero_phase_lowpass
+from sweep.irregularity.filtering import lowpass_irregularity
 from sweep.irregularity.keypoints import keypoint_frame, sample_keypoints
 from sweep.irregularity.psd import expected_peak_frequencies, peak_table, welch_psd
 from sweep.irregularity.records import (
@@ -114,7 +114,8 @@ def irregularity_from_record(design: CatenaryDesign, config: IrregularityConfig,
 
 def process_irregularity(design: CatenaryDesign, config: IrregularityConfig, window: Window) -> IrregularityResult:
     """Stage 2: filter on the window, crop to the section, PSDs, peak table, key points."""
-    filtered = zero_phase_lowpass(window.raw_m, config.grid_step_m, config.cutoff_per_m, config.filter_order)
+    filtered = lowpass_irregularity(window.raw_m, config.grid_step_m, config.cutoff_per_m, config.filter_order,
+                                    config.filter_mode)
     sec = (window.x_m >= -_TOL_M) & (window.x_m <= design.length_m + _TOL_M)
     x, raw, filt = window.x_m[sec], window.raw_m[sec], filtered[sec]
     f, p_raw = welch_psd(raw, config.grid_step_m, config.psd_segment_m)

@@ -5,7 +5,8 @@ realisation, then method (the scenario's order). A case id is the first 16 hex d
 the sha256 of a canonical JSON of everything that sets the case's result (catenary, mesh,
 statics, pantograph and mean-force target, dynamics settings and backend, analysis
 window and filter, method, speed, realisation and, for tcud and rigid, the irregularity
-and the content of its input files). Output options and the arch are not part of it.
+and the content of its input files; ``irregularity.rigid_profile`` for rigid only). Output
+options and the arch are not part of it.
 
 Shared computations
     The ideal method does not see the irregularity, so the ideal cases of realisations
@@ -23,12 +24,13 @@ from collections import OrderedDict
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from sweep.dynamics.cases import LinearProfile
+from sweep.dynamics.cases import LinearProfile, Profile
 from sweep.io.hashing import sha256_hex
 from sweep.pantograph.model import Pantograph
 
 if TYPE_CHECKING:  # the plan (and the scenario machinery) only where batches are made
     from sweep.run.plan import RunPlan
+    from sweep.run.profiles import RealisationProfiles
 
 CASE_ID_HEX = 16
 
@@ -54,7 +56,7 @@ class Case:
 
 
 def geometry_id(settings: dict, irregularity: dict, method: str, realisation: int) -> str:
-    """``settings`` = `RunPlan.settings_dict`, ``irregularity`` = `RunPlan.irregularity_dict`."""
+    """``settings`` = `RunPlan.settings_dict`, ``irregularity`` = `RunPlan.irregularity_dict(method)`."""
     base = {"catenary": settings["catenary"], "mesh": settings["mesh"], "statics": settings["statics"]}
     if method == "tcud":
         base |= {"irregularity": irregularity, "realisation": int(realisation)}
@@ -70,19 +72,20 @@ def case_params(settings: dict, irregularity: dict, method: str, speed_kmh: floa
 
 
 def expand_cases(plan: RunPlan) -> list[Case]:
-    settings, irr = plan.settings_dict(), plan.irregularity_dict()
+    settings = plan.settings_dict()
+    irr = {m: plan.irregularity_dict(m) for m in plan.methods}
     out = []
     for v in plan.speeds_kmh:
         ideal_rep = None
         for k in range(plan.n_realisations):
             for m in plan.methods:
-                cid = sha256_hex(case_params(settings, irr, m, v, k))[:CASE_ID_HEX]
+                cid = sha256_hex(case_params(settings, irr[m], m, v, k))[:CASE_ID_HEX]
                 if m == "ideal":
                     ideal_rep = ideal_rep or cid
                     compute = ideal_rep
                 else:
                     compute = cid
-                out.append(Case(cid, float(v), m, k, plan.seed, compute, geometry_id(settings, irr, m, k)))
+                out.append(Case(cid, float(v), m, k, plan.seed, compute, geometry_id(settings, irr[m], m, k)))
     ids = [c.case_id for c in out]
     if len(set(ids)) != len(ids):  # 64 bits: a collision means a bug in case_params
         raise RuntimeError("duplicate case ids")
@@ -98,7 +101,7 @@ class CaseTask:
     method: str
     speed_kmh: float
     pantograph: Pantograph  # uplift tuned to the speed
-    z_r: LinearProfile | None  # rigid: z_r, linear between the key-point offsets
+    z_r: Profile | None  # rigid: z_r (`RealisationProfiles.rigid`)
 
 
 @dataclass(frozen=True)
@@ -118,6 +121,8 @@ class RunContext:
     end_x_m: float
     window_m: tuple[float, float]
     cutoff_hz: float
+    filter_order: int
+    filter_mode: str
     psd_segment_m: float
     timeseries: bool
     timeseries_decimation: int
@@ -138,15 +143,17 @@ def run_context(plan: RunPlan, arch: str) -> RunContext:
         messenger_element_m=scn.mesh.messenger_element_m, statics_max_iterations=scn.statics.max_iterations,
         statics_tolerance_N=scn.statics.tolerance_N, release_droppers=tuple(scn.statics.release_droppers),
         settings=plan.settings, backend=plan.backend, arch=arch, start_x_m=plan.start_x_m, end_x_m=plan.end_x_m,
-        window_m=plan.window_m, cutoff_hz=plan.cutoff_hz, psd_segment_m=plan.psd_segment_m,
+        window_m=plan.window_m, cutoff_hz=plan.cutoff_hz, filter_order=plan.filter_order,
+        filter_mode=plan.filter_mode, psd_segment_m=plan.psd_segment_m,
         timeseries=plan.timeseries, timeseries_decimation=plan.timeseries_decimation,
     )
 
 
-def make_batches(plan: RunPlan, context: RunContext, cases: list[Case], offsets: dict[int, LinearProfile],
+def make_batches(plan: RunPlan, context: RunContext, cases: list[Case], profiles: dict[int, RealisationProfiles],
                  workers: int = 1) -> list[Batch]:
     """Batches of the computed ``cases``, grouped by geometry, at most ``batch_cases`` each;
-    with several workers small enough that every worker gets work."""
+    with several workers small enough that every worker gets work. ``profiles``: the
+    irregularity of each realisation that a case needs (`sweep.run.profiles`)."""
     groups: OrderedDict[str, list[Case]] = OrderedDict()
     for c in cases:
         groups.setdefault(c.geometry_id, []).append(c)
@@ -156,11 +163,11 @@ def make_batches(plan: RunPlan, context: RunContext, cases: list[Case], offsets:
     batches = []
     for gid, group in groups.items():
         first = group[0]
-        geo = offsets[first.realisation] if first.method == "tcud" else None
+        geo = profiles[first.realisation].keypoints if first.method == "tcud" else None
         for i in range(0, len(group), size):
             tasks = tuple(
                 CaseTask(c.case_id, c.method, c.speed_kmh, plan.pantograph_at(c.speed_kmh),
-                         offsets[c.realisation] if c.method == "rigid" else None)
+                         profiles[c.realisation].rigid(plan.rigid_profile) if c.method == "rigid" else None)
                 for c in group[i: i + size]
             )
             batches.append(Batch(context, gid, geo, tasks))

@@ -14,7 +14,8 @@ Columns: ``level`` ("pair": one realisation; "speed": over the realisations of a
 (pairs: 1; speed rows: realisations with both cases ok), ``value`` (the difference; on speed
 rows its mean), ``ci95_low``/``ci95_high`` (speed rows: Student-t 95 % interval of the mean,
 NaN when n < 2), ``q2_5``/``q97_5`` (speed rows: 2.5 and 97.5 % quantiles of the
-realisations), ``case_id_a``/``case_id_b`` (pair rows; "" on speed rows).
+realisations), ``share_positive`` (speed rows: fraction of the realisations whose difference
+is > 0; NaN on pair rows), ``case_id_a``/``case_id_b`` (pair rows; "" on speed rows).
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from scipy import stats
 COMPARISONS = (("tcud_vs_ideal", "tcud", "ideal"), ("rigid_vs_tcud", "rigid", "tcud"))
 QUANTITIES = ("delta_std_pct", "delta_max_N", "delta_max_pct")
 COLUMNS = ("level", "comparison", "quantity", "speed_kmh", "realisation", "n", "value", "ci95_low",
-           "ci95_high", "q2_5", "q97_5", "case_id_a", "case_id_b")
+           "ci95_high", "q2_5", "q97_5", "share_positive", "case_id_a", "case_id_b")
 
 
 def _differences(a: pd.Series, b: pd.Series) -> dict[str, float]:
@@ -66,9 +67,9 @@ def comparison_table(cases: pd.DataFrame) -> pd.DataFrame:
                 speed_rows.append({"level": "speed", "comparison": name, "quantity": q, "speed_kmh": v,
                                    "realisation": -1, "n": int(x.size), "value": float(x.mean()),
                                    "ci95_low": lo, "ci95_high": hi, "q2_5": float(q_lo), "q97_5": float(q_hi),
-                                   "case_id_a": "", "case_id_b": ""})
+                                   "share_positive": float(np.mean(x > 0.0)), "case_id_a": "", "case_id_b": ""})
     df = pd.DataFrame(pair_rows + speed_rows, columns=list(COLUMNS))
-    for k in ("ci95_low", "ci95_high", "q2_5", "q97_5", "value", "speed_kmh"):
+    for k in ("ci95_low", "ci95_high", "q2_5", "q97_5", "share_positive", "value", "speed_kmh"):
         df[k] = df[k].astype(float)
     for k in ("realisation", "n"):
         df[k] = df[k].astype(np.int64)

@@ -6,8 +6,9 @@
 1. load and plan the scenario (`sweep.run.plan`), expand the cases (`sweep.run.cases`);
 2. open the run directory (`sweep.run.store`): a run of the same scenario is resumed
    (``resume``) or started over, anything else is an error;
-3. the key-point offsets of the realisations that still have cases to compute (this
-   process: a stochastic model is fitted once);
+3. the irregularity profiles (key points, filtered series) of the realisations that still
+   have cases to compute (`sweep.run.profiles`, this process: a stochastic model is
+   fitted once);
 4. batches to the executor (`sweep.run.executor`: local process pool or Dask, started
    before the directory is touched); each result is written as parts as soon as it
    arrives (the parent alone writes, once per case), the progress sink is told;
@@ -21,17 +22,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
 
-import numpy as np
-
-from sweep.dynamics.cases import LinearProfile
 from sweep.io.parquet import provenance, write_parquet_atomic
-from sweep.irregularity.pipeline import StochasticIrregularity, keypoint_targets
 from sweep.pantograph.tuning import target_mean_force_N
 from sweep.run.cases import Case, expand_cases, make_batches, run_context
 from sweep.run.comparison import comparison_table
 from sweep.run.executor import (DEFAULT_SCHEDULER_TIMEOUT_S, DaskExecutor, LocalExecutor, check_executor_options,
                                 make_executor)
 from sweep.run.plan import RunPlan, build_plan
+from sweep.run.profiles import realisation_profiles
 from sweep.run.store import RunStore, now_utc
 from sweep.run.worker import run_batch
 from sweep.scenario import load_scenario
@@ -52,23 +50,6 @@ class RunSummary:
     n_reused: int  # cases already done before it
     wall_s: float
     errors: list[tuple[str, str]] = field(default_factory=list)  # (case_id, error) of failed cases
-
-
-def realisation_offsets(plan: RunPlan, realisations: set[int]) -> dict[int, LinearProfile]:
-    """Key-point offsets of the given realisations (record / none: realisation 0 only)."""
-    scn = plan.scenario
-    if not realisations:
-        return {}
-    if scn.irregularity.source == "stochastic":
-        model = StochasticIrregularity.from_config(scn.catenary, scn.irregularity, scn.base_dir)
-        frames = {k: model.keypoint_targets(k) for k in sorted(realisations)}
-    else:
-        frames = {0: keypoint_targets(scn.catenary, scn.irregularity, scn.base_dir)}
-    out = {}
-    for k, df in frames.items():
-        order = np.argsort(df["x_m"].to_numpy(float), kind="stable")
-        out[k] = LinearProfile(df["x_m"].to_numpy(float)[order], df["offset_m"].to_numpy(float)[order])
-    return out
 
 
 def run_sweep(scenario_path: str | Path, out_dir: str | Path, arch: str = "cpu", workers: int | None = None,
@@ -113,8 +94,8 @@ def _run(scn, plan: RunPlan, cases: list[Case], by_id: dict[str, Case], out_dir,
         if c.case_id not in done:
             sharing.setdefault(c.compute_id, []).append(c)
     todo = [by_id[cid] for cid in sharing]
-    offsets = realisation_offsets(plan, {c.realisation for c in todo if c.needs_offsets})
-    batches = make_batches(plan, run_context(plan, arch), todo, offsets, workers)
+    profiles = realisation_profiles(plan, {c.realisation for c in todo if c.needs_offsets})
+    batches = make_batches(plan, run_context(plan, arch), todo, profiles, workers)
     store.record_invocation(pending_cases=sum(len(v) for v in sharing.values()), computations=len(todo))
 
     if progress is not None:

@@ -26,10 +26,13 @@ from sweep.catenary.design import CatenaryDesign
 from sweep.dynamics.reference import DynamicsSettings
 from sweep.errors import ScenarioError
 from sweep.io.hashing import file_sha256, sha256_hex
+from sweep.irregularity.filtering import irregularity_filter
 from sweep.pantograph.model import Pantograph
 from sweep.pantograph.presets import pantograph_preset
 from sweep.pantograph.tuning import tune_uplift
 from sweep.scenario.loader import Scenario
+from sweep.signal import LowPass
+from sweep.stats.contact import force_filter
 
 # Speeds of a range are rounded to this many decimals (300 + 3 * 0.1 is not 300.3 in floats).
 _SPEED_DECIMALS = 9
@@ -54,7 +57,9 @@ class RunPlan:
     window_m: tuple[float, float]
     start_x_m: float
     end_x_m: float
-    cutoff_hz: float
+    cutoff_hz: float  # -3 dB point of the force filter as applied
+    filter_order: int
+    filter_mode: str
     psd_segment_m: float
     timeseries: bool
     timeseries_decimation: int
@@ -64,6 +69,14 @@ class RunPlan:
     @property
     def design(self) -> CatenaryDesign:
         return self.scenario.catenary
+
+    @property
+    def force_filter(self) -> LowPass:
+        return force_filter(self.cutoff_hz, self.filter_order, self.filter_mode)
+
+    @property
+    def rigid_profile(self) -> str:
+        return self.scenario.irregularity.rigid_profile
 
     def pantograph_at(self, speed_kmh: float) -> Pantograph:
         return tune_uplift(self.pantograph, speed_kmh, self.mean_force_target)
@@ -78,11 +91,19 @@ class RunPlan:
             "mean_force_target": self.mean_force_target,
             "dynamics": {"backend": self.backend, **dataclasses.asdict(self.settings)},
             "analysis": {"window_m": list(self.window_m), "start_x_m": self.start_x_m, "end_x_m": self.end_x_m,
-                         "cutoff_hz": self.cutoff_hz, "psd_segment_m": self.psd_segment_m},
+                         "cutoff_hz": self.cutoff_hz, "psd_segment_m": self.psd_segment_m,
+                         "filter": self.force_filter.describe()},
         }
 
-    def irregularity_dict(self) -> dict[str, Any]:
-        return {"config": self.scenario.irregularity.model_dump(mode="json"), "files": self.input_files_sha256}
+    def irregularity_dict(self, method: str | None = None) -> dict[str, Any]:
+        """The irregularity section and its files' hashes; for a ``method`` other than
+        rigid without ``rigid_profile``, which only rigid cases depend on."""
+        config = self.scenario.irregularity.model_dump(mode="json")
+        if method is not None and method != "rigid":
+            config.pop("rigid_profile")
+        cfg = self.scenario.irregularity
+        lp = irregularity_filter(cfg.cutoff_per_m, cfg.filter_order, cfg.filter_mode)
+        return {"config": config, "files": self.input_files_sha256, "filter": lp.describe(cfg.grid_step_m)}
 
 
 def build_plan(scn: Scenario) -> RunPlan:
@@ -110,9 +131,12 @@ def build_plan(scn: Scenario) -> RunPlan:
     _check_backend(file, d.backend)
     a = scn.analysis
     nyquist_hz = 0.5 / d.time_step_s
-    if not a.cutoff_hz < nyquist_hz:
+    design_hz = force_filter(a.cutoff_hz, a.filter_order, a.filter_mode).design_frequency
+    if not design_hz < nyquist_hz:
         raise ScenarioError(file, "analysis.cutoff_hz", a.cutoff_hz,
-                            f"a cut-off below the Nyquist frequency 1/(2 dynamics.time_step_s) = {nyquist_hz:g} Hz")
+                            f"a cut-off whose design frequency ({design_hz:g} Hz, {a.filter_mode}, order "
+                            f"{a.filter_order}) lies below the Nyquist frequency 1/(2 dynamics.time_step_s) = "
+                            f"{nyquist_hz:g} Hz")
     window, start, end = _window(scn)
     irr = scn.irregularity
     stochastic = irr.source == "stochastic"
@@ -126,7 +150,7 @@ def build_plan(scn: Scenario) -> RunPlan:
         n_realisations=irr.n_realisations if stochastic else 1, seed=irr.seed if stochastic else NO_SEED,
         pantograph=pantograph, mean_force_target=target, settings=settings, backend=d.backend,
         batch_cases=d.batch_cases, window_m=window, start_x_m=start, end_x_m=end, cutoff_hz=a.cutoff_hz,
-        psd_segment_m=a.psd_segment_m, timeseries=scn.output.timeseries,
+        filter_order=a.filter_order, filter_mode=a.filter_mode, psd_segment_m=a.psd_segment_m, timeseries=scn.output.timeseries,
         timeseries_decimation=scn.output.timeseries_decimation, input_files_sha256=files,
         fingerprint=fingerprint,
     )

@@ -113,7 +113,8 @@ def evaluate(ctx: RunContext, task: CaseTask, result) -> CaseOutcome:
     o = result.output
     try:
         dt = o.time_step_s
-        filtered = lowpass_force(o.contact_force_N, dt, ctx.cutoff_hz)  # once: statistics and time series
+        # once: statistics and time series
+        filtered = lowpass_force(o.contact_force_N, dt, ctx.cutoff_hz, ctx.filter_order, ctx.filter_mode)
         stats = force_statistics(o.contact_force_N, o.x_m, dt, ctx.window_m, ctx.cutoff_hz, filtered=filtered)
         stats["max_uplift_mm"] = max_uplift_mm(o.steady_arm_x_m, o.steady_arm_max_uplift_m, ctx.window_m)
         stats["mean_newton_iterations"] = float(np.mean(o.newton_iterations[1:])) if len(o.newton_iterations) > 1 \

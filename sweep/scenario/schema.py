@@ -229,7 +229,11 @@ class AnalysisSection(StrictModel):
                           "excluded at each end)")
     lead_m: PositiveFloat = Field(
         50.0, description="distance simulated before and after the window in m")
-    cutoff_hz: PositiveFloat = Field(20.0, description="low-pass cut-off of the contact force in Hz")
+    cutoff_hz: PositiveFloat = Field(
+        20.0, description="low-pass cut-off of the contact force in Hz: the -3 dB point of the filter as applied")
+    filter_order: int = Field(4, ge=1, le=10, description="Butterworth order of one pass (1 to 10)")
+    filter_mode: Literal["zero_phase", "causal"] = Field(
+        "zero_phase", description="forward-backward (zero-phase) or one causal pass")
     psd_segment_m: PositiveFloat = Field(200.0, description="Welch segment of the force PSD in m")
 
     @field_validator("window_m")

@@ -1,8 +1,9 @@
 """Contact-force statistics (EN 50317 / EN 50318 / EN 50367 conventions, NOTES.md §6).
 
-The contact force is low-passed 0-20 Hz with a zero-phase filter (Butterworth, order 4, by
-`scipy.signal.sosfiltfilt` over the whole run, so the filter's edge effects fall outside the
-analysis window), then evaluated over the analysis window only. Contact loss is counted on
+The contact force is low-passed 0-20 Hz (`sweep.signal.LowPass`: Butterworth, order 4,
+zero-phase by default, the cut-off being the -3 dB point as applied, NOTES §6) over the
+whole run, so the filter's edge effects fall outside the analysis window, then evaluated
+over the analysis window only. Contact loss is counted on
 the *unfiltered* force. Boxplot whiskers follow the paper's Eq. (12):
 ``Q3 + 1.5 IQR`` and ``Q1 - 1.5 IQR``.
 """
@@ -10,9 +11,8 @@ the *unfiltered* force. Boxplot whiskers follow the paper's Eq. (12):
 from __future__ import annotations
 
 import numpy as np
-from scipy import signal
 
-from sweep.signal import lowpass_sos, welch_psd
+from sweep.signal import LowPass, welch_psd
 
 STAT_COLUMNS = (
     "mean_N",
@@ -31,11 +31,16 @@ STAT_COLUMNS = (
 )
 
 
-def lowpass_force(force_N: np.ndarray, dt_s: float, cutoff_hz: float = 20.0, order: int = 4) -> np.ndarray:
-    """Zero-phase Butterworth low-pass of a uniformly sampled force (|H|^2 = 1/2 at the
-    cut-off, the filter being applied forward and backward; scipy's default edge padding)."""
-    sos = lowpass_sos(cutoff_hz, dt_s, order, unit="Hz", step_unit="s")
-    return signal.sosfiltfilt(sos, np.asarray(force_N, dtype=float))
+def force_filter(cutoff_hz: float = 20.0, order: int = 4, mode: str = "zero_phase") -> LowPass:
+    return LowPass(cutoff_hz, order, mode, unit="Hz", step_unit="s")
+
+
+def lowpass_force(force_N: np.ndarray, dt_s: float, cutoff_hz: float = 20.0, order: int = 4,
+                  mode: str = "zero_phase") -> np.ndarray:
+    """Butterworth low-pass of a uniformly sampled force, gain 1/sqrt(2) at ``cutoff_hz``
+    as applied (zero-phase: scipy's default edge padding of ``sosfiltfilt``)."""
+    return force_filter(cutoff_hz, order, mode).apply(np.asarray(force_N, dtype=float), dt_s, padtype="odd",
+                                                      padlen=None)
 
 
 def window_mask(x_m: np.ndarray, window_m: tuple[float, float]) -> np.ndarray:
@@ -54,6 +59,8 @@ def force_statistics(
     window_m: tuple[float, float],
     cutoff_hz: float = 20.0,
     filtered: np.ndarray | None = None,
+    order: int = 4,
+    mode: str = "zero_phase",
 ) -> dict[str, float]:
     """Statistics of one contact-force history over the analysis window.
 
@@ -63,8 +70,8 @@ def force_statistics(
     x_m : (n,) chainage of the contact point at the same steps
     dt_s : time step
     window_m : (start, end) chainage of the analysis section
-    filtered : (n,) ``lowpass_force(force_N, dt_s, cutoff_hz)`` when the caller has it
-        already (it is then not filtered again); computed here when None
+    filtered : (n,) ``lowpass_force(force_N, dt_s, cutoff_hz, order, mode)`` when the caller
+        has it already (it is then not filtered again); computed here when None
 
     Returns a dict with the keys of `STAT_COLUMNS`: mean and standard deviation (ddof=0) of the
     filtered force, statistical max/min ``mean +- 3 std``, actual max/min of the filtered
@@ -80,7 +87,7 @@ def force_statistics(
     if mask.sum() < 2:
         raise ValueError(f"fewer than two samples inside the analysis window {window_m} m")
     if filtered is None:
-        filtered = lowpass_force(f, dt_s, cutoff_hz)
+        filtered = lowpass_force(f, dt_s, cutoff_hz, order, mode)
     elif np.shape(filtered) != f.shape:
         raise ValueError("filtered must have the shape of force_N")
     ff = np.asarray(filtered, dtype=float)[mask]
