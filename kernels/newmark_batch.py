@@ -20,6 +20,8 @@ twice as slow (200 m of the benchmarks/throughput.py case: 1.8 against 0.9 ms pe
 """
 
 
+import time
+
 import numpy as np
 import taichi as ti
 
@@ -151,12 +153,12 @@ def _remainder(work: ti.template(), out: ti.i32, src: ti.i32, wo: ti.i32, n: ti.
 
 
 @ti.kernel
-def _run(n_cases: ti.i32, sys_i: i32_2, sys_f: f64_2, case_i: i32_2, case_f: f64_2, pant: f64_2,
+def _run(k_begin: ti.i32, k_end: ti.i32, n_cases: ti.i32, sys_i: i32_2, sys_f: f64_2, case_i: i32_2, case_f: f64_2, pant: f64_2,
          perm: i32_1, mass: f64_1, L_ptr: i32_1, L_idx: i32_1, L_val: f64_1, U_ptr: i32_1, U_idx: i32_1,
          U_val: f64_1, U_diag: f64_1, S_diag: f64_1, K_ptr: i32_1, K_idx: i32_1, K_val: f64_1, d_dof: i32_2, d_g: f64_2,
          d_f: f64_2, c_dof: i32_2, c_d0: f64_2, c_e0: f64_2, c_par: f64_2, cw_dof: i32_1, sa_dof: i32_1, elem: i32_1, c_lo: i32_1, c_hi: i32_1, Nj_s: f64_1, zref: f64_1, work: f64_2,
          sigma: f64_1, tension: f64_1, slot_d: i32_2, slot_t: i32_2, out_f: f64_2, out_i: i32_2, sa_max: f64_1,
-         status: i32_2):
+         status: i32_2, carry_f: f64_2, carry_i: i32_2):
     for c in range(n_cases):
         s = case_i[c, C_SYS]
         n, do, po = sys_i[s, S_N], sys_i[s, S_DOF], sys_i[s, S_PTR]
@@ -185,8 +187,15 @@ def _run(n_cases: ti.i32, sys_i: i32_2, sys_f: f64_2, case_i: i32_2, case_f: f64
         wdd = ti.Vector.zero(ti.f64, NP)
         za_dof, zb_dof = -2, -2  # dofs whose S^-1 e sit in rows ra, rb (-2: none)
         ra, rb = ZA, ZB
-        code, fail_step = OK, 0
-        for k in range(1, n_steps + 1):
+        code, fail_step = status[c, 0], status[c, 1]
+        if k_begin > 1:  # a later chunk of the time loop: the state the last one left (exact copies)
+            for i in ti.static(range(NP)):
+                w[i] = carry_f[c, i]
+                wd[i] = carry_f[c, NP + i]
+                wdd[i] = carry_f[c, 2 * NP + i]
+            za_dof, zb_dof = carry_i[c, 0], carry_i[c, 1]
+            ra, rb = carry_i[c, 2], carry_i[c, 3]
+        for k in range(k_begin, ti.min(k_end, n_steps) + 1):
             if code != OK:
                 break
             e = elem[so + k]
@@ -370,6 +379,12 @@ def _run(n_cases: ti.i32, sys_i: i32_2, sys_f: f64_2, case_i: i32_2, case_f: f64
                         sa_max[csao + q] = ti.max(sa_max[csao + q], _at(work, U, wo, sa_dof[sao + q]))
         status[c, 0] = code
         status[c, 1] = fail_step
+        for i in ti.static(range(NP)):
+            carry_f[c, i] = w[i]
+            carry_f[c, NP + i] = wd[i]
+            carry_f[c, 2 * NP + i] = wdd[i]
+        carry_i[c, 0], carry_i[c, 1] = za_dof, zb_dof
+        carry_i[c, 2], carry_i[c, 3] = ra, rb
 
 
 def pack(prepared) -> dict[str, np.ndarray]:
@@ -458,26 +473,54 @@ def pack(prepared) -> dict[str, np.ndarray]:
         work=work, sigma=sigma, tension=np.zeros(sgo), slot_d=np.full((nc, NSLOT), -1, np.int32), slot_t=np.full((nc, NSLOT), -1, np.int32),
         out_f=np.zeros((3, so)), out_i=np.zeros((2, so), np.int32),
         sa_max=sa_max, status=np.zeros((nc, 2), np.int32),
+        carry_f=np.zeros((nc, 3 * NP)), carry_i=np.zeros((nc, 4), np.int32),
     )
     return out
 
 
 ARG_ORDER = ("sys_i", "sys_f", "case_i", "case_f", "pant", "perm", "mass", "L_ptr", "L_idx", "L_val", "U_ptr",
              "U_idx", "U_val", "U_diag", "S_diag", "K_ptr", "K_idx", "K_val", "d_dof", "d_g", "d_f", "c_dof", "c_d0", "c_e0", "c_par", "cw_dof", "sa_dof",
-             "elem", "c_lo", "c_hi", "Nj_s", "zref", "work", "sigma", "tension", "slot_d", "slot_t", "out_f", "out_i", "sa_max", "status")
+             "elem", "c_lo", "c_hi", "Nj_s", "zref", "work", "sigma", "tension", "slot_d", "slot_t", "out_f", "out_i", "sa_max", "status",
+             "carry_f", "carry_i")
+
+# The time loop runs in chunks of launches of about this wall time, so that the Python side
+# gets control back often (a signal handler runs between launches: Ctrl-C stops a run
+# within a fraction of a second) at a negligible launch cost.
+CHUNK_TARGET_S = 0.2
+FIRST_CHUNK_STEPS = 32
 
 
-def run_packed(arrays: dict[str, np.ndarray], arch: str = "cpu") -> None:
-    """Launch the kernel on packed arrays (outputs written in place)."""
+def run_packed(arrays: dict[str, np.ndarray], arch: str = "cpu", chunk_steps: int | None = None) -> int:
+    """Launch the kernel on packed arrays (outputs written in place), the time loop in
+    chunks: ``chunk_steps`` steps per launch, or (None) sized to `CHUNK_TARGET_S` from the
+    measured rate. Every chunk continues exactly where the last one stopped (the state that
+    lives in registers goes through ``carry_f``/``carry_i``), so the results are bitwise
+    those of one launch. Returns the number of launches."""
     runtime.init(arch)
-    _run(len(arrays["case_i"]), *(arrays[k] for k in ARG_ORDER))
-    ti.sync()
+    n_cases = len(arrays["case_i"])
+    if n_cases == 0:
+        return 0
+    n_max = int(arrays["case_i"][:, C_STEPS].max())
+    args = [arrays[k] for k in ARG_ORDER]
+    k, launches = 1, 0
+    size = chunk_steps or FIRST_CHUNK_STEPS
+    while k <= n_max:
+        t0 = time.perf_counter()
+        end = min(n_max, k + size - 1)
+        _run(k, end, n_cases, *args)
+        ti.sync()
+        launches += 1
+        if chunk_steps is None:  # aim the next launch at CHUNK_TARGET_S (at most 4x longer)
+            rate = (end - k + 1) / max(time.perf_counter() - t0, 1e-6)
+            size = int(min(4 * size, max(1, rate * CHUNK_TARGET_S)))
+        k = end + 1
+    return launches
 
 
-def run_batch(prepared, arch: str = "cpu"):
+def run_batch(prepared, arch: str = "cpu", chunk_steps: int | None = None):
     """Run a batch; returns ``(status code, failing step, CaseOutput or None)`` per case."""
     arrays = pack(prepared)
-    run_packed(arrays, arch)
+    run_packed(arrays, arch, chunk_steps)
     res = []
     for c, pc in enumerate(prepared):
         code, step = (int(v) for v in arrays["status"][c])

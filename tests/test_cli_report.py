@@ -11,6 +11,7 @@ import matplotlib.axes
 import numpy as np
 import pandas as pd
 import pyarrow as pa
+import pytest
 import pyarrow.parquet as pq
 from scipy import signal
 
@@ -252,3 +253,31 @@ def test_representative_cases():
     sel = representative_cases(ok.iloc[1:])
     assert list(sel["case_id"]) == ["i2", "t1", "r1", "j0"]
     assert list(representative_cases(ok)["case_id"]) == ["i1", "t1", "r1", "j0"]
+
+
+def test_monte_carlo_convergence_and_filter_caption(tmp_path):
+    """With 4 realisations the report draws the running mean of each paired Δσ; its last
+    point is the speed row of comparison.parquet (same mean and Student-t interval); the
+    captions name the filter as the run recorded it (-3 dB at 15 Hz, designed at 16.75 Hz).
+    With 2 realisations the run is no Monte Carlo study and the figure is left out."""
+    from sweep.report.convergence_figure import running_interval
+
+    d = make_run(tmp_path / "run", n_real=4)
+    assert run(["report", str(d)]) == 0
+    page = (d / "report" / "report.html").read_text()
+    assert "delta_convergence.png" in _img_sources(page)
+    assert "−3 dB at 15 Hz as applied (single pass designed at 16.75 Hz)" in page
+    comp = pd.read_parquet(d / "comparison.parquet")
+    pairs = comp.query("level == 'pair' and quantity == 'delta_std_pct' and comparison == 'rigid_vs_tcud' "
+                       "and speed_kmh == 340.0").sort_values("realisation")
+    last = running_interval(pairs["value"].to_numpy()).iloc[-1]
+    row = comp.query("level == 'speed' and quantity == 'delta_std_pct' and comparison == 'rigid_vs_tcud' "
+                     "and speed_kmh == 340.0").iloc[0]
+    assert last["n"] == row["n"] == 4
+    assert last["mean"] == pytest.approx(row["value"], rel=1e-12)
+    assert (last["low"], last["high"]) == pytest.approx((row["ci95_low"], row["ci95_high"]), rel=1e-12)
+    assert row["share_positive"] == np.mean(pairs["value"].to_numpy() > 0)
+    two = make_run(tmp_path / "two", n_real=2)
+    assert run(["report", str(two)]) == 0
+    page = (two / "report" / "report.html").read_text()
+    assert "delta_convergence.png" not in page and "Monte Carlo convergence" not in page

@@ -220,3 +220,31 @@ def test_unknown_arch_is_rejected():
 
     with pytest.raises(runtime.ArchUnavailableError, match="unknown arch"):
         runtime.init("metal")
+
+
+def test_time_chunks_are_bitwise_one_launch(states):
+    """The time loop launched in chunks of 7 steps (the loop state carried between launches)
+    gives bit-identical histories, statuses and steady-arm maxima to one launch of the whole
+    loop, for the mixed batch with a diverging case in it; the adaptive chunking (default)
+    too."""
+    from kernels import newmark_batch
+    from sweep.dynamics.linearised import prepare_all
+
+    specs = mixed_batch(states)
+    specs[1] = replace(specs[1], settings=replace(specs[1].settings, max_displacement_m=1e-3))  # fails early
+    prepared = prepare_all(specs)
+    n_max = max(pc.n_steps for pc in prepared)
+    whole = newmark_batch.run_batch(prepared, chunk_steps=n_max)
+    for chunk in (7, None):
+        chunked = newmark_batch.run_batch(prepared, chunk_steps=chunk)
+        for (sa, fa, oa), (sb, fb, ob) in zip(whole, chunked):
+            assert (sa, fa) == (sb, fb)
+            if oa is None:
+                assert ob is None
+                continue
+            for f in FIELDS:
+                np.testing.assert_array_equal(getattr(oa, f), getattr(ob, f))
+            np.testing.assert_array_equal(oa.newton_iterations, ob.newton_iterations)
+    assert whole[1][0] != 0 and whole[0][0] == 0
+    arrays = newmark_batch.pack(prepared)
+    assert newmark_batch.run_packed(arrays, chunk_steps=7) == -(-n_max // 7)

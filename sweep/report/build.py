@@ -9,7 +9,8 @@ import pandas as pd
 
 from sweep.io.atomic import write_text_atomic
 from sweep.report.common import FigureOutcome
-from sweep.report.force_figures import boxplots, force_along_track
+from sweep.report.convergence_figure import delta_convergence
+from sweep.report.force_figures import boxplots, filter_note, force_along_track
 from sweep.report.html import render_html
 from sweep.report.loading import RunOutput, load_run
 from sweep.report.psd_figure import psd_figure
@@ -17,7 +18,7 @@ from sweep.report.speed_figures import comparison_summary, method_comparison, st
 
 # Files a report writes (removed first, so none is left over from an earlier report)
 REPORT_FILES = ("boxplots.png", "std_vs_speed.png", "mean_vs_speed.png", "max_vs_speed.png", "psd.png",
-                "method_comparison.png", "report.html")
+                "method_comparison.png", "delta_convergence.png", "report.html")
 ALONG_TRACK_GLOB = "force_along_track_*kmh.png"
 # Columns of the per-method, per-speed summary table (averaged over realisations)
 SUMMARY_COLUMNS = ("mean_N", "std_N", "stat_max_N", "stat_min_N", "max_N", "min_N",
@@ -62,6 +63,13 @@ def build_report(run_dir: str | Path, out_dir: str | Path | None = None) -> Repo
     figures = [*force_along_track(run, out), boxplots(run, out),
                *(stat_vs_speed(run, out, c) for c in ("std_N", "mean_N", "max_N")),
                psd_figure(run, out), method_comparison(run, out, comp)]
+    mc = delta_convergence(run, out)  # Monte Carlo runs only
+    if mc is not None:
+        figures.append(mc)
+    note = filter_note(run)
+    for f in figures:  # every figure but the PSD (of the unfiltered force) shows filtered statistics
+        if f.file is not None and f.file != "psd.png" and note:
+            f.caption = f"{f.caption} {note}".strip()
     source = ("comparison.parquet" if "comparison.parquet" not in run.problems
               else "computed from cases.parquet")
     tables: list[tuple[str, pd.DataFrame | str]] = [

@@ -36,6 +36,21 @@ def filter_band(run: RunOutput) -> str:
     return f"0-{f:g} Hz" if isinstance(f, (int, float)) and not isinstance(f, bool) and f > 0 else "low-pass"
 
 
+def filter_note(run: RunOutput) -> str:
+    """The force filter as recorded in the run (``settings.analysis.filter``), e.g. "Filter:
+    zero-phase Butterworth of order 4, -3 dB at 20 Hz as applied (single pass designed at
+    22.33 Hz)."; "" for a run without that record."""
+    f = run.setting("analysis", "filter")
+    if not isinstance(f, dict):
+        return ""
+    try:
+        mode = str(f["mode"]).replace("_", "-")
+        return (f"Filter: {mode} Butterworth of order {int(f['order'])}, −3 dB at {float(f['cutoff']):g} Hz as "
+                f"applied (single pass designed at {float(f['design_frequency']):.2f} Hz).")
+    except (KeyError, TypeError, ValueError):
+        return ""
+
+
 def force_along_track(run: RunOutput, out_dir: Path) -> list[FigureOutcome]:
     """One PNG per speed: filtered contact force against chainage, the methods overlaid."""
     title = "Contact force along the track"

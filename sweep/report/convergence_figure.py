@@ -1,0 +1,65 @@
+"""Monte Carlo convergence of the paired method differences: the running mean of Δσ and its
+Student-t 95 % interval against the number of realisations, per comparison and speed. It is
+how a user decides whether a study ran enough realisations (the interval must be narrow
+against the effect, and the mean settled)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+from sweep.report.common import FigureOutcome, panel_grid, save, skipped
+from sweep.report.loading import RunOutput
+from sweep.run.comparison import COMPARISONS
+
+MIN_REALISATIONS = 3
+QUANTITY = "delta_std_pct"
+
+
+def running_interval(values: np.ndarray) -> pd.DataFrame:
+    """Running mean of ``values`` (in realisation order) with its Student-t 95 % interval
+    after n = 1..N values (NaN interval for n = 1). Columns n, mean, low, high."""
+    v = np.asarray(values, dtype=float)
+    n = np.arange(1, v.size + 1)
+    mean = np.cumsum(v) / n
+    low = np.full(v.size, np.nan)
+    high = np.full(v.size, np.nan)
+    for k in range(2, v.size + 1):
+        half = stats.t.ppf(0.975, k - 1) * v[:k].std(ddof=1) / np.sqrt(k)
+        low[k - 1], high[k - 1] = mean[k - 1] - half, mean[k - 1] + half
+    return pd.DataFrame({"n": n, "mean": mean, "low": low, "high": high})
+
+
+def delta_convergence(run: RunOutput, out_dir: Path) -> FigureOutcome | None:
+    """The figure of a Monte Carlo run (at least `MIN_REALISATIONS` realisations of some
+    paired comparison at some speed); None for any other run (nothing to converge)."""
+    title = "Monte Carlo convergence of the paired Δσ"
+    c = run.comparison
+    pairs = c[(c["level"] == "pair") & (c["quantity"] == QUANTITY)]
+    if pairs.empty or int(pairs.groupby(["comparison", "speed_kmh"]).size().max()) < MIN_REALISATIONS:
+        return None
+    names = [name for name, _, _ in COMPARISONS if name in set(pairs["comparison"])]
+    if not names:
+        return skipped(title, "no known method comparison among the paired differences")
+    labels = {name: f"{a} vs {b}" for name, a, b in COMPARISONS}
+    fig, axes = panel_grid(len(names), width_in=6.0, height_in=4.0)
+    for ax, name in zip(axes, names):
+        p = pairs[pairs["comparison"] == name]
+        for k, (v, g) in enumerate(p.groupby("speed_kmh")):
+            r = running_interval(g.sort_values("realisation")["value"].to_numpy())
+            ax.plot(r["n"], r["mean"], color=f"C{k}", lw=1.2, label=f"{v:g} km/h")
+            ax.fill_between(r["n"], r["low"], r["high"], color=f"C{k}", alpha=0.15, lw=0)
+        ax.axhline(0.0, color="k", lw=0.7)
+        ax.set_xlabel("realisations")
+        ax.set_ylabel("running mean of Δσ (%)")
+        ax.set_title(labels.get(name, name))
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, ncol=2)
+    caption = ("Running mean of the paired Δσ = 100 (σa − σb)/σb over the first n realisations (in realisation "
+               "order), per speed; band: its Student-t 95 % interval. A study has run enough realisations when the "
+               "mean has settled and the band is narrow against the effect.")
+    return FigureOutcome(title, caption, file=save(fig, out_dir, "delta_convergence.png"))
