@@ -34,6 +34,13 @@ class _RichProgress:
         self.failed += n_failed
         self.bar.update(self.task, advance=n, failed=self.failed)
 
+    def warn(self, message: str) -> None:
+        """One line on stderr, above the bar when it runs."""
+        if self.started:
+            self.bar.console.print(f"warning: {message}", markup=False, highlight=False)
+        else:
+            typer.echo(f"warning: {message}", err=True)
+
     def stop(self) -> None:
         if self.started:
             self.bar.stop()
@@ -68,6 +75,7 @@ def run(
 
     from sweep.run.driver import run_sweep
     from sweep.run.executor import WorkerLostError
+    from sweep.run.interrupt import RunInterrupted
 
     bar = _RichProgress()
     try:
@@ -78,6 +86,12 @@ def run(
         typer.echo(f"error: a worker process died ({err}); the finished cases are kept in {out}/parts: "
                    "rerun with --resume", err=True)
         raise typer.Exit(1) from None
+    except RunInterrupted as stop:
+        bar.stop()
+        typer.echo(f"interrupted ({stop.signal_name}): {stop.kept_cases} of {stop.total_cases} cases are done and "
+                   f"kept in {out}/parts (temporary files removed); continue with:\n"
+                   f"  pantosweep run {scenario} --out {out} --resume", err=True)
+        raise typer.Exit(stop.exit_code) from None
     finally:
         bar.stop()
     typer.echo(f"{s.n_cases} cases: {s.n_ok} ok, {s.n_failed} failed ({s.n_computed} computed now, "

@@ -166,7 +166,10 @@ def prepare(spec: CaseSpec, cat: LinearCatenary) -> PreparedCase:
                           for d in range(len(sigma))])
         sigma = sigma + r / scale
     else:
-        raise ConvergenceError("start-up: slack-dropper iteration did not converge")
+        raise ConvergenceError(
+            f"start-up: the static slack-dropper iteration did not converge in 50 iterations with the pantograph "
+            f"pressing {f_s:.1f} N at x = {x[0]:.2f} m ({int(np.sum(T < 0.0))} droppers in compression, largest "
+            f"residual {np.max(np.abs(r)):.3g} N): the static state cannot carry this load there")
     z_p0 = zref[0] + _uz(u0, di, dj, 1.0 - Nj[0], Nj[0]) + f_s / s.contact_stiffness_N_m
 
     Mp, Cp, Kp = p.matrices()

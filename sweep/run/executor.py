@@ -10,7 +10,9 @@ holds its own dynamics runtime and cache of static states. ``fn`` and the batche
 picklable; only the parent writes files.
 
 A pool worker exits by itself when its parent dies (a SIGKILLed run leaves no orphans that
-keep computing).
+keep computing). It ignores SIGINT (a terminal's Ctrl-C reaches the whole process group):
+when the parent stops (`sweep.run.interrupt`) it terminates its workers, whose batches are
+abandoned, never half-written (only the parent writes).
 
 `DaskExecutor` runs the batches as tasks on dask.distributed: a `LocalCluster` of worker
 processes (one thread each) when no scheduler address is given, else the cluster of that
@@ -35,11 +37,14 @@ from concurrent.futures import FIRST_COMPLETED, CancelledError, ProcessPoolExecu
 from typing import Any
 
 from sweep.errors import InputError
+from sweep.run.interrupt import ignore_interrupts_in_worker
 
 _PARENT_POLL_S = 1.0
 
 
 def _watch_parent(parent_pid: int) -> None:
+    ignore_interrupts_in_worker()
+
     def watch() -> None:
         while True:
             time.sleep(_PARENT_POLL_S)
@@ -94,9 +99,19 @@ class LocalExecutor:
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
                 for f in done:
                     yield f.result()
+        except BaseException:  # an interrupt (or the iterator dropped): stop the running batches now
+            _terminate_workers(pool)
+            raise
         finally:
             # Also on an error or an abandoned iterator: drop what has not started.
             pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _terminate_workers(pool: ProcessPoolExecutor) -> None:
+    """SIGTERM to the pool's processes (the pool has no public way to stop running tasks)."""
+    for proc in list(getattr(pool, "_processes", {}).values()):
+        if proc.is_alive():
+            proc.terminate()
 
 
 # --- Dask ------------------------------------------------------------------------------------

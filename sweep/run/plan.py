@@ -27,7 +27,7 @@ from sweep.dynamics.reference import DynamicsSettings
 from sweep.errors import ScenarioError
 from sweep.io.hashing import file_sha256, sha256_hex
 from sweep.irregularity.filtering import irregularity_filter
-from sweep.pantograph.model import Pantograph
+from sweep.pantograph.model import KMH_PER_M_S, Pantograph
 from sweep.pantograph.presets import pantograph_preset
 from sweep.pantograph.tuning import tune_uplift
 from sweep.scenario.loader import Scenario
@@ -65,6 +65,7 @@ class RunPlan:
     timeseries_decimation: int
     input_files_sha256: dict[str, str]  # irregularity record / PSD model -> content hash
     fingerprint: str  # sha256 of the validated scenario and its input files
+    warnings: tuple[str, ...] = ()  # said once per run (e.g. speeds above 70 % of the wave speed)
 
     @property
     def design(self) -> CatenaryDesign:
@@ -109,6 +110,7 @@ class RunPlan:
 def build_plan(scn: Scenario) -> RunPlan:
     file = scn.path
     speeds = _speeds(scn)
+    warnings = _check_wave_speed(scn, speeds)
     pantograph = _pantograph(scn)
     target = scn.pantograph.mean_force_target
     for v in speeds:
@@ -152,7 +154,7 @@ def build_plan(scn: Scenario) -> RunPlan:
         batch_cases=d.batch_cases, window_m=window, start_x_m=start, end_x_m=end, cutoff_hz=a.cutoff_hz,
         filter_order=a.filter_order, filter_mode=a.filter_mode, psd_segment_m=a.psd_segment_m, timeseries=scn.output.timeseries,
         timeseries_decimation=scn.output.timeseries_decimation, input_files_sha256=files,
-        fingerprint=fingerprint,
+        fingerprint=fingerprint, warnings=warnings,
     )
 
 
@@ -166,6 +168,31 @@ def _speeds(scn: Scenario) -> tuple[float, ...]:
                             "a list of train speeds in km/h (or a [sweep.speed_range] table) for pantosweep run")
     n = int(math.floor((r.stop_kmh - r.start_kmh) / r.step_kmh + 1e-9)) + 1
     return tuple(round(r.start_kmh + k * r.step_kmh, _SPEED_DECIMALS) for k in range(n))
+
+
+# Above this fraction of the contact wire's wave speed a design is not operated (NOTES §6).
+WAVE_SPEED_DESIGN_LIMIT = 0.7
+
+
+def _check_wave_speed(scn: Scenario, speeds: tuple[float, ...]) -> tuple[str, ...]:
+    """Every speed below the contact wire's wave speed sqrt(T/rho) (at or above it the wave
+    cannot outrun the load and the model has no steady solution: ScenarioError); speeds
+    above 70 % of it get one warning for the run, the cases still run."""
+    wire = scn.catenary.contact
+    c_kmh = wire.wave_speed_m_s * KMH_PER_M_S
+    key = "sweep.speeds_kmh" if scn.sweep.speeds_kmh is not None else "sweep.speed_range.stop_kmh"
+    too_fast = [v for v in speeds if v >= c_kmh]
+    if too_fast:
+        raise ScenarioError(scn.path, key, too_fast[0] if len(too_fast) == 1 else too_fast,
+                            f"speeds below the contact wire's wave speed sqrt(T/rho) = sqrt({wire.tension_N:g} N / "
+                            f"{wire.mass_per_length_kg_m:g} kg/m) = {c_kmh:.1f} km/h")
+    high = [v for v in speeds if v > WAVE_SPEED_DESIGN_LIMIT * c_kmh]
+    if not high:
+        return ()
+    listed = ", ".join(f"{v:g} km/h ({v / c_kmh:.0%})" for v in high)
+    return (f"{len(high)} speed(s) above {WAVE_SPEED_DESIGN_LIMIT:.0%} of the contact wire's wave speed "
+            f"{c_kmh:.1f} km/h (the usual design limit, {WAVE_SPEED_DESIGN_LIMIT * c_kmh:.1f} km/h): {listed}; "
+            "the cases run, their wave reflections and contact losses grow fast there",)
 
 
 _MASS_LISTS = ("stiffness_N_m", "damping_Ns_m", "aero_Ns2_m2")

@@ -12,11 +12,18 @@ Every file is written to a temporary ``.tmp-*`` name and renamed, so a run kille
 moment leaves whole files only; a case counts as done when its ``.case.parquet`` exists,
 and it is written after the case's other files. Stray temporary files are removed when a
 run opens the directory (readers ignore them: pyarrow skips names starting with ".").
+
+A run holds ``.pantosweep.lock`` (`sweep.run.lock`) from `RunStore.open` to
+`RunStore.close`: a second run of the directory is refused instead of deleting the first's
+parts. On ``--resume`` every part a done case relies on is read back (`check_parts`): one
+that cannot be read, or whose case id or scenario fingerprint does not match, is moved to
+``parts/damaged/`` with its case's other files, and the case is computed again.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import time
 from pathlib import Path
@@ -28,7 +35,8 @@ import pyarrow.parquet as pq
 
 from sweep.errors import InputError
 from sweep.io.atomic import TMP_PREFIX, write_text_atomic
-from sweep.io.parquet import write_parquet_atomic
+from sweep.io.parquet import read_provenance, write_parquet_atomic
+from sweep.run.lock import LOCK_FILE, RunLock
 
 if TYPE_CHECKING:  # annotations only: the report imports this module's names without the solver
     from sweep.run.cases import Case
@@ -36,6 +44,7 @@ if TYPE_CHECKING:  # annotations only: the report imports this module's names wi
 
 RUN_FILE = "run.json"
 PARTS = "parts"
+DAMAGED = "damaged"  # parts/damaged/: parts that could not be used, kept for inspection
 TIMESERIES = "timeseries"
 TABLES = ("cases.parquet", "psd.parquet", "comparison.parquet")
 
@@ -61,15 +70,38 @@ class RunStore:
         self.dir = Path(out_dir)
         self.parts = self.dir / PARTS
         self.ts_dir = self.dir / TIMESERIES
+        self.lock = RunLock(self.dir)
+        self.fingerprint: str | None = None
+        self.warnings: list[str] = []  # one line per damaged part moved aside
 
     # --- opening -------------------------------------------------------------------------
     def open(self, fingerprint: str, scenario_file: str, scenario_name: str, resume: bool,
-             invocation: dict[str, Any]) -> set[str]:
-        """Check that ``DIR`` is empty, or a run of the same scenario; start it over unless
-        ``resume``. Returns the ids of the cases already done."""
+             invocation: dict[str, Any], timeseries: bool = False) -> set[str]:
+        """Check that ``DIR`` is empty, or a run of the same scenario, and lock it; start it
+        over unless ``resume``. Returns the ids of the cases already done (on resume: those
+        whose parts read back whole, ``timeseries``: with their time series)."""
+        if self._read_run_info() is None and self._foreign_content():
+            raise InputError(f"{self.dir}: --out is not empty and holds no pantosweep run ({RUN_FILE} "
+                             "missing): choose an empty or new directory")
+        self.lock.acquire()  # before anything is changed; released by close() or by the OS
+        try:
+            return self._open_locked(fingerprint, scenario_file, scenario_name, resume, invocation, timeseries)
+        except BaseException:
+            self.close()
+            raise
+
+    def close(self) -> None:
+        self.lock.release()
+
+    def _foreign_content(self) -> bool:
+        return self.dir.exists() and any(p.name != LOCK_FILE for p in self.dir.iterdir())
+
+    def _open_locked(self, fingerprint: str, scenario_file: str, scenario_name: str, resume: bool,
+                     invocation: dict[str, Any], timeseries: bool) -> set[str]:
+        self.fingerprint = fingerprint
         info = self._read_run_info()
         if info is None:
-            if self.dir.exists() and any(self.dir.iterdir()):
+            if self._foreign_content():
                 raise InputError(f"{self.dir}: --out is not empty and holds no pantosweep run ({RUN_FILE} "
                                  "missing): choose an empty or new directory")
             info = {"fingerprint": fingerprint, "invocations": []}
@@ -85,14 +117,14 @@ class RunStore:
             info = {"fingerprint": fingerprint, "invocations": []}
         self.dir.mkdir(parents=True, exist_ok=True)
         self.parts.mkdir(exist_ok=True)
-        self._remove_temporaries()
+        self.remove_temporaries()
         for name in TABLES:  # rebuilt at the end; never leave tables of an older state
             (self.dir / name).unlink(missing_ok=True)
         info.update(scenario_file=scenario_file, scenario_name=scenario_name)
         info["invocations"] = list(info.get("invocations", [])) + [invocation]
         self.info = info
         self._write_run_info()
-        return self.done_ids()
+        return self.check_parts(timeseries) if resume else self.done_ids()
 
     def _read_run_info(self) -> dict | None:
         path = self.dir / RUN_FILE
@@ -119,7 +151,7 @@ class RunStore:
         for name in TABLES:
             (self.dir / name).unlink(missing_ok=True)
 
-    def _remove_temporaries(self) -> None:
+    def remove_temporaries(self) -> None:
         for base in (self.dir, self.parts, self.ts_dir):
             if base.exists():
                 for p in base.rglob(f"{TMP_PREFIX}*"):
@@ -141,6 +173,65 @@ class RunStore:
         suffix = ".case.parquet"
         return {p.name[: -len(suffix)] for p in self.parts.glob(f"*{suffix}")} if self.parts.exists() else set()
 
+    def check_parts(self, timeseries: bool) -> set[str]:
+        """Read back every done case's row, PSD (ok cases) and, with ``timeseries``, its
+        time series; a case with a part that is unreadable, of another case or of another
+        scenario is moved to ``parts/damaged/`` (one warning line each) and is not done."""
+        done = set()
+        for cid in sorted(self.done_ids()):
+            problem = self._part_problem(cid, timeseries)
+            if problem is None:
+                done.add(cid)
+                continue
+            moved = self._move_damaged(cid)
+            self.warnings.append(f"damaged part {problem}: moved {', '.join(moved)} to "
+                                 f"{self.parts / DAMAGED}; the case is computed again")
+        return done
+
+    def _part_problem(self, cid: str, timeseries: bool) -> str | None:
+        path = self._case_part(cid)
+        try:
+            row = pq.read_table(path).to_pandas()
+            meta = read_provenance(path) or {}
+        except Exception as err:  # noqa: BLE001 - any unreadable file is damaged, whatever pyarrow says
+            return f"{path} ({type(err).__name__}: {str(err).splitlines()[0] if str(err) else 'unreadable'})"
+        if list(row.columns) != list(CASE_COLUMNS) or len(row) != 1:
+            return f"{path} (not one row of the cases table)"
+        if str(row["case_id"].iloc[0]) != cid:
+            return f"{path} (holds case {row['case_id'].iloc[0]!r})"
+        if meta.get("fingerprint") != self.fingerprint:
+            return f"{path} (written by a run of another scenario)"
+        if row["status"].iloc[0] != "ok":
+            return None
+        files = [(self._psd_part(cid), PSD_COLUMNS)]
+        if timeseries:
+            files.append((self._timeseries_of(cid), TIMESERIES_COLUMNS))
+        for p, columns in files:
+            if p is None or not p.exists():
+                return f"{p or self.ts_dir / ('*/' + cid + '.parquet')} (missing for an ok case)"
+            try:
+                t = pq.read_table(p).to_pandas()
+            except Exception as err:  # noqa: BLE001
+                return f"{p} ({type(err).__name__}: {str(err).splitlines()[0] if str(err) else 'unreadable'})"
+            if list(t.columns) != list(columns) or not (t["case_id"] == cid).all() or len(t) == 0:
+                return f"{p} (not the {'PSD' if columns is PSD_COLUMNS else 'time series'} of case {cid})"
+        return None
+
+    def _timeseries_of(self, cid: str) -> Path | None:
+        found = sorted(self.ts_dir.glob(f"method=*/speed_kmh=*/{cid}.parquet")) if self.ts_dir.exists() else []
+        return found[0] if found else None
+
+    def _move_damaged(self, cid: str) -> list[str]:
+        dst = self.parts / DAMAGED
+        dst.mkdir(parents=True, exist_ok=True)
+        moved = []
+        for p, name in ((self._psd_part(cid), None), (self._timeseries_of(cid), f"{cid}.timeseries.parquet"),
+                        (self._case_part(cid), None)):  # the row last: it marks the case done
+            if p is not None and p.exists():
+                os.replace(p, dst / (name or p.name))
+                moved.append(p.relative_to(self.dir).as_posix())
+        return moved
+
     def write_case(self, case: Case, outcome: CaseOutcome, target_mean_N: float) -> None:
         """The case's time series and PSD, then its row (the marker that it is done)."""
         ok = outcome.status == "ok"
@@ -160,7 +251,11 @@ class RunStore:
             "wall_s": float(outcome.wall_s), "backend": outcome.backend,
         }
         df = pd.DataFrame([row])[list(CASE_COLUMNS)]
-        write_parquet_atomic(_typed_cases(df), self._case_part(case.case_id))
+        write_parquet_atomic(_typed_cases(df), self._case_part(case.case_id), self._part_meta())
+
+    def _part_meta(self) -> dict:
+        """What a row part records of its run (`check_parts` compares it)."""
+        return {"fingerprint": self.fingerprint}
 
     def copy_case(self, src: Case, dst: Case) -> None:
         """``dst`` shares ``src``'s computation (ideal of another realisation): same results."""
@@ -174,7 +269,7 @@ class RunStore:
             if psd.exists():
                 write_parquet_atomic(pd.read_parquet(psd).assign(case_id=dst.case_id), self._psd_part(dst.case_id))
         row = row.assign(case_id=dst.case_id, realisation=int(dst.realisation), seed=int(dst.seed))
-        write_parquet_atomic(_typed_cases(row), self._case_part(dst.case_id))
+        write_parquet_atomic(_typed_cases(row), self._case_part(dst.case_id), self._part_meta())
 
     # --- tables --------------------------------------------------------------------------
     def read_cases(self, cases: list[Case]) -> pd.DataFrame:

@@ -1,0 +1,251 @@
+"""Long runs a user can stop, share and repair (issue 14): SIGINT/SIGTERM stop a run
+quickly and --resume completes it; a run directory is locked; damaged parts are moved aside
+and recomputed; speeds at or above the wave speed are refused; random SIGKILLs and resumes
+give the uninterrupted tables.
+
+The runs are the tiny numpy-backend scenario of `test_cli_run` (12 cases, one per batch);
+one test runs the taichi backend to check that a kernel launch does not hold a signal up.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+from helpers import assert_same_tables, write
+from test_cli_run import SPEEDS, full_run, scenario  # noqa: F401 - full_run is a fixture
+
+from sweep.cli.app import run
+from sweep.run.lock import LOCK_FILE, RunLock
+from sweep.run.plan import build_plan
+from sweep.scenario import load_scenario
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def start(scn: Path, out: Path, *extra: str) -> subprocess.Popen:
+    """``pantosweep run`` in a child process of its own session (its group can be signalled)."""
+    return subprocess.Popen(
+        [sys.executable, "-c", "from sweep.cli.app import main; main()", "run", str(scn), "--out", str(out), *extra],
+        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+
+
+def wait_for_parts(proc: subprocess.Popen, out: Path, n: int, timeout_s: float = 120.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while len(list((out / "parts").glob("*.case.parquet"))) < n:
+        assert proc.poll() is None, f"the run ended first: {proc.communicate()}"
+        assert time.monotonic() < deadline
+        time.sleep(0.01)
+
+
+def group_gone(pgid: int, timeout_s: float = 10.0) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        try:
+            os.killpg(pgid, 0)
+        except ProcessLookupError:
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def kill_group(proc: subprocess.Popen) -> None:
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+
+
+def temporaries(out: Path) -> list[Path]:
+    return [p for p in out.rglob(".tmp-*")]
+
+
+@pytest.mark.parametrize("signum, workers, to_group", [
+    (signal.SIGINT, "1", False), (signal.SIGTERM, "2", False), (signal.SIGINT, "2", True)])
+def test_a_signal_stops_the_run_and_resume_completes_it(full_run, tmp_path, signum, workers, to_group):
+    """SIGINT or SIGTERM (to the run, or Ctrl-C's SIGINT to its whole process group): the run
+    exits within 5 s with 128 + the signal number, says how many cases it kept and how to
+    resume, leaves no temporary file and no worker process; --resume then gives the tables
+    of an uninterrupted run."""
+    _, full_out = full_run
+    scn = write(tmp_path / "s.toml", scenario(SPEEDS, batch_cases=1))
+    out = tmp_path / "out"
+    proc = start(scn, out, "--workers", workers)
+    try:
+        wait_for_parts(proc, out, 2)
+        t0 = time.monotonic()
+        (os.killpg if to_group else os.kill)(proc.pid, signum)
+        _, err = proc.communicate(timeout=30)
+        stopped_s = time.monotonic() - t0
+        assert proc.returncode == 128 + signum, err
+        assert stopped_s < 5.0
+        assert group_gone(proc.pid), "worker processes survived the interrupted run"
+    finally:
+        kill_group(proc)
+    assert "interrupted" in err and "--resume" in err and "cases are done and kept" in err
+    assert not temporaries(out)
+    kept = len(list((out / "parts").glob("*.case.parquet")))
+    assert 2 <= kept < 12 and f"{kept} of 12 cases" in err
+    assert run(["run", str(scn), "--out", str(out), "--resume"]) == 0
+    assert_same_tables(out, full_out)
+
+
+def test_a_taichi_launch_does_not_hold_up_ctrl_c(tmp_path):
+    """The taichi backend with one long batch (6 cases of 1.2 km at 0.5 ms, far more than the
+    test waits): SIGINT 15 s after the start (Taichi's compile takes ~6 s) stops the run
+    within 5 s with exit code 130, no case done and no temporary file left."""
+    scn = write(tmp_path / "t.toml", """
+[catenary]
+preset = "paper"
+n_spans = 26
+[mesh]
+contact_element_m = 0.25
+[sweep]
+speeds_kmh = [300, 320]
+[dynamics]
+backend = "taichi"
+time_step_s = 0.0005
+batch_cases = 16
+[output]
+timeseries = false
+""")
+    out = tmp_path / "out"
+    proc = start(scn, out)
+    try:
+        time.sleep(15.0)
+        assert proc.poll() is None, proc.communicate()
+        t0 = time.monotonic()
+        os.kill(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+        assert time.monotonic() - t0 < 5.0
+    finally:
+        kill_group(proc)
+    assert proc.returncode == 130, err
+    assert "0 of 6 cases" in err and not temporaries(out)
+
+
+def test_a_second_run_of_a_directory_in_use_exits_2(full_run, tmp_path, capsys):
+    """While a run writes DIR, a second run of the same scenario into DIR (with or without
+    --resume) exits 2 at once naming DIR and the pid holding it, and touches nothing: the
+    first run finishes with the uninterrupted tables. `pantosweep report` reads a locked
+    directory. A lock file left by a dead run does not block the next run."""
+    _, full_out = full_run
+    scn = write(tmp_path / "s.toml", scenario(SPEEDS, batch_cases=1))
+    out = tmp_path / "out"
+    proc = start(scn, out)
+    try:
+        wait_for_parts(proc, out, 1)
+        for extra in ([], ["--resume"]):
+            capsys.readouterr()
+            t0 = time.monotonic()
+            assert run(["run", str(scn), "--out", str(out), *extra]) == 2
+            assert time.monotonic() - t0 < 5.0
+            err = capsys.readouterr().err
+            assert str(out) in err and f"pid {proc.pid}" in err and "another pantosweep run" in err
+        _, err = proc.communicate(timeout=120)
+        assert proc.returncode == 0, err
+    finally:
+        kill_group(proc)
+    assert_same_tables(out, full_out)
+    with RunLock(out):  # held by someone else (here: this process), report still reads
+        assert run(["report", str(out)]) == 0
+    # A stale lock file (its process gone, the flock released by the OS) blocks nothing.
+    (out / LOCK_FILE).write_text("999999\n")
+    assert run(["run", str(scn), "--out", str(out), "--resume"]) == 0
+
+
+def _truncate(path: Path) -> None:
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])
+
+
+def test_damaged_parts_are_moved_aside_and_recomputed(full_run, tmp_path, capsys):
+    """In a finished run: a truncated row part, a truncated PSD part, a truncated time series,
+    a row part holding another case's row and a row part of another scenario (fingerprint).
+    --resume names each in one warning line, moves the case's files to parts/damaged/,
+    computes those five cases again, and the tables equal the uninterrupted run's; no
+    traceback reaches the user."""
+    _, full_out = full_run
+    out = tmp_path / "out"
+    shutil.copytree(full_out, out)
+    scn = write(tmp_path / "s.toml", scenario(SPEEDS, batch_cases=1))
+    parts = sorted((out / "parts").glob("*.case.parquet"))
+    ids = [p.name.split(".")[0] for p in parts]
+    ok = [i for i in ids if pq.read_table(out / "parts" / f"{i}.case.parquet")["status"][0].as_py() == "ok"]
+    a, b, c, d, e = ok[:5]
+    _truncate(out / "parts" / f"{a}.case.parquet")
+    _truncate(out / "parts" / f"{b}.psd.parquet")
+    _truncate(next((out / "timeseries").glob(f"*/*/{c}.parquet")))
+    shutil.copy(out / "parts" / f"{e}.case.parquet", out / "parts" / f"{d}.case.parquet")
+    t = pq.read_table(out / "parts" / f"{e}.case.parquet")
+    pq.write_table(t.replace_schema_metadata({b"pantosweep": b'{"fingerprint": "another"}'}),
+                   out / "parts" / f"{e}.case.parquet")
+    capsys.readouterr()
+    assert run(["run", str(scn), "--out", str(out), "--resume"]) == 0
+    captured = capsys.readouterr()
+    warnings = [line for line in captured.err.splitlines() if line.startswith("warning: damaged part")]
+    assert len(warnings) == 5 and "Traceback" not in captured.err + captured.out
+    for cid in (a, b, c, d, e):
+        assert sum(cid in w for w in warnings) >= 1
+    assert "another scenario" in " ".join(warnings) and f"holds case {e!r}" in " ".join(warnings)
+    assert "7 computed now" not in captured.out and "5 computed now, 7 from earlier parts" in captured.out
+    damaged = {p.name for p in (out / "parts" / "damaged").iterdir()}
+    assert f"{a}.case.parquet" in damaged and f"{b}.psd.parquet" in damaged and f"{c}.timeseries.parquet" in damaged
+    assert_same_tables(out, full_out)
+
+
+def test_speeds_against_the_wave_speed(tmp_path, capsys):
+    """The paper's contact wire (27 kN, 1.08 kg/m): c = 569.2 km/h. 700 km/h exits 2 naming
+    the speed and the wave speed; 420 km/h (74 %) gives one warning with the ratio and runs."""
+    text = scenario((700,), methods=("ideal",))
+    assert run(["run", str(write(tmp_path / "fast.toml", text)), "--out", str(tmp_path / "o1")]) == 2
+    err = capsys.readouterr().err
+    assert "sweep.speeds_kmh = 700" in err and "569.2 km/h" in err
+    assert not (tmp_path / "o1").exists()
+    plan = build_plan(load_scenario(write(tmp_path / "high.toml", scenario((300, 420, 440), methods=("ideal",)))))
+    assert len(plan.warnings) == 1
+    assert "420 km/h (74%)" in plan.warnings[0] and "440 km/h (77%)" in plan.warnings[0]
+    assert "300 km/h" not in plan.warnings[0]
+    assert build_plan(load_scenario(write(tmp_path / "ok.toml", scenario((300,), methods=("ideal",))))).warnings == ()
+
+
+# Moments (s after the start) at which the randomised fault test kills a run: drawn once
+# from a fixed seed, so the test is the same on every machine.
+_RNG = random.Random(14)
+KILL_MOMENTS_S = sorted(_RNG.uniform(1.5, 4.5) for _ in range(5))
+
+
+def test_random_sigkills_then_resume_give_the_uninterrupted_tables(full_run, tmp_path):
+    """Five runs SIGKILLed (the whole process group) at seeded moments, alternately with 1
+    and 2 workers, each then resumed: every resumed run has exactly the uninterrupted
+    tables, no duplicated or lost case and no temporary file
+    (`benchmarks/fault_soak.py` runs many more)."""
+    _, full_out = full_run
+    scn = write(tmp_path / "s.toml", scenario(SPEEDS, batch_cases=1))
+    mid_run = 0
+    for k, moment in enumerate(KILL_MOMENTS_S):
+        out = tmp_path / f"out{k}"
+        proc = start(scn, out, "--workers", "2" if k % 2 else "1")
+        try:
+            time.sleep(moment)
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+        finally:
+            kill_group(proc)
+        mid_run += 0 < len(list((out / "parts").glob("*.case.parquet"))) < 12
+        if out.exists():
+            assert run(["run", str(scn), "--out", str(out), "--resume"]) == 0
+        else:  # killed before it created DIR
+            assert run(["run", str(scn), "--out", str(out)]) == 0
+        assert not temporaries(out) and not (out / "parts" / "damaged").exists()
+        assert len(list((out / "parts").glob("*.case.parquet"))) == 12
+        assert_same_tables(out, full_out)
+    assert mid_run >= 2  # the moments do catch runs with some cases done and some not
