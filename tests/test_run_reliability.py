@@ -68,17 +68,20 @@ def temporaries(out: Path) -> list[Path]:
     return [p for p in out.rglob(".tmp-*")]
 
 
-@pytest.mark.parametrize("signum, workers, to_group", [
-    (signal.SIGINT, "1", False), (signal.SIGTERM, "2", False), (signal.SIGINT, "2", True)])
-def test_a_signal_stops_the_run_and_resume_completes_it(full_run, tmp_path, signum, workers, to_group):
-    """SIGINT or SIGTERM (to the run, or Ctrl-C's SIGINT to its whole process group): the run
-    exits within 5 s with 128 + the signal number, says how many cases it kept and how to
-    resume, leaves no temporary file and no worker process; --resume then gives the tables
-    of an uninterrupted run."""
+@pytest.mark.parametrize("signum, options, to_group", [
+    (signal.SIGINT, ("--workers", "1"), False), (signal.SIGTERM, ("--workers", "2"), False),
+    (signal.SIGINT, ("--workers", "2"), True), (signal.SIGINT, ("--executor", "dask", "--workers", "2"), True)],
+    ids=["sigint-in-process", "sigterm-pool", "ctrl-c-pool", "ctrl-c-dask"])
+def test_a_signal_stops_the_run_and_resume_completes_it(full_run, tmp_path, signum, options, to_group):
+    """SIGINT or SIGTERM (to the run, or Ctrl-C's SIGINT to its whole process group; in
+    process, a process pool, a Dask LocalCluster): the run exits within 5 s with 128 + the
+    signal number, says how many cases it kept and how to resume, prints no traceback,
+    leaves no temporary file and no worker process; --resume then gives the tables of an
+    uninterrupted run."""
     _, full_out = full_run
     scn = write(tmp_path / "s.toml", scenario(SPEEDS, batch_cases=1))
     out = tmp_path / "out"
-    proc = start(scn, out, "--workers", workers)
+    proc = start(scn, out, *options)
     try:
         wait_for_parts(proc, out, 2)
         t0 = time.monotonic()
@@ -91,6 +94,7 @@ def test_a_signal_stops_the_run_and_resume_completes_it(full_run, tmp_path, sign
     finally:
         kill_group(proc)
     assert "interrupted" in err and "--resume" in err and "cases are done and kept" in err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err
     assert not temporaries(out)
     kept = len(list((out / "parts").glob("*.case.parquet")))
     assert 2 <= kept < 12 and f"{kept} of 12 cases" in err

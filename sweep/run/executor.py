@@ -37,7 +37,7 @@ from concurrent.futures import FIRST_COMPLETED, CancelledError, ProcessPoolExecu
 from typing import Any
 
 from sweep.errors import InputError
-from sweep.run.interrupt import ignore_interrupts_in_worker
+from sweep.run.interrupt import children_ignore_sigint, ignore_interrupts_in_worker
 
 _PARENT_POLL_S = 1.0
 
@@ -91,8 +91,9 @@ class LocalExecutor:
                 yield fn(b)
             return
         ctx = multiprocessing.get_context("spawn")
-        pool = ProcessPoolExecutor(max_workers=min(self.workers, len(batches)), mp_context=ctx,
-                                   initializer=_watch_parent, initargs=(os.getpid(),))
+        with children_ignore_sigint():  # also while a worker imports, before its initializer runs
+            pool = ProcessPoolExecutor(max_workers=min(self.workers, len(batches)), mp_context=ctx,
+                                       initializer=_watch_parent, initargs=(os.getpid(),))
         try:
             pending = {pool.submit(fn, b) for b in batches}
             while pending:
@@ -202,9 +203,10 @@ class DaskExecutor:
             if self.scheduler_address is None:
                 import logging
 
-                self.cluster = distributed.LocalCluster(
-                    n_workers=self.n_workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                    dashboard_address=None, silence_logs=logging.ERROR)
+                with children_ignore_sigint():
+                    self.cluster = distributed.LocalCluster(
+                        n_workers=self.n_workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                        dashboard_address=None, silence_logs=logging.ERROR)
                 self.client = distributed.Client(self.cluster, timeout=self.timeout_s)
             else:
                 self.client = distributed.Client(self.scheduler_address, timeout=self.timeout_s)

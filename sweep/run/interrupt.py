@@ -63,6 +63,22 @@ def stop_on_signals() -> Iterator[None]:
             signal.signal(s, h)
 
 
+@contextmanager
+def children_ignore_sigint() -> Iterator[None]:
+    """Processes started within the block ignore SIGINT: Python keeps an ignored SIGINT of
+    its parent (it installs its KeyboardInterrupt handler only where the parent did not
+    change it), so Dask's nannies and their workers leave a terminal's Ctrl-C, which reaches
+    the whole process group, to this process, which then closes the cluster."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
 def ignore_interrupts_in_worker() -> None:
     """Pool workers leave SIGINT to their parent (a terminal's Ctrl-C reaches the whole
     process group); the parent stops them when it stops."""
