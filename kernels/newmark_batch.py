@@ -1,7 +1,10 @@
 """Batched Newmark integration of linearised pantograph-catenary cases (Taichi, f64).
 
-One launch runs every case of a batch: the outermost loop is over cases (one thread each,
-in parallel on the CPU cores or the GPU), each case runs its whole time loop serially.
+A launch runs every case of a batch: the outermost loop is over cases (one thread each,
+in parallel on the CPU cores or the GPU), each case runs a chunk of its time loop serially;
+`run_packed` launches the chunks one after another (about 0.2 s each, so that a signal is
+handled promptly), the state a case keeps in registers carried between them through
+``carry_f``/``carry_i``, so the result is bitwise that of one launch.
 The algorithm is, step for step and operation for operation, the one of the numpy twin
 `sweep.dynamics.linearised.run_prepared_numpy` (its module docstring writes it out); the
 tests compare the two. Cases whose `PreparedCase.cat` is the same `LinearCatenary` object
@@ -493,7 +496,7 @@ FIRST_CHUNK_STEPS = 32
 def run_packed(arrays: dict[str, np.ndarray], arch: str = "cpu", chunk_steps: int | None = None) -> int:
     """Launch the kernel on packed arrays (outputs written in place), the time loop in
     chunks: ``chunk_steps`` steps per launch, or (None) sized to `CHUNK_TARGET_S` from the
-    measured rate. Every chunk continues exactly where the last one stopped (the state that
+    measured rate (on CUDA, None means one launch). Every chunk continues exactly where the last one stopped (the state that
     lives in registers goes through ``carry_f``/``carry_i``), so the results are bitwise
     those of one launch. Returns the number of launches."""
     runtime.init(arch)
@@ -501,6 +504,10 @@ def run_packed(arrays: dict[str, np.ndarray], arch: str = "cpu", chunk_steps: in
     if n_cases == 0:
         return 0
     n_max = int(arrays["case_i"][:, C_STEPS].max())
+    if arch == "cuda" and chunk_steps is None:
+        # numpy arguments are copied to the device and back at every launch: one launch
+        # there until the arrays live on the device (a signal then waits for the batch).
+        chunk_steps = n_max
     args = [arrays[k] for k in ARG_ORDER]
     k, launches = 1, 0
     size = chunk_steps or FIRST_CHUNK_STEPS

@@ -49,7 +49,7 @@ def test_generator_reproduces_the_file():
 def test_covers_the_paper_section_with_a_few_mm():
     """Against the paper preset the record covers -20..1530 m at 0.1 m (26 empty cells);
     over 0..1500 m the raw irregularity RMS is 2-6 mm (measured 4.09 mm), the filtered one
-    2-6 mm (3.98 mm), its mean -2.7 mm +/- 0.3 (gravity sag between droppers), and it is
+    2-6 mm (4.00 mm), its mean -2.7 mm +/- 0.3 (gravity sag between droppers), and it is
     less than 15 mm everywhere."""
     res = analyse_record(paper(), IrregularityConfig(), RECORD)
     rep = res.report

@@ -39,8 +39,9 @@ def start(scn: Path, out: Path, *extra: str) -> subprocess.Popen:
 
 
 def wait_for_parts(proc: subprocess.Popen, out: Path, n: int, timeout_s: float = 120.0) -> None:
+    """Until DIR/parts holds ``n`` finished cases (n = 0: until DIR/parts exists)."""
     deadline = time.monotonic() + timeout_s
-    while len(list((out / "parts").glob("*.case.parquet"))) < n:
+    while not (out / "parts").is_dir() or len(list((out / "parts").glob("*.case.parquet"))) < n:
         assert proc.poll() is None, f"the run ended first: {proc.communicate()}"
         assert time.monotonic() < deadline
         time.sleep(0.01)
@@ -221,10 +222,11 @@ def test_speeds_against_the_wave_speed(tmp_path, capsys):
     assert build_plan(load_scenario(write(tmp_path / "ok.toml", scenario((300,), methods=("ideal",))))).warnings == ()
 
 
-# Moments (s after the start) at which the randomised fault test kills a run: drawn once
-# from a fixed seed, so the test is the same on every machine.
+# Moments at which the randomised fault test kills a run: after a seeded number of finished
+# cases (0-9 of 12) plus a seeded delay (0-0.3 s), so that every kill lands inside the run
+# whatever the machine's load; drawn once from a fixed seed.
 _RNG = random.Random(14)
-KILL_MOMENTS_S = sorted(_RNG.uniform(1.5, 4.5) for _ in range(5))
+KILL_MOMENTS = [(_RNG.randint(0, 9), _RNG.uniform(0.0, 0.3)) for _ in range(5)]
 
 
 def test_random_sigkills_then_resume_give_the_uninterrupted_tables(full_run, tmp_path):
@@ -235,16 +237,17 @@ def test_random_sigkills_then_resume_give_the_uninterrupted_tables(full_run, tmp
     _, full_out = full_run
     scn = write(tmp_path / "s.toml", scenario(SPEEDS, batch_cases=1))
     mid_run = 0
-    for k, moment in enumerate(KILL_MOMENTS_S):
+    for k, (n_parts, delay_s) in enumerate(KILL_MOMENTS):
         out = tmp_path / f"out{k}"
         proc = start(scn, out, "--workers", "2" if k % 2 else "1")
         try:
-            time.sleep(moment)
+            wait_for_parts(proc, out, n_parts)
+            time.sleep(delay_s)
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
         finally:
             kill_group(proc)
-        mid_run += 0 < len(list((out / "parts").glob("*.case.parquet"))) < 12
+        mid_run += len(list((out / "parts").glob("*.case.parquet"))) < 12
         if out.exists():
             assert run(["run", str(scn), "--out", str(out), "--resume"]) == 0
         else:  # killed before it created DIR
@@ -252,4 +255,4 @@ def test_random_sigkills_then_resume_give_the_uninterrupted_tables(full_run, tmp
         assert not temporaries(out) and not (out / "parts" / "damaged").exists()
         assert len(list((out / "parts").glob("*.case.parquet"))) == 12
         assert_same_tables(out, full_out)
-    assert mid_run >= 2  # the moments do catch runs with some cases done and some not
+    assert mid_run >= 3  # the kills do land in runs with cases still to compute

@@ -4,14 +4,14 @@ One run of `sweep.validation.run_validation("en50318")` (both speeds, whole sect
 converged numerics: 0.125 m contact-wire / 0.25 m messenger elements, 0.5 ms), then one test
 per speed and quantity against its acceptance range. About 30 s on a 2-core machine.
 
-Known out-of-range results (docs/en50318.md, "Out of range"): the maxima of the filtered
-force, which our model puts at or just below the lower bound of their ranges -- the actual
-maximum at 250 km/h (about 171 N against 175-210 N), and at 300 km/h the statistical maximum
-(about 208.5 N against 210-230 N) and the actual maximum (about 190 N against 190-225 N,
-inside or outside by a few tenths of a newton depending on the solver revision). For these
-three the test allows the documented shortfall plus 0.5 N (``KNOWN_SHORTFALL_N`` below the
-lower bound, nothing above the upper one) and fails if the model drifts further; every other quantity must
-be inside its range. The CLI and ``ValidationResult.passed`` always give the strict verdict.
+Known out-of-range result (docs/en50318.md, "Out of range"): the actual maximum of the
+filtered force at 250 km/h, which our model puts just below the lower bound of its range
+(172.7 N against 175-210 N, with the filter convention of NOTES §6: the cut-off is the
+-3 dB point as applied). The test allows the documented shortfall plus 0.5 N
+(``KNOWN_SHORTFALL_N`` below the lower bound, nothing above the upper one) and fails if the
+model drifts further; every other quantity must be inside its range (F_m + 3 sigma at
+300 km/h is inside by 0.2 N). The CLI and ``ValidationResult.passed`` always give the
+strict verdict.
 """
 
 from __future__ import annotations
@@ -24,9 +24,7 @@ from sweep.validation import EN50318_2002_RANGES, QUANTITIES, TABLE_COLUMNS, run
 KNOWN_SHORTFALL_N = {
     # (speed, quantity): how far below its lower bound the value may sit: the documented
     # miss (docs/en50318.md) plus 0.5 N of solver revision
-    (250.0, "max_N"): 4.1,       # 171.4 N vs 175 N
-    (300.0, "stat_max_N"): 2.1,  # 208.4 N vs 210 N
-    (300.0, "max_N"): 0.5,       # 190.1 N vs 190 N
+    (250.0, "max_N"): 2.8,       # 172.7 N vs 175 N
 }
 
 
@@ -71,6 +69,6 @@ def test_quantity_inside_range_or_documented_shortfall(validation, speed, quanti
 
 def test_only_maxima_may_miss(validation):
     """Whatever the solver revision, the quantities outside their range are among the
-    documented ones (all maxima of the filtered force)."""
+    documented ones (a maximum of the filtered force)."""
     bad = {(r.speed_kmh, r.quantity) for r in validation.failures.itertuples(index=False)}
     assert bad <= set(KNOWN_SHORTFALL_N), bad

@@ -42,6 +42,7 @@ def irregularity_command(
 ) -> None:
     """Irregularity of a measured contact-wire record: filter, PSD, key points, PSD model."""
     from sweep.io.parquet import provenance, write_parquet_atomic
+    from sweep.irregularity.filtering import irregularity_filter
     from sweep.irregularity.pipeline import StochasticIrregularity, analyse_record, fit_model
     from sweep.scenario import load_scenario
 
@@ -63,6 +64,7 @@ def irregularity_command(
         record_path=str(record.resolve()),
         record_sha256=file_sha256(record),
         irregularity=cfg.model_dump(),
+        filter=irregularity_filter(cfg.cutoff_per_m, cfg.filter_order, cfg.filter_mode).describe(cfg.grid_step_m),
         design=design.name,
         report=result.report,
     )
@@ -79,14 +81,15 @@ def irregularity_command(
     if figures:
         from sweep.irregularity.plots import plot_all
 
-        plot_all(result, out, cfg.cutoff_per_m)
+        plot_all(result, out, cfg.cutoff_per_m, f"{cfg.filter_mode.replace('_', '-')}, order {cfg.filter_order}")
 
     rep = result.report
     typer.echo(f"record {record}: {rep['samples']} samples over {rep['x_min_m']:g}..{rep['x_max_m']:g} m "
                f"({'; '.join(rep['resolution'])}); {rep['rows_missing_value']} missing, "
                f"{rep['duplicate_rows_merged']} duplicates merged, {rep['decreasing_steps_sorted']} unsorted steps")
     typer.echo(f"irregularity over 0..{design.length_m:g} m: raw RMS {rep['raw_rms_m'] * 1e3:.2f} mm, "
-               f"filtered RMS {rep['filtered_rms_m'] * 1e3:.2f} mm (cut-off {cfg.cutoff_per_m:g} 1/m); "
+               f"filtered RMS {rep['filtered_rms_m'] * 1e3:.2f} mm (cut-off {cfg.cutoff_per_m:g} 1/m, -3 dB as applied, "
+               f"{cfg.filter_mode.replace('_', '-')}, order {cfg.filter_order}); "
                f"{len(result.keypoints)} key points")
     for row in result.peaks.itertuples():
         found = f"{row.frequency_per_m:.4f} 1/m ({row.wavelength_m:.1f} m)" if row.found else "not found"

@@ -31,7 +31,8 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
-def plot_all(result: IrregularityResult, out_dir: str | Path, cutoff_per_m: float | None = None) -> list[Path]:
+def plot_all(result: IrregularityResult, out_dir: str | Path, cutoff_per_m: float | None = None,
+             filter_text: str = "") -> list[Path]:
     """Write the figures into ``out_dir``; return their paths."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -62,7 +63,7 @@ def plot_all(result: IrregularityResult, out_dir: str | Path, cutoff_per_m: floa
             ax.annotate(f"{row.label}\n{row.wavelength_m:.1f} m", (row.frequency_per_m, row.psd_m3),
                         textcoords="offset points", xytext=(4, 6), fontsize=7)
     if cutoff_per_m is not None:
-        ax.axvline(cutoff_per_m, color="grey", ls=":", lw=0.8, label=f"cut-off {cutoff_per_m:g} 1/m")
+        ax.axvline(cutoff_per_m, color="grey", ls=":", lw=0.8, label=f"cut-off {cutoff_per_m:g} 1/m (−3 dB as applied{', ' + filter_text if filter_text else ''})")
     praw = result.psd["psd_raw"].to_numpy()[sel]
     ax.set_ylim(max(praw.min() * 0.1, praw.max() * 1e-9), praw.max() * 5)
     ax.set(xlabel="spatial frequency (1/m)", ylabel="PSD (m$^2$/(1/m))", title="PSD of the irregularity")

@@ -206,7 +206,11 @@ class DaskExecutor:
                 with children_ignore_sigint():
                     self.cluster = distributed.LocalCluster(
                         n_workers=self.n_workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                        dashboard_address=None, silence_logs=logging.ERROR)
+                        dashboard_address=None,
+                        # CRITICAL: a cluster closed after an interrupt logs its workers'
+                        # lost heartbeats as errors; a failing batch still reaches us as
+                        # its task's exception
+                        silence_logs=logging.CRITICAL)
                 self.client = distributed.Client(self.cluster, timeout=self.timeout_s)
             else:
                 self.client = distributed.Client(self.scheduler_address, timeout=self.timeout_s)
