@@ -49,10 +49,16 @@ def delta_convergence(run: RunOutput, out_dir: Path) -> FigureOutcome | None:
     fig, axes = panel_grid(len(names), width_in=6.0, height_in=4.0)
     for ax, name in zip(axes, names):
         p = pairs[pairs["comparison"] == name]
+        shown = []  # the y range: the intervals from 5 realisations on (those of 2-4 are very wide)
         for k, (v, g) in enumerate(p.groupby("speed_kmh")):
             r = running_interval(g.sort_values("realisation")["value"].to_numpy())
             ax.plot(r["n"], r["mean"], color=f"C{k}", lw=1.2, label=f"{v:g} km/h")
             ax.fill_between(r["n"], r["low"], r["high"], color=f"C{k}", alpha=0.15, lw=0)
+            late = r[r["n"] >= min(5, len(r))]
+            shown.extend([late["mean"].min(), late["mean"].max(), late["low"].min(), late["high"].max()])
+        shown = [y for y in shown if np.isfinite(y)] + [0.0]
+        pad = 0.1 * (max(shown) - min(shown) or 1.0)
+        ax.set_ylim(min(shown) - pad, max(shown) + pad)
         ax.axhline(0.0, color="k", lw=0.7)
         ax.set_xlabel("realisations")
         ax.set_ylabel("running mean of Δσ (%)")
