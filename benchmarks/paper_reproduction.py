@@ -123,6 +123,17 @@ def synchronous_rms_mm(design, profile, window_m) -> float:
     return float(1e3 * np.sqrt(np.mean((shape - shape.mean()) ** 2)))
 
 
+def span_sag_mm(design, profile, window_m) -> float:
+    """The signed mid-span sag term of the span-averaged shape: ``a`` of the least-squares
+    fit ``a sin(pi xi) + c`` (mm; negative: the wire lower mid-span, i.e. more pre-sag)."""
+    sx = np.asarray(design.support_x_m, float)
+    spans = [(a, b) for a, b in zip(sx[:-1], sx[1:]) if a >= window_m[0] - 1e-9 and b <= window_m[1] + 1e-9]
+    xi = np.linspace(0.0, 1.0, 101)
+    shape = np.mean([profile(a + xi * (b - a)) for a, b in spans], axis=0)
+    (amp, _), *_ = np.linalg.lstsq(np.column_stack([np.sin(np.pi * xi), np.ones_like(xi)]), shape, rcond=None)
+    return float(1e3 * amp)
+
+
 def total_rms_mm(profile, window_m) -> float:
     x = np.linspace(window_m[0], window_m[1], 4001)
     z = profile(x)
@@ -146,6 +157,8 @@ def synchronous_study(paper_scenario: Path, mc_scenario: Path, n_realisations: i
         "record_rms_mm": total_rms_mm(rec, rec_plan.window_m),
         "mc_sync_mm": [synchronous_rms_mm(mc_plan.design, mc[k].keypoints, mc_plan.window_m) for k in sorted(mc)],
         "mc_rms_mm": [total_rms_mm(mc[k].keypoints, mc_plan.window_m) for k in sorted(mc)],
+        "record_sag_mm": span_sag_mm(rec_plan.design, rec, rec_plan.window_m),
+        "mc_sag_mm": [span_sag_mm(mc_plan.design, mc[k].keypoints, mc_plan.window_m) for k in sorted(mc)],
     }
 
 
@@ -334,24 +347,29 @@ def main() -> None:
       "shipped record is built with components locked to the spans and droppers (a sag error −(1.5 mm + N(0, 1 mm)) "
       "sin πξ in every span, a half-span term, registration errors; `data/make_synthetic_record.py`); the "
       "realisations are drawn from a PSD model with random phases, which keeps the spectrum but not that locking.\n")
-    w(f"| | synchronous RMS (mm) | total RMS (mm) |\n|---|---|---|\n"
-      f"| record (paper section) | {sync['record_sync_mm']:.2f} | {sync['record_rms_mm']:.2f} |\n"
+    w(f"| | synchronous RMS (mm) | mid-span sag term (mm) | total RMS (mm) |\n|---|---|---|---|\n"
+      f"| record (paper section) | {sync['record_sync_mm']:.2f} | {sync['record_sag_mm']:+.2f} | "
+      f"{sync['record_rms_mm']:.2f} |\n"
       f"| realisations: median (min–max) | {np.median(sync['mc_sync_mm']):.2f} ({min(sync['mc_sync_mm']):.2f}–"
-      f"{max(sync['mc_sync_mm']):.2f}) | {np.median(sync['mc_rms_mm']):.2f} ({min(sync['mc_rms_mm']):.2f}–"
+      f"{max(sync['mc_sync_mm']):.2f}) | {np.median(sync['mc_sag_mm']):+.2f} ({min(sync['mc_sag_mm']):+.2f}–"
+      f"{max(sync['mc_sag_mm']):+.2f}) | {np.median(sync['mc_rms_mm']):.2f} ({min(sync['mc_rms_mm']):.2f}–"
       f"{max(sync['mc_rms_mm']):.2f}) |\n")
-    w("Across the realisations, the rank correlation (Spearman) of the synchronous RMS with each realisation's "
-      "Δσ(tcud − ideal), and where the record's Δσ falls among the realisations' at each speed:\n")
-    w("| speed (km/h) | Spearman ρ (p) with Δσ tcud − ideal | record's Δσ: share of realisations below it |\n"
-      "|---|---|---|")
+    w("The mid-span sag term is the amplitude a of a sin(πξ) + c fitted to the span-averaged shape (negative: the "
+      "wire lower at mid-span than the design, i.e. more pre-sag). Across the realisations, the rank correlation "
+      "(Spearman, p in brackets) of each measure with the realisation's Δσ(tcud − ideal), and where the record's "
+      "Δσ (paper section) falls among the realisations' at each speed:\n")
+    w("| speed (km/h) | ρ with synchronous RMS | ρ with mid-span sag term | record's Δσ: share of realisations "
+      "below it |\n|---|---|---|---|")
     pairs_ti = paired(mc, "tcud", "ideal", "std_N", True)
-    sync_by_k = dict(zip(range(len(sync["mc_sync_mm"])), sync["mc_sync_mm"]))
     numbers["synchronous"]["spearman"] = {}
     for v in speeds:
         g = pairs_ti[pairs_ti["speed_kmh"] == v]
-        rho, pval = stats.spearmanr([sync_by_k[int(k)] for k in g["realisation"]], g["value"])
+        ks = [int(k) for k in g["realisation"]]
+        rho, pval = stats.spearmanr([sync["mc_sync_mm"][k] for k in ks], g["value"])
+        rho_s, pval_s = stats.spearmanr([sync["mc_sag_mm"][k] for k in ks], g["value"])
         below = float(np.mean(g["value"].to_numpy() < da_r.get(v, (np.nan,))[0]))
-        numbers["synchronous"]["spearman"][v] = (float(rho), float(pval), below)
-        w(f"| {v:g} | {rho:+.2f} ({pval:.2g}) | {100 * below:.0f} % |")
+        numbers["synchronous"]["spearman"][v] = (float(rho), float(pval), float(rho_s), float(pval_s), below)
+        w(f"| {v:g} | {rho:+.2f} ({pval:.2g}) | {rho_s:+.2f} ({pval_s:.2g}) | {100 * below:.0f} % |")
     w("")
 
     w("## Summary\n")
