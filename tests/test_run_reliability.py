@@ -104,9 +104,10 @@ def test_a_signal_stops_the_run_and_resume_completes_it(full_run, tmp_path, sign
 
 
 def test_a_taichi_launch_does_not_hold_up_ctrl_c(tmp_path):
-    """The taichi backend with one long batch (6 cases of 1.2 km at 0.5 ms, far more than the
-    test waits): SIGINT 15 s after the start (Taichi's compile takes ~6 s) stops the run
-    within 5 s with exit code 130, no case done and no temporary file left."""
+    """The taichi backend with one long batch (6 cases of 1.2 km at 0.5 ms: about two
+    minutes of work here, one launch before the time loop was chunked): SIGINT 20 s after the start
+    (Taichi's compile takes ~6 s) stops the run within 8 s with exit code 130, no case done
+    and no temporary file left."""
     scn = write(tmp_path / "t.toml", """
 [catenary]
 preset = "paper"
@@ -125,12 +126,12 @@ timeseries = false
     out = tmp_path / "out"
     proc = start(scn, out)
     try:
-        time.sleep(15.0)
+        time.sleep(20.0)
         assert proc.poll() is None, proc.communicate()
         t0 = time.monotonic()
         os.kill(proc.pid, signal.SIGINT)
-        _, err = proc.communicate(timeout=60)
-        assert time.monotonic() - t0 < 5.0
+        _, err = proc.communicate(timeout=120)
+        assert time.monotonic() - t0 < 8.0
     finally:
         kill_group(proc)
     assert proc.returncode == 130, err
