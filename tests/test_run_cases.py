@@ -185,6 +185,12 @@ def test_speed_range_and_defaults(tmp_path):
     (("[sweep]", "[pantograph]\nmean_force_target = 50\n[sweep]"), "pantograph.mean_force_target",
      "aerodynamic force"),
     (("speeds_kmh = [250, 300]", ""), "sweep.speeds_kmh", "speeds in km/h"),
+    # 240 Hz is below the 250 Hz Nyquist of 2 ms steps, its zero-phase design (268 Hz) is not
+    (("lead_m = 15", "lead_m = 15\ncutoff_hz = 240"), "analysis.cutoff_hz", "design frequency"),
+    (("lead_m = 15", 'lead_m = 15\nfilter_mode = "both"'), "analysis.filter_mode", "zero_phase"),
+    (("lead_m = 15", "lead_m = 15\nfilter_order = 0"), "analysis.filter_order", "1"),
+    (("[sweep]", '[irregularity]\nfilter_mode = "acausal"\n[sweep]'), "irregularity.filter_mode", "causal"),
+    (("[sweep]", '[irregularity]\nrigid_profile = "dense"\n[sweep]'), "irregularity.rigid_profile", "keypoints"),
 ])
 def test_run_sections_checked_against_the_catenary(tmp_path, change, key, expected):
     """Checks that need the catenary or another section name the file and the key."""
@@ -192,6 +198,16 @@ def test_run_sections_checked_against_the_catenary(tmp_path, change, key, expect
         plan_of(tmp_path, BASE.replace(*change))
     assert err.value.key == key and expected in err.value.expected
     assert err.value.file.endswith("s.toml")
+
+
+def test_causal_force_filter_is_designed_at_its_cutoff(tmp_path):
+    """240 Hz at 2 ms steps: refused zero-phase (above), accepted causal (designed at 240 Hz);
+    the settings record the mode, order and design frequency."""
+    plan = plan_of(tmp_path, BASE.replace("lead_m = 15", 'lead_m = 15\ncutoff_hz = 240\nfilter_mode = "causal"'))
+    f = plan.settings_dict()["analysis"]["filter"]
+    assert (f["mode"], f["order"], f["cutoff"], f["design_frequency"]) == ("causal", 4, 240.0, 240.0)
+    default = plan_of(tmp_path, BASE, "d.toml").settings_dict()["analysis"]["filter"]
+    assert default["mode"] == "zero_phase" and default["design_frequency"] == pytest.approx(22.33, abs=0.005)
 
 
 def _row(method, v, k, std, mx, status="ok"):
