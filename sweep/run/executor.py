@@ -110,7 +110,7 @@ class LocalExecutor:
 
 def _terminate_workers(pool: ProcessPoolExecutor) -> None:
     """SIGTERM to the pool's processes (the pool has no public way to stop running tasks)."""
-    for proc in list(getattr(pool, "_processes", {}).values()):
+    for proc in list((getattr(pool, "_processes", None) or {}).values()):
         if proc.is_alive():
             proc.terminate()
 
