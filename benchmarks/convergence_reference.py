@@ -33,7 +33,7 @@ def run(h_m: float, dt_s: float, design, pantograph):
     r = simulate(case.state, pantograph, SPEED_KMH, *RUN_M, DynamicsSettings(time_step_s=dt_s))
     wall = time.perf_counter() - t0
     s = force_statistics(r.contact_force_N, r.x_m, dt_s, WINDOW_M)
-    return s, wall, float(r.newton_iterations[1:].mean()), float(r.max_steady_arm_uplift_m().max())
+    return s, wall, float(r.newton_iterations[1:].mean()), float(r.steady_arm_max_uplift_m.max())
 
 
 def main() -> None:

@@ -29,8 +29,7 @@ import numpy as np
 import taichi as ti
 
 from kernels import runtime
-from sweep.dynamics.linearised import (MAX_PANTOGRAPH_MASSES, NON_FINITE, NOT_CONVERGED, NOT_CONVERGED_GEOMETRIC, OK,
-                                       TOO_LARGE, initial_record, output_of, sa_uplift)
+from sweep.dynamics.types import MAX_PANTOGRAPH_MASSES, NON_FINITE, NOT_CONVERGED, NOT_CONVERGED_GEOMETRIC, OK, TOO_LARGE
 
 # Work vectors of a case (rows of `work`).
 U, V, A, H, R, UB, ZA, ZB, T, RN, UC, RN2, UL, UP, Y = range(15)
@@ -465,7 +464,7 @@ def pack(prepared) -> dict[str, np.ndarray]:
         w0, g0, a0 = case_i[c, C_WORK], case_i[c, C_SIG], case_i[c, C_SA]
         work[U, w0: w0 + pc.cat.n] = pc.u0
         sigma[g0: g0 + len(pc.sigma0)] = pc.sigma0
-        sa_max[a0: a0 + len(pc.cat.sa_dof)] = sa_uplift(pc.cat, pc.u0)
+        sa_max[a0: a0 + len(pc.cat.sa_dof)] = pc.initial_sa_uplift_m
     out.update(
         case_i=case_i, case_f=case_f, pant=pant,
         elem=np.concatenate([pc.element for pc in prepared]).astype(np.int32),
@@ -524,21 +523,25 @@ def run_packed(arrays: dict[str, np.ndarray], arch: str = "cpu", chunk_steps: in
     return launches
 
 
-def run_batch(prepared, arch: str = "cpu", chunk_steps: int | None = None):
-    """Run a batch; returns ``(status code, failing step, CaseOutput or None)`` per case."""
+def run_batch(prepared, arch: str = "cpu", chunk_steps: int | None = None) -> list[tuple]:
+    """Run a batch of `sweep.dynamics.linearised.PreparedCase`; per case ``(status code,
+    failing step, histories)``, histories None for a failed case, else a dict of the
+    (n_t,) arrays ``contact_force_N``, ``head_displacement_m``, ``contact_wire_uplift_m``,
+    ``solves``, ``slack_droppers`` (step 0 left for the caller: the start-up) and the
+    (n_sa,) ``steady_arm_max_uplift_m``."""
     arrays = pack(prepared)
     run_packed(arrays, arch, chunk_steps)
     res = []
     for c, pc in enumerate(prepared):
         code, step = (int(v) for v in arrays["status"][c])
-        if code != 0:
+        if code != OK:
             res.append((code, step, None))
             continue
         so, n_t = arrays["case_i"][c, C_STEP_OFF], pc.n_steps + 1
         fc, w, zc = (arrays["out_f"][r, so: so + n_t].copy() for r in range(3))
         its, slack = (arrays["out_i"][r, so: so + n_t].astype(np.int64) for r in range(2))
-        fc[0], w[0], zc[0], slack[0] = initial_record(pc)
         a0 = arrays["case_i"][c, C_SA]
         sa = arrays["sa_max"][a0: a0 + len(pc.cat.sa_dof)].copy()
-        res.append((0, 0, output_of(pc, fc, w, zc, sa, its, slack)))
+        res.append((OK, 0, {"contact_force_N": fc, "head_displacement_m": w, "contact_wire_uplift_m": zc,
+                            "solves": its, "slack_droppers": slack, "steady_arm_max_uplift_m": sa}))
     return res

@@ -234,7 +234,7 @@ def test_rigid_with_zero_offsets_equals_ideal(short_cases):
     """``rigid`` with z_r = 0 everywhere gives bit-identical histories to ``ideal``."""
     a, b = short_cases["ideal"], short_cases["rigid"]
     assert np.array_equal(a.contact_force_N, b.contact_force_N)
-    assert np.array_equal(a.steady_arm_uplift_m, b.steady_arm_uplift_m)
+    assert np.array_equal(a.steady_arm_max_uplift_m, b.steady_arm_max_uplift_m)
 
 
 def test_tcud_with_zero_offsets_equals_ideal(short_cases):

@@ -228,15 +228,15 @@ def test_time_chunks_are_bitwise_one_launch(states):
     loop, for the mixed batch with a diverging case in it; the adaptive chunking (default)
     too."""
     from kernels import newmark_batch
-    from sweep.dynamics.linearised import prepare_all
+    from sweep.dynamics.linearised import prepare_all, run_prepared_taichi
 
     specs = mixed_batch(states)
     specs[1] = replace(specs[1], settings=replace(specs[1].settings, max_displacement_m=1e-3))  # fails early
     prepared = prepare_all(specs)
     n_max = max(pc.n_steps for pc in prepared)
-    whole = newmark_batch.run_batch(prepared, chunk_steps=n_max)
+    whole = run_prepared_taichi(prepared, chunk_steps=n_max)
     for chunk in (7, None):
-        chunked = newmark_batch.run_batch(prepared, chunk_steps=chunk)
+        chunked = run_prepared_taichi(prepared, chunk_steps=chunk)
         for (sa, fa, oa), (sb, fb, ob) in zip(whole, chunked):
             assert (sa, fa) == (sb, fb)
             if oa is None:

@@ -14,7 +14,7 @@ from scipy import stats
 
 from sweep.dynamics.batch import BACKENDS
 from sweep.dynamics.cases import METHODS
-from sweep.dynamics.reference import DynamicsSettings
+from sweep.dynamics.types import DynamicsSettings
 from sweep.errors import ScenarioError
 from sweep.pantograph.presets import PRESETS as PANTOGRAPHS
 from sweep.dynamics.cases import LinearProfile, UniformProfile

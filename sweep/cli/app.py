@@ -12,28 +12,13 @@ import typer
 
 from sweep.errors import InputError
 
-app = typer.Typer(
-    name="pantosweep",
-    help="Pantograph-catenary interaction sweeps: TCUD shape-finding, irregularities, dynamics.",
-    no_args_is_help=True,
-    add_completion=False,
-    pretty_exceptions_enable=False,
-)
-
-
-
-@app.callback()
-def _root() -> None:
-    """Pantograph-catenary interaction sweeps: TCUD shape-finding, irregularities, dynamics."""
-    # An explicit callback keeps sub-command names even when only one is registered.
-
-
-# Sub-commands register themselves on `app` when imported.
-from sweep.cli import shape as _shape  # noqa: E402,F401
+# Sub-commands register themselves on `sweep.cli.base.app` when imported.
 from sweep.cli import irregularity as _irregularity  # noqa: E402,F401
-from sweep.cli import validate as _validate  # noqa: E402,F401
-from sweep.cli import run as _run  # noqa: E402,F401
 from sweep.cli import report as _report  # noqa: E402,F401
+from sweep.cli import run as _run  # noqa: E402,F401
+from sweep.cli import shape as _shape  # noqa: E402,F401
+from sweep.cli import validate as _validate  # noqa: E402,F401
+from sweep.cli.base import app  # noqa: E402
 
 
 def run(argv: list[str] | None = None) -> int:

@@ -26,7 +26,7 @@ from pathlib import Path
 import pandas as pd
 import typer
 
-from sweep.cli.app import app
+from sweep.cli.base import app
 from sweep.errors import InputError
 from sweep.io.hashing import file_sha256
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from sweep.cli.app import app
+from sweep.cli.base import app
 from sweep.run.executor import DEFAULT_SCHEDULER_TIMEOUT_S
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from sweep.cli.app import app
+from sweep.cli.base import app
 from sweep.errors import InfeasibleTargetError, InputError
 
 

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import typer
 
-from sweep.cli.app import app
+from sweep.cli.base import app
 from sweep.errors import InputError
 
 validate_app = typer.Typer(
@@ -49,6 +49,7 @@ def _run(model: str, out: Path, backend: str, arch: str, contact_element_m: floa
          messenger_element_m: float | None, time_step_ms: float | None, figures: bool) -> None:
     from dataclasses import replace
 
+    from kernels.runtime import ArchUnavailableError  # (taichi itself is imported only by init)
     from sweep.dynamics.batch import BACKENDS
     from sweep.io import provenance, write_parquet_atomic
     from sweep.validation import VALIDATION_NUMERICS, run_validation
@@ -70,10 +71,8 @@ def _run(model: str, out: Path, backend: str, arch: str, contact_element_m: floa
         res = run_validation(model, backend=backend, arch=arch, numerics=num)
     except ImportError as err:
         raise InputError(f"backend {backend!r} is not available here ({err}); try --backend reference") from err
-    except RuntimeError as err:  # kernels.runtime.ArchUnavailableError
-        if type(err).__name__ == "ArchUnavailableError":
-            raise InputError(f"--arch {arch}: {err}") from err
-        raise
+    except ArchUnavailableError as err:
+        raise InputError(f"--arch {arch}: {err}") from err
 
     m = res.model
     lo, hi = res.info["analysis_window_m"]

@@ -8,9 +8,10 @@ backends; `cases`: static states of the ideal and irregular geometries.
 
 from sweep.dynamics.cases import METHODS, CaseInput, LinearProfile, prepare_case
 from sweep.dynamics.newmark import LinearSystem, NewmarkScheme, NewtonSettings, integrate, newmark_step
-from sweep.dynamics.reference import CoupledSystem, DynamicResult, DynamicsSettings, simulate
+from sweep.dynamics.reference import CoupledSystem, simulate
+from sweep.dynamics.types import DynamicsSettings
 
 __all__ = [
-    "METHODS", "CaseInput", "CoupledSystem", "DynamicResult", "DynamicsSettings", "LinearProfile",
+    "METHODS", "CaseInput", "CoupledSystem", "DynamicsSettings", "LinearProfile",
     "LinearSystem", "NewmarkScheme", "NewtonSettings", "integrate", "newmark_step", "prepare_case", "simulate",
 ]

@@ -42,7 +42,8 @@ import scipy.sparse.linalg as spla
 
 from sweep.catenary.mesh import CONTACT
 from sweep.dynamics.newmark import NewmarkScheme
-from sweep.dynamics.reference import DynamicsSettings, dynamic_free_mask, lumped_mass_kg
+from sweep.dynamics.common import dynamic_free_mask, lumped_mass_kg
+from sweep.dynamics.types import DynamicsSettings
 from sweep.elements import cable, truss
 from sweep.errors import ConvergenceError
 from sweep.statics.assembly import chords
@@ -76,7 +77,7 @@ class NewmarkCoefficients:
 class LinearCatenary:
     """The catenary part of one linearised system (shared by every case on it).
 
-    n : free DOFs (`reference.dynamic_free_mask` order); mass_kg : (n,)
+    n : free DOFs (`common.dynamic_free_mask` order); mass_kg : (n,)
     K : (n, n) CSR, cable tangents + taut droppers + steady-arm springs at the static state
     K_damp : the same without the droppers; alpha_1_s, beta_s : Rayleigh
     ``C = alpha M + beta K_damp`` (as `sweep.dynamics.reference`)

@@ -41,23 +41,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sweep.dynamics.batch import CASE_ERRORS, CaseOutput, CaseResult, CaseSpec, error_text, one_at_a_time
+from sweep.dynamics.common import one_at_a_time, passage_grid
 from sweep.dynamics.linear_model import (LinearCatenary, build_linear_catenary, cable_remainder, remainder_window,
                                         system_key)
-from sweep.dynamics.reference import passage_grid
+from sweep.dynamics.types import (CASE_ERRORS, FAILURE_TEXT, MAX_PANTOGRAPH_MASSES, NON_FINITE, NOT_CONVERGED,
+                                  NOT_CONVERGED_GEOMETRIC, OK, TOO_LARGE, CaseOutput, CaseResult, CaseSpec, error_text)
 from sweep.errors import ConvergenceError
-
-MAX_PANTOGRAPH_MASSES = 4
-
-# Failure codes shared with the kernels.
-OK, NON_FINITE, TOO_LARGE, NOT_CONVERGED, NOT_CONVERGED_GEOMETRIC = 0, 1, 2, 3, 4
-FAILURE_TEXT = {
-    NON_FINITE: "non-finite value",
-    TOO_LARGE: "catenary displacement exceeds max_displacement_m",
-    NOT_CONVERGED: "slack-dropper iteration did not converge",
-    NOT_CONVERGED_GEOMETRIC: "geometric (cable remainder) iteration did not converge",
-}
-
 
 @dataclass
 class PreparedCase:
@@ -83,6 +72,11 @@ class PreparedCase:
     @property
     def settings(self):
         return self.spec.settings
+
+    @property
+    def initial_sa_uplift_m(self) -> np.ndarray:
+        """(n_sa,) steady-arm uplift of the static start-up ``u0``."""
+        return sa_uplift(self.cat, self.u0)
 
 
 def _contact_shape(cat: LinearCatenary, x_m: np.ndarray):
@@ -323,9 +317,24 @@ def run_numpy(specs: list[CaseSpec]) -> list[CaseResult]:
     return one_at_a_time(specs, run_prepared_numpy, "numpy", prepare_all(specs))
 
 
-def run_taichi(specs: list[CaseSpec], arch: str = "cpu", max_batch: int = 64) -> list[CaseResult]:
+def run_prepared_taichi(prepared: list[PreparedCase], arch: str = "cpu",
+                        chunk_steps: int | None = None) -> list[tuple[int, int, CaseOutput | None]]:
+    """The kernels on prepared cases: ``(status code, failing step, CaseOutput or None)``
+    each, the start-up (step 0) recorded here as the twin records it."""
     from kernels import newmark_batch
 
+    out = []
+    for pc, (code, step, h) in zip(prepared, newmark_batch.run_batch(prepared, arch=arch, chunk_steps=chunk_steps)):
+        if h is None:
+            out.append((code, step, None))
+            continue
+        fc, w, zc, slack = h["contact_force_N"], h["head_displacement_m"], h["contact_wire_uplift_m"], h["slack_droppers"]
+        fc[0], w[0], zc[0], slack[0] = initial_record(pc)
+        out.append((code, step, output_of(pc, fc, w, zc, h["steady_arm_max_uplift_m"], h["solves"], slack)))
+    return out
+
+
+def run_taichi(specs: list[CaseSpec], arch: str = "cpu", max_batch: int = 64) -> list[CaseResult]:
     prepared = prepare_all(specs)
     results: list[CaseResult | None] = [None] * len(specs)
     todo = [i for i, pc in enumerate(prepared) if not isinstance(pc, str)]
@@ -335,7 +344,7 @@ def run_taichi(specs: list[CaseSpec], arch: str = "cpu", max_batch: int = 64) ->
     for b in range(0, len(todo), max_batch):
         idx = todo[b: b + max_batch]
         t0 = time.perf_counter()
-        outs = newmark_batch.run_batch([prepared[i] for i in idx], arch=arch)
+        outs = run_prepared_taichi([prepared[i] for i in idx], arch=arch)
         wall = (time.perf_counter() - t0) / max(len(idx), 1)
         for i, (status, fail_step, o) in zip(idx, outs):
             if status == OK:

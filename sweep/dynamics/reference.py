@@ -45,8 +45,6 @@ Failure
 
 from __future__ import annotations
 
-import time
-from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
@@ -54,8 +52,10 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from sweep.catenary.mesh import CONTACT
+from sweep.dynamics.common import dynamic_free_mask, lumped_mass_kg, passage_grid
 from sweep.dynamics.contact import ContactPoint, locate, penalty_force_N
-from sweep.dynamics.newmark import NewmarkScheme, NewtonSettings, newmark_step
+from sweep.dynamics.newmark import NewmarkScheme, newmark_step
+from sweep.dynamics.types import CASE_ERRORS, CaseOutput, DynamicsSettings
 from sweep.elements import cable, truss
 from sweep.errors import ConvergenceError
 from sweep.pantograph.model import KMH_PER_M_S, Pantograph
@@ -63,81 +63,6 @@ from sweep.statics.assembly import chords, element_forces, internal_force
 from sweep.statics.tcud import StaticState
 
 START_UP_TOLERANCE_N = 1e-6  # static start-up residual (round-off floor ~1e-8 N)
-
-
-@dataclass(frozen=True)
-class DynamicsSettings:
-    """Case settings of the reference solver.
-
-    time_step_s : Newmark step
-    contact_stiffness_N_m : penalty K_s (50 000 N/m is common; 82 300 also appears)
-    rayleigh_alpha_1_s, rayleigh_beta_s : ``C = alpha M + beta K0``; defaults the 2015
-        benchmark-like values 0.0125 1/s and 1e-4 s [unverified]
-    steady_arm_stiffness_N_m : vertical spring at each registration point [unverified]
-    newton : Newton settings (forces in N, displacements in m); 1e-4 N is 1e-6 of the
-        contact force (1e-6 N changes no output digit and costs a third more iterations)
-    max_displacement_m : any |u| above this is a divergence
-    slack_tolerance_N : the linearised backends (`sweep.dynamics.linearised`) iterate the
-        slack-dropper forces until they change by at most this; their iterations are cheap
-        (no new solve), and a loose value lets round-off choose when to stop, which the
-        contact dynamics amplify (1e-4 N gave 0.4 N pointwise differences between two
-        round-off orders, 1e-7 N gives 1e-3 N)
-    geometric_nonlinearity, geometric_tolerance_m : the linearised backends add the cables'
-        second-order force (`sweep.dynamics.linear_model.cable_remainder`), iterated with
-        full solves until a re-solve would change the displacements by at most the
-        tolerance, estimated DOF by DOF (False: purely linear cables)
-    geometric_window_m : that force is evaluated for the cable elements within this
-        half-width of the head only (120 m, two spans each side: on the paper's 5 spans
-        the contact force's RMS difference to the reference is 0.339 % of sigma, against
-        0.336 % with the whole catenary and 0.392 % at 30 m, docs/convergence_kernel.md);
-        ``inf``: everywhere
-    """
-
-    time_step_s: float = 1e-3
-    contact_stiffness_N_m: float = 50_000.0
-    rayleigh_alpha_1_s: float = 0.0125
-    rayleigh_beta_s: float = 1e-4
-    steady_arm_stiffness_N_m: float = 0.0
-    newton: NewtonSettings = field(default_factory=lambda: NewtonSettings(1e-4, 1e-9, 20))
-    max_displacement_m: float = 1.0
-    slack_tolerance_N: float = 1e-7
-    geometric_nonlinearity: bool = True
-    geometric_tolerance_m: float = 3e-6
-    geometric_window_m: float = 120.0
-
-
-def passage_grid(state: StaticState, speed_kmh: float, start_x_m: float, end_x_m: float,
-                 dt: float) -> tuple[float, int, np.ndarray]:
-    """``(v, n_steps, x)`` of a passage at constant speed: ``v`` in m/s and the chainages
-    ``x = start + v dt k`` of the steps k = 0..n_steps (the last one nearest ``end_x_m``).
-
-    Raises ValueError unless ``anchor < start < end < anchor`` and the speed is positive."""
-    mesh = state.mesh
-    lo, hi = state.X_m[mesh.anchor_nodes[0], 0], state.X_m[mesh.anchor_nodes[1], 0]
-    if not (lo < start_x_m < end_x_m < hi):
-        raise ValueError(f"need anchor {lo:.1f} < start {start_x_m} < end {end_x_m} < anchor {hi:.1f} m")
-    v = speed_kmh / KMH_PER_M_S
-    if v <= 0:
-        raise ValueError("speed_kmh must be positive")
-    n_steps = int(round((end_x_m - start_x_m) / (v * dt)))
-    return v, n_steps, start_x_m + v * dt * np.arange(n_steps + 1)
-
-
-def lumped_mass_kg(state: StaticState) -> np.ndarray:
-    """(n,) nodal masses: half of every cable element's ``rho l0`` per end + point masses."""
-    mesh = state.mesh
-    m = mesh.point_mass_kg.copy()
-    half = 0.5 * mesh.cable_mass_kg_m * state.l0_cable_m
-    np.add.at(m, mesh.cable_nodes[:, 0], half)
-    np.add.at(m, mesh.cable_nodes[:, 1], half)
-    return m
-
-
-def dynamic_free_mask(state: StaticState) -> np.ndarray:
-    """(n, 3) DOFs free in dynamics: the forward-static ones plus steady-arm z."""
-    free = state.mesh.forward_free.copy()
-    free[state.mesh.steady_arm_nodes, 2] = True
-    return free
 
 
 class CoupledSystem:
@@ -370,45 +295,10 @@ class CoupledSystem:
         return q
 
 
-@dataclass(frozen=True)
-class DynamicResult:
-    """Time histories of one case (n_t = steps + 1, including t = 0).
-
-    t_s, x_m : (n_t,) time and contact-point chainage
-    contact_force_N : (n_t,) penalty force (unfiltered)
-    head_displacement_m : (n_t,) head displacement from its static position at start-up
-    contact_wire_uplift_m : (n_t,) wire displacement at the contact point (vs the static state)
-    steady_arm_x_m : (n_sa,); steady_arm_uplift_m : (n_t, n_sa) vertical displacement of
-        every registration point from the static state without the pantograph
-    contact_loss : (n_t,) bool, force == 0
-    newton_iterations : (n_t,) linear solves per step (0 at t = 0)
-    slack_droppers : (n_t,) droppers slack at the converged step
-    """
-
-    t_s: np.ndarray
-    x_m: np.ndarray
-    contact_force_N: np.ndarray
-    head_displacement_m: np.ndarray
-    contact_wire_uplift_m: np.ndarray
-    steady_arm_x_m: np.ndarray
-    steady_arm_uplift_m: np.ndarray
-    contact_loss: np.ndarray
-    newton_iterations: np.ndarray
-    slack_droppers: np.ndarray
-    speed_kmh: float
-    static_contact_force_N: float
-    settings: DynamicsSettings
-    wall_s: float
-
-    def max_steady_arm_uplift_m(self) -> np.ndarray:
-        """(n_sa,) largest uplift of every registration point over the run."""
-        return self.steady_arm_uplift_m.max(axis=0)
-
-
 def simulate(state: StaticState, pantograph: Pantograph | None, speed_kmh: float, start_x_m: float,
              end_x_m: float, settings: DynamicsSettings = DynamicsSettings(),
              z_r: Callable[[float], float] | None = None, scheme: NewmarkScheme = NewmarkScheme(),
-             moving_load_N: float = 0.0) -> DynamicResult:
+             moving_load_N: float = 0.0) -> CaseOutput:
     """Run one pantograph passage at constant ``speed_kmh`` from ``start_x_m`` to ``end_x_m``.
 
     Parameters
@@ -420,14 +310,14 @@ def simulate(state: StaticState, pantograph: Pantograph | None, speed_kmh: float
         "contact force" is that constant)
     z_r : rigid irregularity (chainage m -> m) of the previous method; ``None`` = 0
 
+    Returns the `CaseOutput` every backend returns (``newton_iterations``: linear solves per
+    step, 0 at t = 0; the steady arms' uplift from the static state without the pantograph).
+
     Raises
     ------
     ConvergenceError : divergence, with the time and chainage
     ValueError : a chainage outside the contact wire's interior
     """
-    from sweep.dynamics.batch import CASE_ERRORS  # (batch imports this module)
-
-    t_wall = time.perf_counter()
     sa_x = state.X_m[state.mesh.steady_arm_nodes, 0]
     dt = settings.time_step_s
     _, n_steps, x_m = passage_grid(state, speed_kmh, start_x_m, end_x_m, dt)
@@ -473,19 +363,17 @@ def simulate(state: StaticState, pantograph: Pantograph | None, speed_kmh: float
         iters[k] = it
         record(k, q)
 
-    return DynamicResult(
+    return CaseOutput(
         t_s=t_s,
         x_m=x_m,
         contact_force_N=out["fc"],
         head_displacement_m=out["w"],
         contact_wire_uplift_m=out["zc"],
         steady_arm_x_m=sa_x,
-        steady_arm_uplift_m=sa_up,
-        contact_loss=out["fc"] <= 0.0,
+        steady_arm_max_uplift_m=sa_up.max(axis=0),
         newton_iterations=iters,
         slack_droppers=slack,
-        speed_kmh=float(speed_kmh),
         static_contact_force_N=sys_.f_static_N,
-        settings=settings,
-        wall_s=time.perf_counter() - t_wall,
+        speed_kmh=float(speed_kmh),
+        time_step_s=dt,
     )

@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from sweep.catenary.design import CatenaryDesign
-from sweep.dynamics.reference import DynamicsSettings
+from sweep.dynamics.types import DynamicsSettings
 from sweep.errors import ScenarioError
 from sweep.io.hashing import file_sha256, sha256_hex
 from sweep.irregularity.filtering import irregularity_filter

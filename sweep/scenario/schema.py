@@ -196,7 +196,7 @@ class SweepSection(StrictModel):
 
 class DynamicsSection(StrictModel):
     """``[dynamics]``: solver backend and case settings (defaults of
-    `sweep.dynamics.reference.DynamicsSettings`; a test keeps them in step)."""
+    `sweep.dynamics.types.DynamicsSettings`; a test keeps them in step)."""
 
     backend: BackendName = Field("taichi", description="dynamics backend")
     time_step_s: PositiveFloat = Field(1e-3, description="time step in s")

@@ -24,7 +24,7 @@ import pandas as pd
 from sweep.catenary.design import CatenaryDesign
 from sweep.catenary.mesh import build_mesh
 from sweep.dynamics.batch import CaseResult, CaseSpec, run_cases
-from sweep.dynamics.reference import DynamicsSettings
+from sweep.dynamics.types import DynamicsSettings
 from sweep.pantograph.tuning import tune_uplift
 from sweep.statics.tcud import StaticState, solve_tcud
 from sweep.stats.contact import force_statistics, max_uplift_mm

@@ -1,0 +1,68 @@
+"""Helpers the reference solver and the linearised model share: the passage's time grid,
+the lumped masses, the DOFs free in dynamics, and running cases one at a time with their
+failures reported.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from sweep.dynamics.types import CASE_ERRORS, CaseResult, error_text
+
+from sweep.pantograph.model import KMH_PER_M_S
+from sweep.statics.tcud import StaticState
+
+
+def passage_grid(state: StaticState, speed_kmh: float, start_x_m: float, end_x_m: float,
+                 dt: float) -> tuple[float, int, np.ndarray]:
+    """``(v, n_steps, x)`` of a passage at constant speed: ``v`` in m/s and the chainages
+    ``x = start + v dt k`` of the steps k = 0..n_steps (the last one nearest ``end_x_m``).
+
+    Raises ValueError unless ``anchor < start < end < anchor`` and the speed is positive."""
+    mesh = state.mesh
+    lo, hi = state.X_m[mesh.anchor_nodes[0], 0], state.X_m[mesh.anchor_nodes[1], 0]
+    if not (lo < start_x_m < end_x_m < hi):
+        raise ValueError(f"need anchor {lo:.1f} < start {start_x_m} < end {end_x_m} < anchor {hi:.1f} m")
+    v = speed_kmh / KMH_PER_M_S
+    if v <= 0:
+        raise ValueError("speed_kmh must be positive")
+    n_steps = int(round((end_x_m - start_x_m) / (v * dt)))
+    return v, n_steps, start_x_m + v * dt * np.arange(n_steps + 1)
+
+
+def lumped_mass_kg(state: StaticState) -> np.ndarray:
+    """(n,) nodal masses: half of every cable element's ``rho l0`` per end + point masses."""
+    mesh = state.mesh
+    m = mesh.point_mass_kg.copy()
+    half = 0.5 * mesh.cable_mass_kg_m * state.l0_cable_m
+    np.add.at(m, mesh.cable_nodes[:, 0], half)
+    np.add.at(m, mesh.cable_nodes[:, 1], half)
+    return m
+
+
+def dynamic_free_mask(state: StaticState) -> np.ndarray:
+    """(n, 3) DOFs free in dynamics: the forward-static ones plus steady-arm z."""
+    free = state.mesh.forward_free.copy()
+    free[state.mesh.steady_arm_nodes, 2] = True
+    return free
+
+
+def one_at_a_time(specs, fn, backend: str, inputs=None) -> list[CaseResult]:
+    """``fn(input)`` -> `CaseOutput` case by case, `CASE_ERRORS` reported as failures.
+
+    inputs : one per spec (default: the specs themselves); a ``str`` is the error text of a
+        case that already failed (in its preparation) and is reported as such."""
+    out = []
+    for s, x in zip(specs, specs if inputs is None else inputs):
+        if isinstance(x, str):
+            out.append(CaseResult(s.case_id, "failed", x, None, 0.0, backend))
+            continue
+        t0 = time.perf_counter()
+        try:
+            o = fn(x)
+            out.append(CaseResult(s.case_id, "ok", "", o, time.perf_counter() - t0, backend))
+        except CASE_ERRORS as err:
+            out.append(CaseResult(s.case_id, "failed", error_text(err), None, time.perf_counter() - t0, backend))
+    return out

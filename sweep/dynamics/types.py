@@ -1,0 +1,144 @@
+"""The types every dynamics backend shares: settings, the case and its output, failure
+codes and the errors a case may fail with. This module imports no backend: the reference
+solver, the linearised model, its numpy twin, the Taichi kernels and the sweep all import
+it, never the other way round.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from sweep.dynamics.newmark import NewtonSettings
+from sweep.errors import ConvergenceError
+from sweep.pantograph.model import Pantograph
+from sweep.statics.tcud import StaticState
+
+
+@dataclass(frozen=True)
+class DynamicsSettings:
+    """Case settings (every backend; the fields each backend reads are said below).
+
+    time_step_s : Newmark step
+    contact_stiffness_N_m : penalty K_s (50 000 N/m is common; 82 300 also appears)
+    rayleigh_alpha_1_s, rayleigh_beta_s : ``C = alpha M + beta K0``; defaults the 2015
+        benchmark-like values 0.0125 1/s and 1e-4 s [unverified]
+    steady_arm_stiffness_N_m : vertical spring at each registration point [unverified]
+    newton : Newton settings (forces in N, displacements in m); 1e-4 N is 1e-6 of the
+        contact force (1e-6 N changes no output digit and costs a third more iterations)
+    max_displacement_m : any |u| above this is a divergence
+    slack_tolerance_N : the linearised backends (`sweep.dynamics.linearised`) iterate the
+        slack-dropper forces until they change by at most this; their iterations are cheap
+        (no new solve), and a loose value lets round-off choose when to stop, which the
+        contact dynamics amplify (1e-4 N gave 0.4 N pointwise differences between two
+        round-off orders, 1e-7 N gives 1e-3 N)
+    geometric_nonlinearity, geometric_tolerance_m : the linearised backends add the cables'
+        second-order force (`sweep.dynamics.linear_model.cable_remainder`), iterated with
+        full solves until a re-solve would change the displacements by at most the
+        tolerance, estimated DOF by DOF (False: purely linear cables)
+    geometric_window_m : that force is evaluated for the cable elements within this
+        half-width of the head only (120 m, two spans each side: on the paper's 5 spans
+        the contact force's RMS difference to the reference is 0.339 % of sigma, against
+        0.336 % with the whole catenary and 0.392 % at 30 m, docs/convergence_kernel.md);
+        ``inf``: everywhere
+    """
+
+    time_step_s: float = 1e-3
+    contact_stiffness_N_m: float = 50_000.0
+    rayleigh_alpha_1_s: float = 0.0125
+    rayleigh_beta_s: float = 1e-4
+    steady_arm_stiffness_N_m: float = 0.0
+    newton: NewtonSettings = field(default_factory=lambda: NewtonSettings(1e-4, 1e-9, 20))
+    max_displacement_m: float = 1.0
+    slack_tolerance_N: float = 1e-7
+    geometric_nonlinearity: bool = True
+    geometric_tolerance_m: float = 3e-6
+    geometric_window_m: float = 120.0
+
+
+BACKENDS = ("taichi", "numpy", "reference")
+
+# What a case may fail with (bad input, divergence, a singular system): reported, not raised.
+CASE_ERRORS = (ConvergenceError, ValueError, FloatingPointError, np.linalg.LinAlgError)
+
+
+def error_text(err: BaseException) -> str:
+    """``"Type: message"``, the `CaseResult.error` of a failed case."""
+    return f"{type(err).__name__}: {err}"
+
+
+@dataclass(frozen=True)
+class CaseSpec:
+    """One pantograph passage.
+
+    case_id : any string, returned with the result
+    state : static state of the catenary (TCUD of the ideal or irregular geometry)
+    pantograph : with its uplift already tuned (`sweep.pantograph.tune_uplift`)
+    z_r : rigid irregularity chainage -> m of the previous method (``None`` = 0)
+    """
+
+    case_id: str
+    state: StaticState
+    pantograph: Pantograph
+    speed_kmh: float
+    start_x_m: float
+    end_x_m: float
+    z_r: Callable[[np.ndarray], np.ndarray] | None = None
+    settings: DynamicsSettings = field(default_factory=DynamicsSettings)
+
+
+@dataclass(frozen=True)
+class CaseOutput:
+    """Time histories of one case (n_t = steps + 1, t = 0 included).
+
+    contact_force_N : unfiltered penalty force; head_displacement_m : from the head's static
+    position at start-up; contact_wire_uplift_m : wire displacement under the head from the
+    static state; steady_arm_max_uplift_m : (n_sa,) largest uplift of every registration
+    point over the run (at ``steady_arm_x_m``); newton_iterations : linear solves per step;
+    slack_droppers : droppers slack at the converged step.
+    """
+
+    t_s: np.ndarray
+    x_m: np.ndarray
+    contact_force_N: np.ndarray
+    head_displacement_m: np.ndarray
+    contact_wire_uplift_m: np.ndarray
+    steady_arm_x_m: np.ndarray
+    steady_arm_max_uplift_m: np.ndarray
+    newton_iterations: np.ndarray
+    slack_droppers: np.ndarray
+    static_contact_force_N: float
+    speed_kmh: float
+    time_step_s: float
+
+    @property
+    def contact_loss(self) -> np.ndarray:
+        return self.contact_force_N <= 0.0
+
+
+@dataclass(frozen=True)
+class CaseResult:
+    case_id: str
+    status: str  # "ok" or "failed"
+    error: str
+    output: CaseOutput | None
+    wall_s: float
+    backend: str
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+
+MAX_PANTOGRAPH_MASSES = 4
+
+# Failure codes shared with the kernels.
+OK, NON_FINITE, TOO_LARGE, NOT_CONVERGED, NOT_CONVERGED_GEOMETRIC = 0, 1, 2, 3, 4
+FAILURE_TEXT = {
+    NON_FINITE: "non-finite value",
+    TOO_LARGE: "catenary displacement exceeds max_displacement_m",
+    NOT_CONVERGED: "slack-dropper iteration did not converge",
+    NOT_CONVERGED_GEOMETRIC: "geometric (cable remainder) iteration did not converge",
+}
