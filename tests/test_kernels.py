@@ -248,3 +248,43 @@ def test_time_chunks_are_bitwise_one_launch(states):
     assert whole[1][0] != 0 and whole[0][0] == 0
     arrays = newmark_batch.pack(prepared)
     assert newmark_batch.run_packed(arrays, chunk_steps=7) == -(-n_max // 7)
+
+
+# Kernel vs twin on the branches the mixed batch does not take, in one batch (two time
+# steps in it). Observed on this machine: force within 4.0e-6 N (the 5 ms step; <= 2e-8 N
+# elsewhere), displacements within 1.2e-10 m, solve counts identical at every step.
+BRANCH_FORCE_BOUND_N = 5e-5
+BRANCH_DISPLACEMENT_BOUND_M = 2e-9
+BRANCH_SOLVES_DIFFERING_MAX = 0.01  # share of steps whose solve counts may differ
+
+
+def test_kernel_matches_twin_on_every_branch(states):
+    """Linear cables (no second-order force); a 5 ms step, where S is stiffness-dominated
+    and the geometric iteration measures re-solves instead of the Jacobi estimate; a
+    steady-arm spring; a state with a released dropper (an irregular target 6 cm up
+    compresses it); a four-mass pantograph (the kernels' maximum)."""
+    from sweep.dynamics.linear_model import build_linear_catenary
+    from sweep.pantograph.model import Pantograph
+
+    design, ideal, _, _ = states
+    kp = keypoint_frame(design)
+    off = kp.assign(offset_m=0.0)
+    off.loc[kp[kp["kind"] == "dropper"].index[4], "offset_m"] = 0.06
+    mesh = build_mesh(design, 0.5, None, off["x_m"].to_numpy(), off["offset_m"].to_numpy())
+    released = solve_tcud(mesh, release_droppers=tuple(range(mesh.n_droppers)))
+    assert released.dropper_released.sum() == 1
+    four = Pantograph("four", (5.0, 6.0, 8.0, 10.0), (6000.0, 8000.0, 2000.0, 50.0), (5.0, 10.0, 40.0, 90.0), 70.0)
+    specs = [spec(ideal, 300.0, "linear-cables", geometric_nonlinearity=False),
+             spec(ideal, 300.0, "long-step", time_step_s=0.005),
+             spec(ideal, 280.0, "steady-arm-spring", steady_arm_stiffness_N_m=300.0),
+             spec(released, 300.0, "released-dropper"),
+             spec(ideal, 310.0, "four-masses", pantograph=four)]
+    assert not build_linear_catenary(ideal, specs[1].settings).jacobi_estimate
+    assert build_linear_catenary(ideal, specs[0].settings).jacobi_estimate
+    for a, b in zip(run_cases(specs, backend="taichi"), run_cases(specs, backend="numpy")):
+        assert a.ok and b.ok, (a.case_id, a.error, b.error)
+        assert np.max(np.abs(a.output.contact_force_N - b.output.contact_force_N)) < BRANCH_FORCE_BOUND_N, a.case_id
+        for f in FIELDS[1:]:
+            assert np.max(np.abs(getattr(a.output, f) - getattr(b.output, f))) < BRANCH_DISPLACEMENT_BOUND_M, f
+        assert np.mean(a.output.newton_iterations != b.output.newton_iterations) <= BRANCH_SOLVES_DIFFERING_MAX
+        assert a.output.slack_droppers.max() > 0  # the slack iteration ran in every case
