@@ -19,6 +19,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field, ValidationInfo, field_validator
 
+from sweep.dynamics.types import DynamicsSettings
 from sweep.irregularity.config import IrregularityConfig
 from sweep.scenario.base import StrictModel
 
@@ -194,30 +195,38 @@ class SweepSection(StrictModel):
         return v
 
 
+# One source of the dynamics defaults: the schema reads them from the settings type.
+_D = DynamicsSettings()
+
+
 class DynamicsSection(StrictModel):
-    """``[dynamics]``: solver backend and case settings (defaults of
-    `sweep.dynamics.types.DynamicsSettings`; a test keeps them in step)."""
+    """``[dynamics]``: solver backend and case settings (defaults: those of
+    `sweep.dynamics.types.DynamicsSettings`, read from it)."""
 
     backend: BackendName = Field("taichi", description="dynamics backend")
-    time_step_s: PositiveFloat = Field(1e-3, description="time step in s")
-    contact_stiffness_N_m: PositiveFloat = Field(50_000.0, description="penalty contact stiffness in N/m")
-    rayleigh_alpha_1_s: NonNegativeFloat = Field(0.0125, description="Rayleigh mass coefficient in 1/s")
-    rayleigh_beta_s: NonNegativeFloat = Field(1e-4, description="Rayleigh stiffness coefficient in s")
+    time_step_s: PositiveFloat = Field(_D.time_step_s, description="time step in s")
+    contact_stiffness_N_m: PositiveFloat = Field(_D.contact_stiffness_N_m,
+                                                 description="penalty contact stiffness in N/m")
+    rayleigh_alpha_1_s: NonNegativeFloat = Field(_D.rayleigh_alpha_1_s, description="Rayleigh mass coefficient in 1/s")
+    rayleigh_beta_s: NonNegativeFloat = Field(_D.rayleigh_beta_s, description="Rayleigh stiffness coefficient in s")
     steady_arm_stiffness_N_m: NonNegativeFloat = Field(
-        0.0, description="vertical spring at each steady-arm point in N/m")
-    newton_tolerance_N: PositiveFloat = Field(1e-4, description="Newton force tolerance in N (reference backend)")
-    newton_max_iterations: PositiveInt = Field(20, description="Newton iterations (solves) per step")
+        _D.steady_arm_stiffness_N_m, description="vertical spring at each steady-arm point in N/m")
+    newton_tolerance_N: PositiveFloat = Field(_D.newton.force_tolerance,
+                                              description="Newton force tolerance in N (reference backend)")
+    newton_max_iterations: PositiveInt = Field(_D.newton.max_iterations,
+                                               description="Newton iterations (solves) per step")
     slack_tolerance_N: PositiveFloat = Field(
-        1e-7, description="slack-dropper force tolerance in N (taichi and numpy backends)")
+        _D.slack_tolerance_N, description="slack-dropper force tolerance in N (taichi and numpy backends)")
     geometric_nonlinearity: bool = Field(
-        True, description="second-order cable forces in the taichi and numpy backends")
+        _D.geometric_nonlinearity, description="second-order cable forces in the taichi and numpy backends")
     geometric_tolerance_m: PositiveFloat = Field(
-        3e-6, description="estimated displacement change in m that ends the geometric iterations")
+        _D.geometric_tolerance_m, description="estimated displacement change in m that ends the geometric iterations")
     geometric_window_m: float = Field(
-        120.0, gt=0, allow_inf_nan=True, description="half-width in m of the window around the head where the second-order "
-                           "cable forces are evaluated (inf: the whole catenary)")
+        _D.geometric_window_m, gt=0, allow_inf_nan=True,
+        description="half-width in m of the window around the head where the second-order cable forces are "
+                    "evaluated (inf: the whole catenary)")
     max_displacement_m: PositiveFloat = Field(
-        1.0, description="catenary displacement above which a case has diverged, in m")
+        _D.max_displacement_m, description="catenary displacement above which a case has diverged, in m")
     batch_cases: PositiveInt = Field(16, description="cases per batch task")
 
 
