@@ -81,27 +81,70 @@ class CaseInput:
     z_r: Profile | None
 
 
+@dataclass(frozen=True)
+class StaticsOptions:
+    """TCUD controls: the scenario's ``[statics]`` (defaults: `solve_tcud`'s)."""
+
+    max_iterations: int = 30
+    tolerance_N: float = 1e-7
+    release_droppers: tuple[int, ...] = ()
+
+
+# z_r of a rigid case without irregularity.
+ZERO_PROFILE = LinearProfile(np.zeros(1), np.zeros(1))
+
+
+def method_inputs(method: str, keypoints: LinearProfile | None,
+                  rigid_z_r: Profile | None) -> tuple[LinearProfile | None, Profile | None]:
+    """``(geometry offsets, z_r)`` of ``method`` (the module docstring's table): the
+    key-point offsets TCUD builds in (None: the nominal geometry) and the rigid
+    irregularity of the contact law (None: 0). ``keypoints`` and ``rigid_z_r`` are the
+    realisation's (`sweep.run.profiles.RealisationProfiles`); the one case pipeline of the
+    sweep, the validation, the tests and the benchmarks."""
+    if method == "ideal":
+        return None, None
+    if method == "tcud":
+        return keypoints, None
+    if method == "rigid":
+        return None, rigid_z_r if rigid_z_r is not None else ZERO_PROFILE
+    raise ValueError(f"unknown method {method!r}: one of {METHODS}")
+
+
+def solve_static_state(design: CatenaryDesign, contact_element_m: float, messenger_element_m: float | None,
+                       offsets: LinearProfile | None = None, statics: StaticsOptions = StaticsOptions()) -> StaticState:
+    """TCUD of the nominal geometry (``offsets`` None) or of the key-point ``offsets``."""
+    ox = oz = None
+    if offsets is not None:
+        ox, oz = offsets.x_m, offsets.z_m
+    mesh = build_mesh(design, contact_element_m, messenger_element_m, ox, oz)
+    return solve_tcud(mesh, statics.max_iterations, statics.tolerance_N, tuple(statics.release_droppers))
+
+
+def keypoint_profile(offsets: pd.DataFrame | None) -> LinearProfile | None:
+    """A key-point frame (columns x_m, offset_m) as a profile sorted by chainage (None: none)."""
+    if offsets is None or len(offsets) == 0:
+        return None
+    x = offsets["x_m"].to_numpy(float)
+    order = np.argsort(x, kind="stable")
+    return LinearProfile(x[order], offsets["offset_m"].to_numpy(float)[order])
+
+
 def prepare_case(design: CatenaryDesign, offsets: pd.DataFrame | None, method: str,
                  contact_element_m: float = 0.25, messenger_element_m: float | None = None,
-                 ideal_state: StaticState | None = None) -> CaseInput:
-    """Static state and ``z_r`` of ``method`` for the key-point ``offsets``
-    (columns kind, x_m, offset_m; None = no irregularity).
+                 ideal_state: StaticState | None = None, statics: StaticsOptions = StaticsOptions()) -> CaseInput:
+    """Static state and ``z_r`` of ``method`` for the key-point ``offsets`` (columns kind,
+    x_m, offset_m; None = no irregularity), through `method_inputs` and
+    `solve_static_state` as the sweep runs them; rigid's z_r is the key points joined.
 
     ``ideal_state`` may pass an already solved nominal TCUD state (shared by ideal and
-    rigid); it must come from the same design and mesh sizes.
+    rigid); it must come from the same design, mesh sizes and statics options.
     """
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}: one of {METHODS}")
-    has = offsets is not None and len(offsets) > 0
-    ox = offsets["x_m"].to_numpy(float) if has else np.zeros(0)
-    oz = offsets["offset_m"].to_numpy(float) if has else np.zeros(0)
-    if method == "tcud":
-        mesh = build_mesh(design, contact_element_m, messenger_element_m, ox if has else None, oz if has else None)
-        return CaseInput(method, solve_tcud(mesh), None)
-    if ideal_state is None:
-        ideal_state = solve_tcud(build_mesh(design, contact_element_m, messenger_element_m))
-    if method == "ideal":
-        return CaseInput(method, ideal_state, None)
-    order = np.argsort(ox, kind="stable")
-    z_r = LinearProfile(ox[order], oz[order]) if has else LinearProfile(np.zeros(1), np.zeros(1))
-    return CaseInput(method, ideal_state, z_r)
+    kp = keypoint_profile(offsets)
+    geometry, z_r = method_inputs(method, kp, kp)
+    if geometry is None and ideal_state is not None:
+        state = ideal_state
+    else:
+        state = solve_static_state(design, contact_element_m, messenger_element_m, geometry, statics)
+    return CaseInput(method, state, z_r)

@@ -24,7 +24,9 @@ from collections import OrderedDict
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from sweep.dynamics.cases import LinearProfile, Profile
+from sweep.catenary.design import CatenaryDesign
+from sweep.dynamics.cases import LinearProfile, Profile, StaticsOptions, method_inputs
+from sweep.dynamics.types import DynamicsSettings
 from sweep.io.hashing import sha256_hex
 from sweep.pantograph.model import Pantograph
 
@@ -108,13 +110,11 @@ class CaseTask:
 class RunContext:
     """What every batch of a run shares (small, picklable: sent with each batch)."""
 
-    design: object  # CatenaryDesign
+    design: CatenaryDesign
     contact_element_m: float
     messenger_element_m: float | None
-    statics_max_iterations: int
-    statics_tolerance_N: float
-    release_droppers: tuple[int, ...]
-    settings: object  # DynamicsSettings
+    statics: StaticsOptions
+    settings: DynamicsSettings
     backend: str
     arch: str
     start_x_m: float
@@ -140,8 +140,9 @@ def run_context(plan: RunPlan, arch: str) -> RunContext:
     scn = plan.scenario
     return RunContext(
         design=plan.design, contact_element_m=scn.mesh.contact_element_m,
-        messenger_element_m=scn.mesh.messenger_element_m, statics_max_iterations=scn.statics.max_iterations,
-        statics_tolerance_N=scn.statics.tolerance_N, release_droppers=tuple(scn.statics.release_droppers),
+        messenger_element_m=scn.mesh.messenger_element_m,
+        statics=StaticsOptions(scn.statics.max_iterations, scn.statics.tolerance_N,
+                               tuple(scn.statics.release_droppers)),
         settings=plan.settings, backend=plan.backend, arch=arch, start_x_m=plan.start_x_m, end_x_m=plan.end_x_m,
         window_m=plan.window_m, cutoff_hz=plan.cutoff_hz, filter_order=plan.filter_order,
         filter_mode=plan.filter_mode, psd_segment_m=plan.psd_segment_m,
@@ -161,14 +162,14 @@ def make_batches(plan: RunPlan, context: RunContext, cases: list[Case], profiles
     if workers > 1:
         size = max(1, min(size, math.ceil(len(cases) / workers)))
     batches = []
+    def inputs(c: Case):
+        p = profiles[c.realisation] if c.needs_offsets else None
+        return method_inputs(c.method, p.keypoints if p else None, p.rigid(plan.rigid_profile) if p else None)
+
     for gid, group in groups.items():
-        first = group[0]
-        geo = profiles[first.realisation].keypoints if first.method == "tcud" else None
+        geo, _ = inputs(group[0])  # one geometry per group
         for i in range(0, len(group), size):
-            tasks = tuple(
-                CaseTask(c.case_id, c.method, c.speed_kmh, plan.pantograph_at(c.speed_kmh),
-                         profiles[c.realisation].rigid(plan.rigid_profile) if c.method == "rigid" else None)
-                for c in group[i: i + size]
-            )
+            tasks = tuple(CaseTask(c.case_id, c.method, c.speed_kmh, plan.pantograph_at(c.speed_kmh), inputs(c)[1])
+                          for c in group[i: i + size])
             batches.append(Batch(context, gid, geo, tasks))
     return batches

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sweep.dynamics.cases import LinearProfile, Profile, UniformProfile
+from sweep.dynamics.cases import ZERO_PROFILE, LinearProfile, Profile, UniformProfile, keypoint_profile
 from sweep.irregularity.keypoints import keypoint_frame
 from sweep.irregularity.pipeline import IrregularityResult, StochasticIrregularity, analyse_record
 from sweep.run.plan import RunPlan
@@ -35,13 +35,6 @@ class RealisationProfiles:
         if kind not in RIGID_PROFILES:
             raise ValueError(f"rigid_profile {kind!r}: expected one of {RIGID_PROFILES}")
         return self.filtered if kind == "filtered" else self.keypoints
-
-
-def keypoint_profile(keypoints) -> LinearProfile:
-    """A key-point frame (columns x_m, offset_m) as a profile sorted by chainage."""
-    x = keypoints["x_m"].to_numpy(float)
-    order = np.argsort(x, kind="stable")
-    return LinearProfile(x[order], keypoints["offset_m"].to_numpy(float)[order])
 
 
 def result_profiles(result: IrregularityResult, grid_step_m: float) -> RealisationProfiles:
@@ -61,7 +54,7 @@ def realisation_profiles(plan: RunPlan, realisations: set[int]) -> dict[int, Rea
         return {}
     if irr.source == "none":
         zero = keypoint_profile(keypoint_frame(scn.catenary, 0.0))
-        return {0: RealisationProfiles(zero, UniformProfile(0.0, 1.0, np.zeros(1)))}
+        return {0: RealisationProfiles(zero, UniformProfile(0.0, 1.0, ZERO_PROFILE.z_m))}
     if irr.source == "stochastic":
         model = StochasticIrregularity.from_config(scn.catenary, irr, scn.base_dir)
         return {k: result_profiles(model.realisation(k), irr.grid_step_m) for k in sorted(realisations)}

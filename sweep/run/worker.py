@@ -18,12 +18,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from sweep.catenary.mesh import build_mesh
 from sweep.dynamics import batch as dyn_batch
+from sweep.dynamics.cases import solve_static_state
 from sweep.pantograph.model import KMH_PER_M_S
 from sweep.run.cases import Batch, CaseTask, RunContext
-from sweep.statics.tcud import StaticState, solve_tcud
-from sweep.stats.contact import STAT_COLUMNS, force_psd, force_statistics, lowpass_force, max_uplift_mm
+from sweep.statics.tcud import StaticState
+from sweep.stats.case import case_statistics
+from sweep.stats.contact import STAT_COLUMNS, force_filter, force_psd
 
 # Static states kept per process: the nominal one serves most batches of a run.
 _STATE_CACHE_SIZE = 8
@@ -74,11 +75,7 @@ def static_state(ctx: RunContext, geometry_id: str, offsets) -> StaticState:
     if geometry_id in _states:
         _states.move_to_end(geometry_id)
         return _states[geometry_id]
-    ox = oz = None
-    if offsets is not None:
-        ox, oz = offsets.x_m, offsets.z_m
-    mesh = build_mesh(ctx.design, ctx.contact_element_m, ctx.messenger_element_m, ox, oz)
-    state = solve_tcud(mesh, ctx.statics_max_iterations, ctx.statics_tolerance_N, ctx.release_droppers)
+    state = solve_static_state(ctx.design, ctx.contact_element_m, ctx.messenger_element_m, offsets, ctx.statics)
     _states[geometry_id] = state
     while len(_states) > _STATE_CACHE_SIZE:
         _states.popitem(last=False)
@@ -113,13 +110,8 @@ def evaluate(ctx: RunContext, task: CaseTask, result) -> CaseOutcome:
     o = result.output
     try:
         dt = o.time_step_s
-        # once: statistics and time series
-        filtered = lowpass_force(o.contact_force_N, dt, ctx.cutoff_hz, ctx.filter_order, ctx.filter_mode)
-        stats = force_statistics(o.contact_force_N, o.x_m, dt, ctx.window_m, ctx.cutoff_hz, filtered=filtered)
-        stats["max_uplift_mm"] = max_uplift_mm(o.steady_arm_x_m, o.steady_arm_max_uplift_m, ctx.window_m)
-        stats["mean_newton_iterations"] = float(np.mean(o.newton_iterations[1:])) if len(o.newton_iterations) > 1 \
-            else float("nan")
-        stats["max_slack_droppers"] = int(np.max(o.slack_droppers)) if len(o.slack_droppers) else 0
+        # the force filtered once: statistics and time series
+        stats, filtered = case_statistics(o, ctx.window_m, force_filter(ctx.cutoff_hz, ctx.filter_order, ctx.filter_mode))
         freq, psd = force_psd(o.contact_force_N, o.x_m, dt, task.speed_kmh / KMH_PER_M_S, ctx.window_m,
                               ctx.psd_segment_m)
         ts = None

@@ -22,12 +22,13 @@ from dataclasses import dataclass, field, replace
 import pandas as pd
 
 from sweep.catenary.design import CatenaryDesign
-from sweep.catenary.mesh import build_mesh
 from sweep.dynamics.batch import CaseResult, CaseSpec, run_cases
+from sweep.dynamics.cases import solve_static_state
 from sweep.dynamics.types import DynamicsSettings
 from sweep.pantograph.tuning import tune_uplift
-from sweep.statics.tcud import StaticState, solve_tcud
-from sweep.stats.contact import force_statistics, max_uplift_mm
+from sweep.statics.tcud import StaticState
+from sweep.stats.case import case_statistics
+from sweep.stats.contact import force_filter
 from sweep.validation.models import MODELS, VALIDATION_NUMERICS, Numerics, ValidationModel, steady_arm_stiffness_N_m
 from sweep.validation.ranges import QUANTITIES, in_range
 
@@ -93,15 +94,15 @@ def dynamics_settings(model: ValidationModel, state: StaticState, numerics: Nume
 
 def quantities(result: CaseResult, dt_s: float, window_m: tuple[float, float],
                cutoff_hz: float = 20.0) -> dict[str, float]:
-    """The `QUANTITIES` of one case (NaN for every one when the case failed); ``cutoff_hz``
-    of the low-pass (`sweep.stats.force_statistics`; other values for sensitivity only)."""
+    """The `QUANTITIES` of one case (NaN for every one when the case failed), by the sweep's
+    own evaluation (`sweep.stats.case.case_statistics`); ``cutoff_hz`` of the low-pass
+    (other values for sensitivity only). ``dt_s`` must be the case's time step."""
     if not result.ok:
         return {q: float("nan") for q in QUANTITIES}
-    o = result.output
-    s = force_statistics(o.contact_force_N, o.x_m, dt_s, window_m, cutoff_hz=cutoff_hz)
-    vals = {q: float(s[q]) for q in QUANTITIES if q in s}
-    vals["max_uplift_mm"] = max_uplift_mm(o.steady_arm_x_m, o.steady_arm_max_uplift_m, window_m)
-    return {q: vals[q] for q in QUANTITIES}
+    if dt_s != result.output.time_step_s:
+        raise ValueError(f"time step {dt_s} s is not the case's {result.output.time_step_s} s")
+    s, _ = case_statistics(result.output, window_m, force_filter(cutoff_hz))
+    return {q: float(s[q]) for q in QUANTITIES}
 
 
 def run_validation(model: str | ValidationModel = "en50318", backend: str = "taichi", arch: str = "cpu",
@@ -121,7 +122,7 @@ def run_validation(model: str | ValidationModel = "en50318", backend: str = "tai
     m = MODELS[model] if isinstance(model, str) else model
     design = design if design is not None else m.design()
     t0 = time.perf_counter()
-    state = solve_tcud(build_mesh(design, numerics.contact_element_m, numerics.messenger_element_m))
+    state = solve_static_state(design, numerics.contact_element_m, numerics.messenger_element_m)
     tcud_wall = time.perf_counter() - t0
     settings = dynamics_settings(m, state, numerics, **setting_overrides)
     window = m.analysis_window_m(design)

@@ -1,0 +1,32 @@
+"""The statistics of one case's output: what the sweep's tables and the validation report.
+
+`case_statistics` is the one evaluation both use: the filtered contact force's statistics
+over the analysis window (`force_statistics`), the largest steady-arm uplift inside it
+(`max_uplift_mm`) and the solver's diagnostics.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sweep.signal import LowPass
+from sweep.stats.contact import force_filter, force_statistics, max_uplift_mm
+
+
+def case_statistics(output, window_m: tuple[float, float],
+                    lowpass: LowPass = force_filter()) -> tuple[dict, np.ndarray]:
+    """``(stats, filtered force)`` of a `sweep.dynamics.types.CaseOutput`: the keys of
+    `sweep.stats.contact.STAT_COLUMNS`, ``max_uplift_mm``, ``mean_newton_iterations``
+    (linear solves per step, the start-up left out) and ``max_slack_droppers``; the force
+    filtered once with ``lowpass`` over the whole run.
+
+    Raises ValueError (and FloatingPointError) as `force_statistics` does."""
+    o = output
+    dt = o.time_step_s
+    filtered = lowpass.apply(np.asarray(o.contact_force_N, dtype=float), dt, padtype="odd", padlen=None)
+    stats = force_statistics(o.contact_force_N, o.x_m, dt, window_m, lowpass.cutoff, filtered=filtered)
+    stats["max_uplift_mm"] = max_uplift_mm(o.steady_arm_x_m, o.steady_arm_max_uplift_m, window_m)
+    its = o.newton_iterations
+    stats["mean_newton_iterations"] = float(np.mean(its[1:])) if len(its) > 1 else float("nan")
+    stats["max_slack_droppers"] = int(np.max(o.slack_droppers)) if len(o.slack_droppers) else 0
+    return stats, filtered
