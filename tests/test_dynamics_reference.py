@@ -84,7 +84,7 @@ def test_undamped_string_conserves_energy():
     0.5 s (two periods of the first mode). Energy E = kinetic (lumped masses) + elastic,
     the elastic part the exact work of the internal forces along the straight path from the
     static state, V(u) = int_0^1 r(s u).u ds (6-point Gauss). Average acceleration keeps E
-    within 1e-5 of E(0) (observed 8e-8: the only errors are O(dt^2) of the nonlinear
+    within 1e-6 of E(0) (observed 8e-8: the only errors are O(dt^2) of the nonlinear
     cable and the quadrature)."""
     st, H, rho = taut_wire(20.0)
     x = st.X_m[:, 0]
@@ -98,7 +98,7 @@ def test_undamped_string_conserves_energy():
 
     E = np.array([energy(q, v) for _, q, v in hist])
     assert E[0] > 1.0  # kinetic 0 at release; elastic 1.33 J (stretch included)
-    assert np.max(np.abs(E / E[0] - 1.0)) < 1e-5
+    assert np.max(np.abs(E / E[0] - 1.0)) < 1e-6
 
 
 def test_second_mode_frequency_is_wave_speed_over_length():

@@ -67,14 +67,20 @@ def mixed_batch(states):
 
 FIELDS = ("contact_force_N", "head_displacement_m", "contact_wire_uplift_m", "steady_arm_max_uplift_m")
 
+# Kernel vs twin on the mixed batch, about 10x what is observed here (2026-12-15): forces
+# 9.7e-8 N (slack tolerance 1e-7 N) and 1.3e-7 N (1e-9 N), displacements 6.5e-12 m, solve
+# counts identical at every step.
+TWIN_FORCE_BOUND_N = 1e-6
+TWIN_DISPLACEMENT_BOUND_M = 1e-10
+TWIN_SOLVES_DIFFERING_MAX = 0.01  # share of steps whose solve counts may differ
 
-@pytest.mark.parametrize("tolerance_N, force_bound_N", [(None, 1e-4), (1e-9, 1e-5)])
-def test_taichi_matches_numpy_twin(states, tolerance_N, force_bound_N):
+
+@pytest.mark.parametrize("tolerance_N", [None, 1e-9])
+def test_taichi_matches_numpy_twin(states, tolerance_N):
     """Same algorithm, different round-off (SuperLU's solve against the kernel's own
-    triangular solves). Round-off decides, now and then, whether the slack-dropper
-    iteration stops one iteration earlier, and the contact dynamics amplify that (by ~1e3
-    for the three-mass pantograph), so the bound follows the iteration tolerance: at the
-    default (1e-7 N) the forces agree to 1e-4 N (observed 1e-7 N), at 1e-9 N to 1e-5 N (1e-7 N)."""
+    triangular solves). Round-off can decide whether the slack-dropper iteration stops one
+    iteration earlier, and the contact dynamics amplify that (by ~1e3 for the three-mass
+    pantograph), so the comparison runs at the default slack tolerance and at 1e-9 N."""
     specs = mixed_batch(states)
     if tolerance_N is not None:
         specs = [replace(s, settings=replace(s.settings, slack_tolerance_N=tolerance_N)) for s in specs]
@@ -82,10 +88,10 @@ def test_taichi_matches_numpy_twin(states, tolerance_N, force_bound_N):
     tw = run_cases(specs, backend="numpy")
     for a, b in zip(tk, tw):
         assert a.ok and b.ok, (a.error, b.error)
-        assert np.max(np.abs(a.output.contact_force_N - b.output.contact_force_N)) < force_bound_N
-        for f in FIELDS[1:]:  # metres: the force bound over a 1e4 N/m stiffness
-            assert np.max(np.abs(getattr(a.output, f) - getattr(b.output, f))) < force_bound_N * 1e-4
-        assert np.mean(a.output.newton_iterations != b.output.newton_iterations) < 0.1
+        assert np.max(np.abs(a.output.contact_force_N - b.output.contact_force_N)) < TWIN_FORCE_BOUND_N
+        for f in FIELDS[1:]:
+            assert np.max(np.abs(getattr(a.output, f) - getattr(b.output, f))) < TWIN_DISPLACEMENT_BOUND_M
+        assert np.mean(a.output.newton_iterations != b.output.newton_iterations) <= TWIN_SOLVES_DIFFERING_MAX
         np.testing.assert_array_equal(a.output.t_s, b.output.t_s)
 
 
@@ -125,13 +131,23 @@ def test_bad_case_input_fails_without_stopping_the_batch(states):
     assert res[1].ok
 
 
+# The linearised model (kernels) against the full nonlinear reference at 300 km/h, 0.25 m.
+# Observed (tcud / rigid-filtered, 2026-12-15): filtered-force RMS difference 0.32 / 0.23 %
+# of sigma, mean -0.007 / -0.005 %, sigma +0.018 / -0.003 %, steady-arm uplift 2.9e-4 /
+# 1.7e-4 of the largest. The RMS bound is issue 4's acceptance (1 %); the others ~10x.
+REF_RMS_OF_SIGMA = 0.01
+REF_MEAN_REL = 1e-3
+REF_STD_REL = 2e-3
+REF_UPLIFT_REL = 3e-3
+
+
 @pytest.mark.parametrize("method", ["tcud", "rigid"])
 def test_linearised_model_agrees_with_reference(states, method):
-    """Issue 4's acceptance: filtered contact-force RMS difference <= 1 % of sigma, mean and
-    sigma within 0.5 %, at 300 km/h with the default 0.25 m elements, on the irregular (tcud)
-    section (observed: RMS 0.31 %, sigma +0.03 %, mean -0.007 %; with 0.5 m elements RMS
-    0.93 %; the 5-span paper section: RMS 0.34 %, docs/convergence_kernel.md) and on the
-    nominal section with a dense rigid z_r (the previous method, filtered profile).
+    """Issue 4's acceptance (filtered contact-force RMS difference <= 1 % of sigma) and the
+    named bounds above, at 300 km/h with the default 0.25 m elements, on the irregular
+    (tcud) section (with 0.5 m elements the RMS is 0.93 %; the 5-span paper section 0.34 %,
+    docs/convergence_kernel.md) and on the nominal section with a dense rigid z_r (the
+    previous method, filtered profile).
     Irregular geometry or z_r so that the droppers slacken unevenly."""
     design, _, _, _ = states
     if method == "tcud":
@@ -148,10 +164,11 @@ def test_linearised_model_agrees_with_reference(states, method):
     sk = force_statistics(k.contact_force_N, k.x_m, dt, WINDOW_M)
     sr = force_statistics(r.contact_force_N, r.x_m, dt, WINDOW_M)
     rms = float(np.sqrt(np.mean((fk - fr)[m] ** 2)))
-    assert rms <= 0.01 * sr["std_N"]
-    assert abs(sk["mean_N"] / sr["mean_N"] - 1) <= 0.005
-    assert abs(sk["std_N"] / sr["std_N"] - 1) <= 0.005
-    assert np.max(np.abs(k.steady_arm_max_uplift_m - r.steady_arm_max_uplift_m)) < 0.02 * np.max(r.steady_arm_max_uplift_m)
+    assert rms <= REF_RMS_OF_SIGMA * sr["std_N"]
+    assert abs(sk["mean_N"] / sr["mean_N"] - 1) <= REF_MEAN_REL
+    assert abs(sk["std_N"] / sr["std_N"] - 1) <= REF_STD_REL
+    uplift = np.max(np.abs(k.steady_arm_max_uplift_m - r.steady_arm_max_uplift_m))
+    assert uplift < REF_UPLIFT_REL * np.max(r.steady_arm_max_uplift_m)
 
 
 def test_slow_pantograph_presses_with_its_static_force():
