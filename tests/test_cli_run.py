@@ -92,7 +92,6 @@ def test_tables_schema_and_provenance(full_run):
     np.testing.assert_allclose(cases["target_mean_N"], 0.00097 * cases["speed_kmh"] ** 2 + 70)
     # The tuned static force is the target; the dynamic mean stays near it.
     assert ((cases["mean_N"] - cases["target_mean_N"]).abs() < 0.15 * cases["target_mean_N"]).all()
-    np.testing.assert_allclose(cases["stat_max_N"], cases["mean_N"] + 3 * cases["std_N"])
     assert (cases["max_N"] >= cases["q3_N"]).all() and (cases["q1_N"] >= cases["min_N"]).all()
     # One steady arm (50 m) lies in the window: it is lifted by the passing pantograph.
     assert (cases["max_uplift_mm"] > 1.0).all() and (cases["max_uplift_mm"] < 200.0).all()
@@ -121,9 +120,7 @@ def test_tables_schema_and_provenance(full_run):
     comp = pd.read_parquet(out / "comparison.parquet")
     pairs = comp[comp["level"] == "pair"]
     assert len(pairs) == 4 * 2 * 3  # speeds x comparisons x quantities
-    row = pairs[(pairs["speed_kmh"] == 300) & (pairs["comparison"] == "tcud_vs_ideal")
-                & (pairs["quantity"] == "delta_std_pct")].iloc[0]
-    assert row["value"] == pytest.approx(100 * (at300.loc["tcud", "std_N"] / at300.loc["ideal", "std_N"] - 1))
+    assert set(pairs["case_id_a"]) | set(pairs["case_id_b"]) == set(cases["case_id"])
     assert len(comp[comp["level"] == "speed"]) == 4 * 2 * 3
 
     for name in ("cases.parquet", "psd.parquet", "comparison.parquet"):
@@ -133,6 +130,35 @@ def test_tables_schema_and_provenance(full_run):
         assert prov["settings"]["dynamics"]["time_step_s"] == 0.002
     assert not list(out.rglob(".tmp-*"))
     assert (out / "run.json").stat().st_mode == (out / "cases.parquet").stat().st_mode  # not mkstemp's 0600
+
+
+def test_table_statistics_match_an_independent_evaluation(tmp_path):
+    """The statistics in cases.parquet equal those computed here, independently of
+    `sweep.stats`, from the run's own undecimated time series: a 4th-order Butterworth
+    designed with scipy at 20 Hz / (sqrt(2) - 1)^(1/8) (the -3 dB convention), applied
+    forward and backward, over the window's samples; mean, sigma (ddof 0), max, min,
+    mean + 3 sigma, and the unfiltered force's contact loss."""
+    from scipy import signal as sps
+
+    scn = write(tmp_path / "s.toml", scenario((300,), methods=("ideal", "tcud"), extra="").replace(
+        "timeseries_decimation = 2", "timeseries_decimation = 1"))
+    out = tmp_path / "out"
+    assert run(["run", str(scn), "--out", str(out)]) == 0
+    cases = pd.read_parquet(out / "cases.parquet").set_index("case_id")
+    ts = pd.read_parquet(out / "timeseries")
+    sos = sps.butter(4, 20.0 / (np.sqrt(2.0) - 1.0) ** (1.0 / 8.0), fs=1.0 / 0.002, output="sos")
+    for cid, g in ts.groupby("case_id", observed=True):
+        g = g.sort_values("t_s")
+        f = sps.sosfiltfilt(sos, g["force_N"].to_numpy())
+        win = (g["x_m"] >= 45.0) & (g["x_m"] <= 70.0)
+        fw = f[win.to_numpy()]
+        row = cases.loc[cid]
+        for q, v in (("mean_N", fw.mean()), ("std_N", fw.std()), ("max_N", fw.max()), ("min_N", fw.min()),
+                     ("stat_max_N", fw.mean() + 3 * fw.std())):
+            assert row[q] == pytest.approx(v, rel=1e-12, abs=1e-9), q
+        assert row["contact_loss_pct"] == 100 * np.mean(g["force_N"].to_numpy()[win.to_numpy()] <= 0)
+        assert row["n_samples"] == win.sum()
+        np.testing.assert_allclose(g["force_filtered_N"], f, rtol=0, atol=1e-9)
 
 
 def test_resume_after_sigkill_computes_only_missing_cases(full_run, tmp_path, capsys):

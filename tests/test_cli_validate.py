@@ -31,7 +31,11 @@ def test_en50318_table_parquet_figures_and_exit_code(tmp_path, capsys):
     assert list(t.columns) == list(TABLE_COLUMNS)
     assert len(t) == 16 and set(t["speed_kmh"]) == {250.0, 300.0}
     assert list(t["quantity"][:8]) == list(QUANTITIES)
-    assert code == (0 if t["passed"].all() else 1)
+    # the verdict of every row, recomputed from its value and range (inclusive bounds), and
+    # the coarse numerics leave some quantity out of range: exit code 1
+    in_range = (t["low"] <= t["value"]) & (t["value"] <= t["high"])
+    assert (t["passed"].astype(bool) == in_range).all()
+    assert not in_range.all() and code == 1
     row = t[(t["speed_kmh"] == 300.0) & (t["quantity"] == "std_N")].iloc[0]
     assert (row["low"], row["high"]) == (32.0, 40.0)
     assert bool(row["passed"]) == (32.0 <= row["value"] <= 40.0)

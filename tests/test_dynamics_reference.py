@@ -209,12 +209,26 @@ def test_time_step_convergence_and_mean(run_300):
     assert abs(m2 / m1 - 1) < 0.005
 
 
-def test_slack_droppers_under_uplift(run_300):
-    """At 300 km/h the wire lifts by several cm around the pantograph: droppers ahead of
-    and behind it go slack (tension-only) and are counted per step -- more than under the
-    static start (where the 157 N pre-load already slackens the nearest dropper)."""
+def test_slack_droppers_under_uplift(three_spans, run_300):
+    """At 300 km/h the wire lifts by several cm around the pantograph and droppers ahead of
+    and behind it go slack (tension-only). The per-step count of the reference solver is
+    checked against the linearised model's, an independent implementation (its own
+    tension-only iteration): within one dropper at 95 % of the steps or more (observed
+    97.5 %; equal at 77 %: a dropper at the threshold flips between the two models), the
+    same largest count (7), mean counts within 5 % (2.51 vs 2.53), more than at the static
+    start."""
+    from sweep.dynamics.batch import CaseSpec, run_cases
+
+    _, st = three_spans
     r = run_300[1e-3]
-    assert r.slack_droppers.max() > r.slack_droppers[0]
+    p = tune_uplift(faiveley_cx(), 300.0)
+    lin = run_cases([CaseSpec("lin", st, p, 300.0, 60.0, 100.0, None, DynamicsSettings())], backend="numpy")[0]
+    assert lin.ok, lin.error
+    a, b = r.slack_droppers, lin.output.slack_droppers
+    assert len(a) == len(b)
+    assert np.mean(np.abs(a - b) <= 1) >= 0.95
+    assert a.max() == b.max() >= 3 and a.max() > a[0]
+    assert abs(a.mean() / b.mean() - 1) < 0.05
 
 
 @pytest.fixture(scope="module")

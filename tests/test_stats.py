@@ -97,14 +97,22 @@ def test_psd_peak_at_span_frequency():
     assert var == pytest.approx(20**2 / 2, rel=0.02)
 
 
-def test_prefiltered_force_gives_the_same_statistics():
-    """Passing ``filtered=lowpass_force(...)`` gives exactly the statistics computed from
-    the raw force alone; a filtered array of another length is an error."""
+def test_prefiltered_force_is_the_one_evaluated():
+    """``filtered`` is what the statistics are taken of: a force filtered at 5 Hz and passed
+    in gives the statistics of that filter (not of the default 20 Hz one, which would keep
+    the 10 Hz component: sigma 30/sqrt(2) plus the 10 Hz part); the unfiltered force still
+    decides the contact loss. A filtered array of another length is an error."""
     t = np.arange(0, 5.0, DT)
     x = V * t
-    f = 120 + 30 * np.sin(2 * np.pi * 2.0 * t) + 50 * np.sin(2 * np.pi * 100.0 * t)
+    f = 120 + 30 * np.sin(2 * np.pi * 2.0 * t) + 20 * np.sin(2 * np.pi * 10.0 * t)
     win = (V * 1.0, V * 4.0)
-    assert force_statistics(f, x, DT, win, filtered=lowpass_force(f, DT)) == force_statistics(f, x, DT, win)
+    at5 = lowpass_force(f, DT, 5.0)
+    s5 = force_statistics(f, x, DT, win, filtered=at5)
+    s20 = force_statistics(f, x, DT, win)
+    sel = (x >= win[0]) & (x <= win[1])
+    assert s5["std_N"] == pytest.approx(at5[sel].std(), rel=1e-12)
+    assert s5["std_N"] < 30 / np.sqrt(2) * 1.01 < s20["std_N"]  # 10 Hz cut by the 5 Hz filter only
+    assert s5["max_N"] == pytest.approx(at5[sel].max(), rel=1e-12)
     with pytest.raises(ValueError, match="filtered"):
         force_statistics(f, x, DT, win, filtered=f[:-1])
 
