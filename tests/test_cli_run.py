@@ -358,11 +358,11 @@ def test_directory_of_another_scenario_or_bad_options_exit_2(full_run, tmp_path,
 def test_cuda_without_a_gpu_exits_2_before_any_case(tmp_path, capsys):
     """--arch cuda with the taichi backend where CUDA cannot be used: exit 2 naming --arch,
     nothing written (skipped where a CUDA device is present)."""
-    from sweep.run.executor import _probe_cuda
+    from sweep.dynamics.backends import probe_cuda
     from sweep.errors import InputError
 
     try:
-        _probe_cuda()
+        probe_cuda()
         pytest.skip("a CUDA device is present")
     except InputError:
         pass

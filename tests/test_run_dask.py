@@ -145,9 +145,9 @@ def test_dask_taichi_backend_matches_local(cluster, tmp_path):
         from kernels import runtime
         from sweep.run import executor
 
-        return runtime.current(), executor._taichi_arch, executor._taichi_thread is not None
+        return runtime.current(), executor._setup_done, executor._setup_thread is not None
 
-    assert set(on_workers(address, runtime_state).values()) == {("cpu", "cpu", True)}
+    assert set(on_workers(address, runtime_state).values()) == {("cpu", "pantosweep-taichi-cpu", True)}
 
 
 def _free_port() -> int:

@@ -16,9 +16,11 @@ abandoned, never half-written (only the parent writes).
 
 `DaskExecutor` runs the batches as tasks on dask.distributed: a `LocalCluster` of worker
 processes (one thread each) when no scheduler address is given, else the cluster of that
-scheduler. With the taichi backend a worker plugin initialises Taichi once per worker
-process, for the run's arch (also on workers that join later), on a thread of its own that
-then runs the worker's batches (Taichi compiles only on the thread that initialised it).
+scheduler. A backend that needs a set-up in every worker (`sweep.dynamics.backends`:
+Taichi's runtime for the run's arch) gets a worker plugin that runs it once per worker
+process (also on workers that join later), on a thread of its own that then runs the
+worker's batches (Taichi compiles only on the thread that initialised it); this module
+knows no backend.
 Each batch is one task (``pure=False``); its result comes back to the parent, which alone
 writes files. A task that Dask retries (its worker died) returns at most one result,
 which `as_completed` yields once, so nothing is written twice and a worker never leaves a
@@ -36,6 +38,7 @@ from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, CancelledError, ProcessPoolExecutor, ThreadPoolExecutor, wait
 from typing import Any
 
+from sweep.dynamics.backends import check_arch, worker_setup
 from sweep.errors import InputError
 from sweep.run.interrupt import children_ignore_sigint, ignore_interrupts_in_worker
 
@@ -120,47 +123,47 @@ def _terminate_workers(pool: ProcessPoolExecutor) -> None:
 # One batch at a time per worker process, whatever its thread count: the worker's cache of
 # static states is per process and not meant for concurrent use.
 _TASK_LOCK = threading.Lock()
-# Taichi compiles kernels only on the thread that initialised it, and Dask runs tasks on
-# threads of its own pool: with the taichi backend a worker process runs its batches on one
-# dedicated thread, started (and Taichi initialised on it) by the worker plugin.
-_taichi_thread: ThreadPoolExecutor | None = None
-_taichi_arch: str | None = None
+# A backend's worker set-up (`sweep.dynamics.backends.worker_setup`; Taichi: its runtime)
+# must run on the thread that then runs the batches, and Dask runs tasks on threads of its
+# own pool: a worker process with a set-up runs its batches on one dedicated thread, started
+# (and the set-up run on it) by the worker plugin.
+_setup_thread: ThreadPoolExecutor | None = None
+_setup_done: str | None = None  # name of the set-up that ran
 
 
-def _start_taichi_thread(arch: str) -> None:
-    global _taichi_thread, _taichi_arch
-    from kernels import runtime
-
-    if _taichi_thread is None:
-        _taichi_thread = ThreadPoolExecutor(max_workers=1, thread_name_prefix="pantosweep-taichi")
-    _taichi_thread.submit(runtime.init, arch).result()  # raises ArchUnavailableError on a bad arch
-    _taichi_arch = arch
+def _start_setup_thread(setup) -> None:  # noqa: ANN001 - sweep.dynamics.backends.WorkerSetup
+    global _setup_thread, _setup_done
+    if _setup_thread is None:
+        _setup_thread = ThreadPoolExecutor(max_workers=1, thread_name_prefix="pantosweep-worker")
+    _setup_thread.submit(setup.fn).result()  # raises where this worker cannot serve the backend
+    _setup_done = setup.name
 
 
 def _run_serialised(fn: Callable[[Any], Any], batch: Any) -> Any:
     with _TASK_LOCK:
-        if _taichi_thread is not None:
-            return _taichi_thread.submit(fn, batch).result()
+        if _setup_thread is not None:
+            return _setup_thread.submit(fn, batch).result()
         return fn(batch)
 
 
-def _taichi_plugin(arch: str):
-    """A `distributed.WorkerPlugin` whose setup starts this worker's Taichi thread and
-    initialises Taichi on it, once per worker process (again: a no-op for the same arch)."""
+def _worker_plugin(ws):  # noqa: ANN001 - sweep.dynamics.backends.WorkerSetup
+    """A `distributed.WorkerPlugin` whose set-up starts this worker's batch thread and runs
+    the backend's set-up ``ws`` on it, once per worker process (again: a no-op where it is
+    idempotent, as Taichi's for the same arch is)."""
     from distributed import WorkerPlugin
 
-    class TaichiRuntime(WorkerPlugin):
-        name = f"pantosweep-taichi-{arch}"
+    class BackendSetup(WorkerPlugin):
+        name = ws.name
 
-        def __init__(self, arch: str):
-            self.arch = arch
+        def __init__(self, backend_setup):  # noqa: ANN001
+            self.backend_setup = backend_setup
 
         def setup(self, worker) -> None:  # noqa: ANN001 - distributed.Worker
             from sweep.run import executor
 
-            executor._start_taichi_thread(self.arch)
+            executor._start_setup_thread(self.backend_setup)
 
-    return TaichiRuntime(arch)
+    return BackendSetup(ws)
 
 
 class DaskExecutor:
@@ -168,15 +171,15 @@ class DaskExecutor:
 
     scheduler_address : ``tcp://HOST:PORT`` of a running scheduler; None starts a
         `LocalCluster` of ``n_workers`` processes (default: the CPU count), one thread each
-    taichi_arch : initialise Taichi for this arch on every worker (None: the backend is not
-        taichi, nothing to initialise)
+    worker_setup : the backend's set-up for every worker (`sweep.dynamics.backends.worker_setup`;
+        None: nothing to set up)
     timeout_s : how long to wait for the scheduler
     """
 
     kind = "dask"
 
     def __init__(self, scheduler_address: str | None = None, n_workers: int | None = None, *,
-                 taichi_arch: str | None = None, timeout_s: float = DEFAULT_SCHEDULER_TIMEOUT_S):
+                 worker_setup=None, timeout_s: float = DEFAULT_SCHEDULER_TIMEOUT_S):
         try:
             import distributed
         except ImportError:
@@ -189,7 +192,7 @@ class DaskExecutor:
             raise ValueError("timeout_s must be > 0")
         self.scheduler_address = scheduler_address
         self.n_workers = n_workers
-        self.taichi_arch = taichi_arch
+        self.worker_setup = worker_setup
         self.timeout_s = float(timeout_s)
         self.cluster = None
         self.client = None
@@ -225,12 +228,12 @@ class DaskExecutor:
             raise InputError(f"--scheduler = {self.scheduler_address!r}: no Dask scheduler answered within "
                              f"{self.timeout_s:g} s ({err}): start one (`dask scheduler`) and give its "
                              "address, e.g. tcp://HOST:8786") from None
-        if self.taichi_arch is not None:
+        if self.worker_setup is not None:
             try:
-                self.client.register_plugin(_taichi_plugin(self.taichi_arch))
-            except Exception as err:  # noqa: BLE001 - any failure of a worker's Taichi set-up
+                self.client.register_plugin(_worker_plugin(self.worker_setup))
+            except Exception as err:  # noqa: BLE001 - any failure of a worker's set-up
                 self.close()
-                raise InputError(f"--arch = {self.taichi_arch!r}: a Dask worker could not initialise Taichi "
+                raise InputError(f"--arch: a Dask worker could not run the backend's set-up {self.worker_setup.name} "
                                  f"({type(err).__name__}: {err})") from None
 
     @property
@@ -277,22 +280,6 @@ class DaskExecutor:
         self.close()
 
 
-def _probe_cuda() -> None:
-    """Fail before any case runs when ``--arch cuda`` cannot work here (checked in a child
-    process: one Taichi runtime per process, and this one may run batches itself)."""
-    import subprocess
-    import sys
-
-
-    code = ("from kernels import runtime\n"
-            "try:\n    runtime.init('cuda')\nexcept runtime.ArchUnavailableError as e:\n"
-            "    print(e)\n    raise SystemExit(3)\n")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
-    if out.returncode != 0:
-        lines = (out.stdout.strip().splitlines() or out.stderr.strip().splitlines() or ["unknown error"])
-        raise InputError(f"--arch = 'cuda': {lines[-1]}")
-
-
 def check_executor_options(kind: str = "local", workers: int | None = None, scheduler: str | None = None,
                            arch: str = "cpu", scheduler_timeout_s: float = DEFAULT_SCHEDULER_TIMEOUT_S) -> None:
     """The checks of the ``pantosweep run`` options that need no scenario (InputError, named
@@ -319,8 +306,6 @@ def make_executor(kind: str = "local", workers: int | None = None, scheduler: st
     ``dask`` (``scheduler`` address, or a LocalCluster of ``workers`` processes)."""
     check_executor_options(kind, workers, scheduler, arch, scheduler_timeout_s)
     if kind == "local":
-        if backend == "taichi" and arch == "cuda":
-            _probe_cuda()
+        check_arch(backend, arch)
         return LocalExecutor(workers or 1)
-    return DaskExecutor(scheduler, workers, taichi_arch=arch if backend == "taichi" else None,
-                        timeout_s=scheduler_timeout_s)
+    return DaskExecutor(scheduler, workers, worker_setup=worker_setup(backend, arch), timeout_s=scheduler_timeout_s)
