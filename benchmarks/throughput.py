@@ -51,13 +51,15 @@ def main() -> None:
     ap.add_argument("--arch", default="cpu")
     ap.add_argument("--reference-m", type=float, default=20.0)
     ap.add_argument("--element-m", type=float, default=0.25)
+    ap.add_argument("--run-m", type=float, default=RUN_M,
+                    help="metres each case runs (1000: the figures of the README; less for a smoke run)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
 
     state = prepare_case(paper_1km(), None, "ideal", args.element_m).state
     p = tune_uplift(faiveley_cx(), SPEED_KMH)
 
-    def specs(m, length_m=RUN_M):
+    def specs(m, length_m=args.run_m):
         return [CaseSpec(f"c{i}", state, p, SPEED_KMH, START_M, START_M + length_m, None, DynamicsSettings())
                 for i in range(m)]
 
@@ -84,9 +86,9 @@ def main() -> None:
         ref_walls.append(time.perf_counter() - t0)
         assert r.ok, r.error
     per_m = (ref_walls[1] - ref_walls[0]) / (0.75 * args.reference_m)
-    ref_case_s = ref_walls[0] + per_m * (RUN_M - args.reference_m / 4)
+    ref_case_s = ref_walls[0] + per_m * (args.run_m - args.reference_m / 4)
     print(f"reference: {args.reference_m / 4:g} m in {ref_walls[0]:.1f} s, {args.reference_m:g} m in "
-          f"{ref_walls[1]:.1f} s -> {ref_case_s:.0f} s per 1 km case", flush=True)
+          f"{ref_walls[1]:.1f} s -> {ref_case_s:.0f} s per {args.run_m:g} m case", flush=True)
     # What one step costs the kernels: its linear system and solves per step.
     cat = build_linear_catenary(state, DynamicsSettings())
     n_steps = len(first.output.t_s) - 1
@@ -99,7 +101,7 @@ def main() -> None:
 
     best = max(rows, key=lambda x: x["cases_per_s"])
     out = dict(
-        case="paper catenary, 1 km run, 300 km/h, 0.25 m, 1 ms, Faiveley CX",
+        case=f"paper catenary, {args.run_m:g} m run, 300 km/h, 0.25 m, 1 ms, Faiveley CX",
         arch=args.arch, element_m=args.element_m,
         taichi_cases_per_s=best["cases_per_s"], taichi_best_batch=best["batch"],
         reference_cases_per_s=1.0 / ref_case_s, ratio=best["cases_per_s"] * ref_case_s,

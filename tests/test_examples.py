@@ -46,3 +46,47 @@ def test_gpu_benchmark_exits_3_without_a_device():
                        text=True, timeout=300)
     assert r.returncode == 3, r.stdout + r.stderr
     assert "Traceback" not in r.stderr and "CUDA" in (r.stdout + r.stderr)
+
+
+# Each benchmark with a tiny length: it runs to the end, exits 0, prints no traceback.
+# Not smoke-run: convergence_kernel.py, convergence_reference.py and sensitivity.py (each
+# is minutes of converged runs, with no shorter form), paper_reproduction.py (it reads three
+# sweeps' outputs; `test_cli_report` covers the tables it reads).
+BENCHMARK_SMOKE = {
+    "tcud_section": ["--repeat", "1", "--element", "1.0"],
+    "throughput": ["--batches", "1", "--reference-m", "1", "--run-m", "10", "--json"],
+    "chunking": ["--cases", "1", "--reps", "1", "--run-m", "5"],
+    "gpu_on_cpu": ["--arch", "cpu", "--run-m", "5", "--batches", "1", "--cpu-batches", ""],
+    "fault_soak": ["--runs", "1", "--max-delay-s", "1.5"],
+}
+
+
+@pytest.mark.parametrize("name", sorted(BENCHMARK_SMOKE))
+def test_benchmark_smoke_run(name):
+    script = REPO / "benchmarks" / f"{name.removesuffix('_on_cpu')}.py"
+    r = subprocess.run([sys.executable, str(script), *BENCHMARK_SMOKE[name]], cwd=REPO, capture_output=True,
+                       text=True, timeout=600)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    assert "Traceback" not in r.stderr
+
+
+def test_quick_scenario_runs_reduced_and_reports(tmp_path):
+    """`scenarios/quick.toml` (the `make demo` sweep) at one speed, its record path made
+    absolute: all three methods run ok with the taichi backend and the report draws its
+    figures."""
+    from sweep.cli.app import run
+
+    text = (REPO / "scenarios" / "quick.toml").read_text()
+    text = text.replace('record = "../data/', f'record = "{(REPO / "data").as_posix()}/')
+    text = text.replace("speeds_kmh = [300, 340, 380]", "speeds_kmh = [340]")
+    assert "speeds_kmh = [340]" in text and str(REPO / "data") in text
+    scn = tmp_path / "quick.toml"
+    scn.write_text(text)
+    out = tmp_path / "out"
+    assert run(["run", str(scn), "--out", str(out)]) == 0
+    import pandas as pd
+
+    cases = pd.read_parquet(out / "cases.parquet")
+    assert len(cases) == 3 and (cases["status"] == "ok").all()
+    assert run(["report", str(out)]) == 0
+    assert (out / "report" / "report.html").exists() and (out / "report" / "method_comparison.png").exists()
