@@ -20,6 +20,7 @@ import time
 from throughput import paper_1km
 
 from kernels import newmark_batch as nb
+from kernels.layout import pack
 from sweep.dynamics import DynamicsSettings, prepare_case
 from sweep.dynamics.batch import CaseSpec
 from sweep.dynamics.linearised import prepare_all
@@ -28,7 +29,7 @@ from sweep.pantograph import faiveley_cx, tune_uplift
 
 def timed(prepared, chunk_steps, target_s) -> tuple[float, int]:
     nb.CHUNK_TARGET_S = target_s
-    arrays = nb.pack(prepared)
+    arrays = pack(prepared)
     t0 = time.perf_counter()
     n = nb.run_packed(arrays, chunk_steps=chunk_steps)
     return time.perf_counter() - t0, n

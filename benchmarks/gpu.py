@@ -59,7 +59,7 @@ START_M = 50.0
 
 
 def nbytes(arrays: dict[str, np.ndarray]) -> int:
-    return int(sum(a.nbytes for a in arrays.values()))
+    return int(sum(a.nbytes for a in arrays.kernel_args()))
 
 
 def free_device_bytes() -> int | None:
@@ -123,9 +123,10 @@ def build_case(run_m: float, element_m: float):
 def run_once(pc, m: int, arch: str) -> dict:
     """Pack m copies of ``pc``, launch, check: timings and the first case's force figures."""
     from kernels import newmark_batch as nb
+    from kernels.layout import C_STEP_OFF, pack
 
     t0 = time.perf_counter()
-    arrays = nb.pack([pc] * m)
+    arrays = pack([pc] * m)
     pack_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     nb.run_packed(arrays, arch)
@@ -136,7 +137,7 @@ def run_once(pc, m: int, arch: str) -> dict:
         raise SystemExit(f"error: batch {m} on {arch}: case {bad} failed with code {int(status[bad, 0])} at "
                          f"step {int(status[bad, 1])}")
     n_t = pc.n_steps + 1
-    offs = arrays["case_i"][:, nb.C_STEP_OFF]
+    offs = arrays["case_i"][:, C_STEP_OFF]
     f0 = arrays["out_f"][0, offs[0] + 1: offs[0] + n_t]  # step 0 is the static start-up, filled on the host
     same = all(np.array_equal(arrays["out_f"][:, o + 1: o + n_t], arrays["out_f"][:, offs[0] + 1: offs[0] + n_t])
                for o in offs[1:])
@@ -148,12 +149,12 @@ def run_once(pc, m: int, arch: str) -> dict:
 
 def measure(arch: str, batches: list[int], run_m: float, element_m: float, max_seconds: float | None,
             check_memory: bool) -> dict:
-    from kernels import newmark_batch as nb
     from kernels import runtime
+    from kernels.layout import pack
 
     runtime.init(arch)  # the caller checked that it works
     pc, short, prepare_s = build_case(run_m, element_m)
-    a1, a2 = nb.pack([pc]), nb.pack([pc, pc])
+    a1, a2 = pack([pc]), pack([pc, pc])
     per_case = nbytes(a2) - nbytes(a1)
     shared = nbytes(a1) - per_case
     del a1, a2

@@ -13,8 +13,9 @@ per static state and `system_key`: time step, Rayleigh, steady-arm stiffness, sc
 A case that fails stops alone, with a code and the step (`sweep.dynamics.linearised`'s
 `FAILURE_TEXT`, whose codes the kernel uses); the others go on.
 
-Data layout: flat arrays with per-system and per-case offsets (`pack`), so that a case's
-arithmetic does not depend on what else is in its batch (bitwise on the CPU).
+Data layout: flat arrays with per-system and per-case offsets (`kernels.layout.pack`,
+a `PackedBatch` whose field order is the kernel's signature), so that a case's arithmetic
+does not depend on what else is in its batch (bitwise on the CPU).
 
 Updates of arrays are written ``a[i] = a[i] + x``, never ``a[i] += x``: Taichi compiles an
 augmented assignment to a global array as an atomic add (a compare-and-swap loop for f64
@@ -23,25 +24,20 @@ twice as slow (200 m of the benchmarks/throughput.py case: 1.8 against 0.9 ms pe
 """
 
 
+import inspect
 import time
 
 import numpy as np
 import taichi as ti
 
 from kernels import runtime
-from sweep.dynamics.types import MAX_PANTOGRAPH_MASSES, NON_FINITE, NOT_CONVERGED, NOT_CONVERGED_GEOMETRIC, OK, TOO_LARGE
-
-# Work vectors of a case (rows of `work`).
-U, V, A, H, R, UB, ZA, ZB, T, RN, UC, RN2, UL, UP, Y = range(15)
-SLOT0, NSLOT = 15, 8  # rows 15..22: S^-1 g_d of recently slack droppers
-N_ROWS = SLOT0 + NSLOT
-# Per-system integer table columns.
-S_N, S_DOF, S_PTR, S_L, S_U, S_K, S_D, S_ND, S_CW, S_SA, S_NSA, S_C, S_JAC = range(13)
-# Per-case integer table columns.
-C_SYS, C_STEPS, C_STEP_OFF, C_WORK, C_SIG, C_SA, C_MAXIT, C_GEOM = range(8)
-# Per-case float table columns.
-F_A0, F_A1, F_A2, F_A3, F_A4, F_A5, F_DT, F_GAMMA, F_KS, F_TOL, F_MAXU, F_FS, F_ZP0, F_TOLG = range(14)
-NP = MAX_PANTOGRAPH_MASSES  # pantograph masses (padded)
+from kernels.layout import (A, C_GEOM, C_MAX_SOLVES, C_SA, C_SIG, C_STEP_OFF, C_STEPS, C_SYS, C_WORK, F_A0, F_A1,
+                            F_A2, F_A3, F_A4, F_A5, F_DT_S, F_GAMMA, F_GEOM_TOL_M, F_KS_N_M, F_MAX_U_M, F_SLACK_TOL_N,
+                            F_STATIC_FORCE_N, F_ZP0_M, H, NP, NSLOT, RN, RN2, S_C, S_CW, S_D, S_DOF, S_JAC, S_K, S_L,
+                            S_N, S_ND, S_NSA, S_PTR, S_SA, S_U, SLOT0, UB, UC, UL, UP, ZA, ZB, PackedBatch, R, T, U, V,
+                            Y,
+                            pack)
+from sweep.dynamics.types import NON_FINITE, NOT_CONVERGED, NOT_CONVERGED_GEOMETRIC, OK, TOO_LARGE
 
 i32_1 = ti.types.ndarray(dtype=ti.i32, ndim=1)
 i32_2 = ti.types.ndarray(dtype=ti.i32, ndim=2)
@@ -168,13 +164,13 @@ def _run(k_begin: ti.i32, k_end: ti.i32, n_cases: ti.i32, sys_i: i32_2, sys_f: f
         dof_d, nd, cwo = sys_i[s, S_D], sys_i[s, S_ND], sys_i[s, S_CW]
         sao, nsa = sys_i[s, S_SA], sys_i[s, S_NSA]
         co_c, jacobi = sys_i[s, S_C], sys_i[s, S_JAC]
-        geometric, tol_g = case_i[c, C_GEOM], case_f[c, F_TOLG]
+        geometric, tol_g = case_i[c, C_GEOM], case_f[c, F_GEOM_TOL_M]
         n_steps, so, wo = case_i[c, C_STEPS], case_i[c, C_STEP_OFF], case_i[c, C_WORK]
-        sgo, csao, max_it = case_i[c, C_SIG], case_i[c, C_SA], case_i[c, C_MAXIT]
+        sgo, csao, max_it = case_i[c, C_SIG], case_i[c, C_SA], case_i[c, C_MAX_SOLVES]
         a0, a1, a2, a3 = case_f[c, F_A0], case_f[c, F_A1], case_f[c, F_A2], case_f[c, F_A3]
-        a4, a5, dt, gam = case_f[c, F_A4], case_f[c, F_A5], case_f[c, F_DT], case_f[c, F_GAMMA]
-        Ks, tol, max_u = case_f[c, F_KS], case_f[c, F_TOL], case_f[c, F_MAXU]
-        f_s, z_p0 = case_f[c, F_FS], case_f[c, F_ZP0]
+        a4, a5, dt, gam = case_f[c, F_A4], case_f[c, F_A5], case_f[c, F_DT_S], case_f[c, F_GAMMA]
+        Ks, tol, max_u = case_f[c, F_KS_N_M], case_f[c, F_SLACK_TOL_N], case_f[c, F_MAX_U_M]
+        f_s, z_p0 = case_f[c, F_STATIC_FORCE_N], case_f[c, F_ZP0_M]
         alpha, beta = sys_f[s, 0], sys_f[s, 1]
         Mp = ti.Vector.zero(ti.f64, NP)
         Cp = ti.Matrix.zero(ti.f64, NP, NP)
@@ -389,101 +385,9 @@ def _run(k_begin: ti.i32, k_end: ti.i32, n_cases: ti.i32, sys_i: i32_2, sys_f: f
         carry_i[c, 2], carry_i[c, 3] = ra, rb
 
 
-def pack(prepared) -> dict[str, np.ndarray]:
-    """Flat arrays of a batch of `PreparedCase` (systems shared by identity)."""
-    sys_of: dict[int, int] = {}
-    cats = []
-    for pc in prepared:
-        if id(pc.cat) not in sys_of:
-            sys_of[id(pc.cat)] = len(cats)
-            cats.append(pc.cat)
-    fa = [c.factor_arrays() for c in cats]
-    sys_i = np.zeros((len(cats), S_JAC + 1), np.int32)
-    sys_f = np.zeros((len(cats), 2))
-    offs = dict(dof=0, ptr=0, L=0, U=0, K=0, d=0, cw=0, sa=0, c=0)
-    for s, (cat, f) in enumerate(zip(cats, fa)):
-        sys_i[s] = (cat.n, offs["dof"], offs["ptr"], offs["L"], offs["U"], offs["K"], offs["d"],
-                    len(cat.dropper_T0_N), offs["cw"], offs["sa"], len(cat.sa_dof), offs["c"], int(cat.jacobi_estimate))
-        sys_f[s] = (cat.alpha_1_s, cat.beta_s)
-        offs["dof"] += cat.n
-        offs["ptr"] += cat.n + 1
-        offs["L"] += len(f["L_val"])
-        offs["U"] += len(f["U_val"])
-        offs["K"] += cat.K_damp.nnz
-        offs["d"] += len(cat.dropper_T0_N)
-        offs["cw"] += len(cat.cw_dof)
-        offs["sa"] += len(cat.sa_dof)
-        offs["c"] += len(cat.cable_dof)
-    cat_ = lambda key: np.concatenate([f[key] for f in fa])  # noqa: E731
-    out = dict(
-        sys_i=sys_i, sys_f=sys_f,
-        perm=cat_("perm").astype(np.int32), mass=np.concatenate([c.mass_kg for c in cats]),
-        L_ptr=cat_("L_ptr").astype(np.int32), L_idx=cat_("L_idx").astype(np.int32), L_val=cat_("L_val"),
-        U_ptr=cat_("U_ptr").astype(np.int32), U_idx=cat_("U_idx").astype(np.int32), U_val=cat_("U_val"),
-        U_diag=cat_("U_diag"), S_diag=np.concatenate([c.S_diag for c in cats]),
-        K_ptr=np.concatenate([c.K_damp.indptr for c in cats]).astype(np.int32),  # Rayleigh stiffness
-        K_idx=np.concatenate([c.K_damp.indices for c in cats]).astype(np.int32),
-        K_val=np.concatenate([c.K_damp.data for c in cats]).astype(float),
-        d_dof=np.concatenate([c.dropper_dof for c in cats]).astype(np.int32).reshape(-1, 6),
-        d_g=np.concatenate([c.dropper_g for c in cats]).reshape(-1, 6),
-        d_f=np.concatenate([np.stack([c.dropper_T0_N, c.dropper_k_N_m, c.dropper_c_m_N], 1) for c in cats]).reshape(-1, 3),
-        c_dof=np.concatenate([c.cable_dof for c in cats]).astype(np.int32).reshape(-1, 6),
-        c_d0=np.concatenate([c.cable_d0_m for c in cats]).reshape(-1, 3),
-        c_e0=np.concatenate([c.cable_e0 for c in cats]).reshape(-1, 3),
-        c_par=np.concatenate([c.cable_par for c in cats]).reshape(-1, 3),
-        cw_dof=np.concatenate([c.cw_dof for c in cats]).astype(np.int32),
-        sa_dof=np.concatenate([c.sa_dof for c in cats]).astype(np.int32),
-    )
-    nc = len(prepared)
-    case_i = np.zeros((nc, 8), np.int32)
-    case_f = np.zeros((nc, 14))
-    pant = np.zeros((nc, NP + 2 * NP * NP))
-    so = wo = sgo = sao = 0
-    for c, pc in enumerate(prepared):
-        cat, st, co = pc.cat, pc.settings, pc.cat.coefficients
-        case_i[c] = (sys_of[id(cat)], pc.n_steps, so, wo, sgo, sao, st.newton.max_iterations,
-                     int(st.geometric_nonlinearity))
-        case_f[c] = (co.a0, co.a1, co.a2, co.a3, co.a4, co.a5, co.dt, co.gamma, st.contact_stiffness_N_m,
-                     st.slack_tolerance_N, st.max_displacement_m, pc.f_static_N, pc.z_p0_m,
-                     st.geometric_tolerance_m)
-        m = len(pc.Mp)
-        Cp = np.zeros((NP, NP))
-        Si = np.zeros((NP, NP))
-        Cp[:m, :m], Si[:m, :m] = pc.Cp, pc.Sp_inv
-        pant[c, :m] = pc.Mp
-        pant[c, NP: NP + NP * NP] = Cp.ravel()
-        pant[c, NP + NP * NP:] = Si.ravel()
-        so += pc.n_steps + 1
-        wo += cat.n
-        sgo += len(cat.dropper_T0_N)
-        sao += len(cat.sa_dof)
-    work = np.zeros((N_ROWS, wo))
-    sigma = np.zeros(sgo)
-    sa_max = np.zeros(sao)
-    for c, pc in enumerate(prepared):
-        w0, g0, a0 = case_i[c, C_WORK], case_i[c, C_SIG], case_i[c, C_SA]
-        work[U, w0: w0 + pc.cat.n] = pc.u0
-        sigma[g0: g0 + len(pc.sigma0)] = pc.sigma0
-        sa_max[a0: a0 + len(pc.cat.sa_dof)] = pc.initial_sa_uplift_m
-    out.update(
-        case_i=case_i, case_f=case_f, pant=pant,
-        elem=np.concatenate([pc.element for pc in prepared]).astype(np.int32),
-        c_lo=np.concatenate([pc.c_lo for pc in prepared]).astype(np.int32),
-        c_hi=np.concatenate([pc.c_hi for pc in prepared]).astype(np.int32),
-        Nj_s=np.concatenate([pc.N_j for pc in prepared]),
-        zref=np.concatenate([pc.zref_m for pc in prepared]),
-        work=work, sigma=sigma, tension=np.zeros(sgo), slot_d=np.full((nc, NSLOT), -1, np.int32), slot_t=np.full((nc, NSLOT), -1, np.int32),
-        out_f=np.zeros((3, so)), out_i=np.zeros((2, so), np.int32),
-        sa_max=sa_max, status=np.zeros((nc, 2), np.int32),
-        carry_f=np.zeros((nc, 3 * NP)), carry_i=np.zeros((nc, 4), np.int32),
-    )
-    return out
-
-
-ARG_ORDER = ("sys_i", "sys_f", "case_i", "case_f", "pant", "perm", "mass", "L_ptr", "L_idx", "L_val", "U_ptr",
-             "U_idx", "U_val", "U_diag", "S_diag", "K_ptr", "K_idx", "K_val", "d_dof", "d_g", "d_f", "c_dof", "c_d0", "c_e0", "c_par", "cw_dof", "sa_dof",
-             "elem", "c_lo", "c_hi", "Nj_s", "zref", "work", "sigma", "tension", "slot_d", "slot_t", "out_f", "out_i", "sa_max", "status",
-             "carry_f", "carry_i")
+# The kernel's array parameters are the layout's fields, in order (no list kept by hand).
+if list(inspect.signature(_run).parameters)[3:] != PackedBatch.field_names():
+    raise RuntimeError("kernels.newmark_batch._run and kernels.layout.PackedBatch disagree on the arrays")
 
 # The time loop runs in chunks of launches of about this wall time, so that the Python side
 # gets control back often (a signal handler runs between launches: Ctrl-C stops a run
@@ -492,7 +396,7 @@ CHUNK_TARGET_S = 0.2
 FIRST_CHUNK_STEPS = 32
 
 
-def run_packed(arrays: dict[str, np.ndarray], arch: str = "cpu", chunk_steps: int | None = None) -> int:
+def run_packed(arrays: PackedBatch, arch: str = "cpu", chunk_steps: int | None = None) -> int:
     """Launch the kernel on packed arrays (outputs written in place), the time loop in
     chunks: ``chunk_steps`` steps per launch, or (None) sized to `CHUNK_TARGET_S` from the
     measured rate (on CUDA, None means one launch). Every chunk continues exactly where the last one stopped (the state that
@@ -507,7 +411,7 @@ def run_packed(arrays: dict[str, np.ndarray], arch: str = "cpu", chunk_steps: in
         # numpy arguments are copied to the device and back at every launch: one launch
         # there until the arrays live on the device (a signal then waits for the batch).
         chunk_steps = n_max
-    args = [arrays[k] for k in ARG_ORDER]
+    args = arrays.kernel_args()
     k, launches = 1, 0
     size = chunk_steps or FIRST_CHUNK_STEPS
     while k <= n_max:

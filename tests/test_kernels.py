@@ -263,7 +263,10 @@ def test_time_chunks_are_bitwise_one_launch(states):
                 np.testing.assert_array_equal(getattr(oa, f), getattr(ob, f))
             np.testing.assert_array_equal(oa.newton_iterations, ob.newton_iterations)
     assert whole[1][0] != 0 and whole[0][0] == 0
-    arrays = newmark_batch.pack(prepared)
+    from kernels.layout import PackedBatch, pack
+
+    arrays = pack(prepared)
+    assert isinstance(arrays, PackedBatch)
     assert newmark_batch.run_packed(arrays, chunk_steps=7) == -(-n_max // 7)
 
 
