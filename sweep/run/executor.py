@@ -94,11 +94,13 @@ class LocalExecutor:
                 yield fn(b)
             return
         ctx = multiprocessing.get_context("spawn")
-        with children_ignore_sigint():  # also while a worker imports, before its initializer runs
-            pool = ProcessPoolExecutor(max_workers=min(self.workers, len(batches)), mp_context=ctx,
-                                       initializer=_watch_parent, initargs=(os.getpid(),))
+        pool = ProcessPoolExecutor(max_workers=min(self.workers, len(batches)), mp_context=ctx,
+                                   initializer=_watch_parent, initargs=(os.getpid(),))
         try:
-            pending = {pool.submit(fn, b) for b in batches}
+            # The processes start at the submissions: they ignore SIGINT from their first
+            # instruction (the initializer ignores it too, for processes started later).
+            with children_ignore_sigint():
+                pending = {pool.submit(fn, b) for b in batches}
             while pending:
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
                 for f in done:

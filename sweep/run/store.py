@@ -225,8 +225,9 @@ class RunStore:
         dst = self.parts / DAMAGED
         dst.mkdir(parents=True, exist_ok=True)
         moved = []
-        for p, name in ((self._psd_part(cid), None), (self._timeseries_of(cid), f"{cid}.timeseries.parquet"),
-                        (self._case_part(cid), None)):  # the row last: it marks the case done
+        # The row first: from then on the case is not done, whatever happens to the rest.
+        for p, name in ((self._case_part(cid), None), (self._psd_part(cid), None),
+                        (self._timeseries_of(cid), f"{cid}.timeseries.parquet")):
             if p is not None and p.exists():
                 os.replace(p, dst / (name or p.name))
                 moved.append(p.relative_to(self.dir).as_posix())
