@@ -162,6 +162,29 @@ def synchronous_study(paper_scenario: Path, mc_scenario: Path, n_realisations: i
     }
 
 
+def psd_spread(run: dict, speed: float, freqs: dict[str, float]) -> dict:
+    """Band-integrated power and peak frequencies of tcud against ideal (realisation 0's
+    ideal: every realisation shares it), and the mean tcud PSD over the ideal one at a few
+    frequencies between 1/span and twice 1/dropper spacing."""
+    ok, psd = run["ok"], run["psd"]
+    sel = ok[ok["speed_kmh"] == speed]
+    ideal = psd[psd["case_id"] == sel[sel["method"] == "ideal"]["case_id"].iloc[0]].set_index("frequency_per_m")["psd"]
+    tcud = [psd[psd["case_id"] == c].set_index("frequency_per_m")["psd"] for c in sel[sel["method"] == "tcud"]["case_id"]]
+    bands = {}
+    for name, f0 in freqs.items():
+        band = (ideal.index >= f0 / PEAK_BAND) & (ideal.index <= f0 * PEAK_BAND)
+        r = np.array([t[band].sum() / ideal[band].sum() for t in tcud])
+        bands[name] = {"median": float(np.median(r)), "share": float(np.mean(r > 1)),
+                       "ideal_peak": float(ideal[band].idxmax()),
+                       "tcud_peaks": sorted({round(float(t[band].idxmax()), 4) for t in tcud})}
+    mean_t = pd.concat(tcud, axis=1).mean(axis=1)
+    fd = freqs.get("1/dropper spacing", 0.1)
+    grid = [freqs.get("1/span", 0.02), 0.06, 0.8 * fd, fd, 1.15 * fd, 1.35 * fd, 2 * fd]
+    picked = [int(np.argmin(np.abs(ideal.index.to_numpy() - f))) for f in grid]
+    return {"bands": bands, "freqs": [float(ideal.index[i]) for i in picked],
+            "ratios": [float(mean_t.iloc[i] / ideal.iloc[i]) for i in picked]}
+
+
 def verdict(holds: bool | None) -> str:
     return {True: "**holds**", False: "**does not hold**", None: "**not decided**"}[holds]
 
@@ -316,6 +339,19 @@ def main() -> None:
         w(f"| {name} | {freqs[name]:.4f} | {r:.2f} | {g[0]:.2f} [{g[1]:.2f}, {g[2]:.2f}], {100 * g[3]:.0f} % > 1 |")
     w(f"\nRecord: {verdict(rec_e)}. Monte Carlo (interval above 1 for both): {verdict(mc_e)}.\n")
     summary.append(("(e) PSD peaks grow (300 km/h)", rec_e, mc_e))
+    spread = psd_spread(mc, 300.0, freqs)
+    numbers["psd_spread_300"] = spread
+    w("Where the dropper-spacing line goes (Monte Carlo, 300 km/h): the power integrated over the same bands, "
+      "tcud over ideal (median over the realisations, share above 1), the frequencies of the band's largest value, "
+      "and the mean tcud PSD over the ideal one at single frequencies:\n")
+    w("| band | integrated power tcud / ideal | share > 1 | peak frequency ideal | peak frequencies tcud |\n"
+      "|---|---|---|---|---|")
+    for name, b in spread["bands"].items():
+        w(f"| {name} | {b['median']:.2f} | {100 * b['share']:.0f} % | {b['ideal_peak']:.3f} | "
+          f"{', '.join(f'{f:.3f}' for f in b['tcud_peaks'])} |")
+    w("\n| frequency (1/m) | " + " | ".join(f"{f:.3f}" for f in spread["freqs"]) + " |\n|---|"
+      + "---|" * len(spread["freqs"]) + "\n| mean tcud / ideal | " + " | ".join(f"{r:.2f}" for r in spread["ratios"])
+      + " |\n")
 
     w("## Why the record and the Monte Carlo study differ\n")
     r14_dir = Path(args.record_mc_section)
