@@ -134,6 +134,14 @@ def span_sag_mm(design, profile, window_m) -> float:
     return float(1e3 * amp)
 
 
+def second_difference_rms_mm(design, profile, window_m) -> float:
+    """RMS (mm) of the second difference of the key-point offsets inside the window: how
+    jagged the offsets are from one key point to the next."""
+    x = np.asarray(design.keypoints()["x_m"], float)
+    x = x[(x >= window_m[0]) & (x <= window_m[1])]
+    return float(1e3 * np.sqrt(np.mean(np.diff(profile(x), 2) ** 2)))
+
+
 def total_rms_mm(profile, window_m) -> float:
     x = np.linspace(window_m[0], window_m[1], 4001)
     z = profile(x)
@@ -157,6 +165,8 @@ def synchronous_study(paper_scenario: Path, mc_scenario: Path, n_realisations: i
         "record_rms_mm": total_rms_mm(rec, rec_plan.window_m),
         "mc_sync_mm": [synchronous_rms_mm(mc_plan.design, mc[k].keypoints, mc_plan.window_m) for k in sorted(mc)],
         "mc_rms_mm": [total_rms_mm(mc[k].keypoints, mc_plan.window_m) for k in sorted(mc)],
+        "mc_d2_rms_mm": [second_difference_rms_mm(mc_plan.design, mc[k].keypoints, mc_plan.window_m)
+                         for k in sorted(mc)],
         "record_sag_mm": span_sag_mm(rec_plan.design, rec, rec_plan.window_m),
         "mc_sag_mm": [span_sag_mm(mc_plan.design, mc[k].keypoints, mc_plan.window_m) for k in sorted(mc)],
     }
@@ -407,6 +417,15 @@ def main() -> None:
         numbers["synchronous"]["spearman"][v] = (float(rho), float(pval), float(rho_s), float(pval_s), below)
         w(f"| {v:g} | {rho:+.2f} ({pval:.2g}) | {rho_s:+.2f} ({pval_s:.2g}) | {100 * below:.0f} % |")
     w("")
+    ratio_d = psd_peak_ratio(mc, 300.0, "tcud", "ideal")["1/dropper spacing"]
+    w("Nor do these measures predict a realisation's dropper-spacing peak ratio (finding (e), 300 km/h), "
+      "Spearman ρ (p): ")
+    parts = []
+    for label, key in (("total RMS", "mc_rms_mm"), ("second difference RMS", "mc_d2_rms_mm"),
+                       ("synchronous RMS", "mc_sync_mm")):
+        rho, pval = stats.spearmanr(sync[key][: len(ratio_d)], ratio_d)
+        parts.append(f"{label} {rho:+.2f} ({pval:.2g})")
+    w("; ".join(parts) + ".\n")
 
     w("## Summary\n")
     w("| finding | record | Monte Carlo |\n|---|---|---|")
