@@ -3,13 +3,16 @@ resumed, every resumed run compared with an uninterrupted one (the suite's
 `tests/test_run_reliability.py` runs five of these).
 
     .venv/bin/python benchmarks/fault_soak.py [--runs 30] [--seed 14] [--backend numpy|taichi]
-                                              [--max-delay-s 6] [--work DIR]
+                                              [--max-delay-s 0.5] [--work DIR]
 
 The scenario is the suite's tiny one (3 spans of the paper's catenary, 1 m elements, 2 ms
 steps, 4 speeds x 3 methods, one case per batch), with the shipped record. Runs alternate
-between 1 and 2 workers. Prints one line per run (delay, parts at the kill, verdict) and
-exits 1 if any resumed run differs from the uninterrupted one, duplicates or loses a case,
-or leaves a temporary file.
+between 1 and 2 workers. Each run is killed (SIGKILL, its whole process group) at a seeded
+moment: after a seeded number of finished cases (0-11 of 12; 0: as soon as DIR/parts
+exists) plus a seeded delay up to ``--max-delay-s``, so the kills land inside the runs
+whatever the machine's speed. Prints one line per run (the moment, parts at the kill,
+verdict) and exits 1 if any resumed run differs from the uninterrupted one, duplicates or
+loses a case, or leaves a temporary file.
 """
 
 from __future__ import annotations
@@ -80,7 +83,7 @@ def main() -> int:
     ap.add_argument("--runs", type=int, default=30)
     ap.add_argument("--seed", type=int, default=14)
     ap.add_argument("--backend", default="numpy", choices=["numpy", "taichi"])
-    ap.add_argument("--max-delay-s", type=float, default=6.0)
+    ap.add_argument("--max-delay-s", type=float, default=0.5)
     ap.add_argument("--work", default=None, help="working directory (default: a temporary one, removed)")
     args = ap.parse_args()
     work = Path(args.work) if args.work else Path(tempfile.mkdtemp(prefix="pantosweep-soak-"))
@@ -95,12 +98,16 @@ def main() -> int:
         return 1
     expected = tables(ref)
     rng = random.Random(args.seed)
-    delays = [rng.uniform(0.5, args.max_delay_s) for _ in range(args.runs)]
+    moments = [(rng.randint(0, 11), rng.uniform(0.0, args.max_delay_s)) for _ in range(args.runs)]
     bad = 0
-    for k, delay in enumerate(delays):
+    for k, (n_parts, delay) in enumerate(moments):
         out = work / f"run{k}"
         shutil.rmtree(out, ignore_errors=True)
         proc = pantosweep("run", str(scn), "--out", str(out), "--workers", "2" if k % 2 else "1")
+        deadline = time.monotonic() + 120
+        while proc.poll() is None and time.monotonic() < deadline and (
+                not (out / "parts").is_dir() or len(list((out / "parts").glob("*.case.parquet"))) < n_parts):
+            time.sleep(0.01)
         time.sleep(delay)
         try:
             os.killpg(proc.pid, signal.SIGKILL)
@@ -120,7 +127,8 @@ def main() -> int:
         else:
             problem = same(tables(out), expected)
         bad += problem is not None
-        print(f"run {k:3d}: killed after {delay:5.2f} s with {at_kill:2d} parts done: {problem or 'identical'}")
+        print(f"run {k:3d}: killed {delay:4.2f} s after {n_parts:2d} parts, with {at_kill:2d} done: "
+              f"{problem or 'identical'}")
         shutil.rmtree(out, ignore_errors=True)
     print(f"{args.runs - bad} of {args.runs} resumed runs identical to the uninterrupted one")
     if not args.work:

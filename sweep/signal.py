@@ -74,7 +74,8 @@ class LowPass:
                              f"for a sample step of {step:g} {self.step_unit}")
         return signal.butter(self.order, fd, btype="low", fs=fs, output="sos")
 
-    def apply(self, values: np.ndarray, step: float, padtype: str | None = "odd", padlen: int | None = None) -> np.ndarray:
+    def apply(self, values: np.ndarray, step: float, padtype: str | None = "odd",
+              padlen: int | None = None) -> np.ndarray:
         """Filter ``values`` ((n,) samples ``step`` apart). ``padtype``/``padlen`` are the
         zero-phase edge extension (`scipy.signal.sosfiltfilt`); the causal pass starts from
         the steady state of the first sample, so a constant passes unchanged."""

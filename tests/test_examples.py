@@ -57,7 +57,7 @@ BENCHMARK_SMOKE = {
     "throughput": ["--batches", "1", "--reference-m", "1", "--run-m", "10", "--json"],
     "chunking": ["--cases", "1", "--reps", "1", "--run-m", "5"],
     "gpu_on_cpu": ["--arch", "cpu", "--run-m", "5", "--batches", "1", "--cpu-batches", ""],
-    "fault_soak": ["--runs", "1", "--max-delay-s", "1.5"],
+    "fault_soak": ["--runs", "1"],
 }
 
 

@@ -328,7 +328,8 @@ def run_prepared_taichi(prepared: list[PreparedCase], arch: str = "cpu",
         if h is None:
             out.append((code, step, None))
             continue
-        fc, w, zc, slack = h["contact_force_N"], h["head_displacement_m"], h["contact_wire_uplift_m"], h["slack_droppers"]
+        fc, w, zc = h["contact_force_N"], h["head_displacement_m"], h["contact_wire_uplift_m"]
+        slack = h["slack_droppers"]
         fc[0], w[0], zc[0], slack[0] = initial_record(pc)
         out.append((code, step, output_of(pc, fc, w, zc, h["steady_arm_max_uplift_m"], h["solves"], slack)))
     return out

@@ -152,7 +152,8 @@ def build_plan(scn: Scenario) -> RunPlan:
         n_realisations=irr.n_realisations if stochastic else 1, seed=irr.seed if stochastic else NO_SEED,
         pantograph=pantograph, mean_force_target=target, settings=settings, backend=d.backend,
         batch_cases=d.batch_cases, window_m=window, start_x_m=start, end_x_m=end, cutoff_hz=a.cutoff_hz,
-        filter_order=a.filter_order, filter_mode=a.filter_mode, psd_segment_m=a.psd_segment_m, timeseries=scn.output.timeseries,
+        filter_order=a.filter_order, filter_mode=a.filter_mode, psd_segment_m=a.psd_segment_m,
+        timeseries=scn.output.timeseries,
         timeseries_decimation=scn.output.timeseries_decimation, input_files_sha256=files,
         fingerprint=fingerprint, warnings=warnings,
     )

@@ -111,7 +111,8 @@ def evaluate(ctx: RunContext, task: CaseTask, result) -> CaseOutcome:
     try:
         dt = o.time_step_s
         # the force filtered once: statistics and time series
-        stats, filtered = case_statistics(o, ctx.window_m, force_filter(ctx.cutoff_hz, ctx.filter_order, ctx.filter_mode))
+        lowpass = force_filter(ctx.cutoff_hz, ctx.filter_order, ctx.filter_mode)
+        stats, filtered = case_statistics(o, ctx.window_m, lowpass)
         freq, psd = force_psd(o.contact_force_N, o.x_m, dt, task.speed_kmh / KMH_PER_M_S, ctx.window_m,
                               ctx.psd_segment_m)
         ts = None
