@@ -257,3 +257,31 @@ def test_random_sigkills_then_resume_give_the_uninterrupted_tables(full_run, tmp
         assert len(list((out / "parts").glob("*.case.parquet"))) == 12
         assert_same_tables(out, full_out)
     assert mid_run >= 3  # the kills do land in runs with cases still to compute
+
+
+def test_a_second_ctrl_c_exits_at_once_and_leaves_whole_files(full_run, tmp_path):
+    """Two SIGINTs 20 ms apart (the second during the cleanup of the first): the run exits
+    with 130 either way, every table and part in DIR is whole (readable), and --resume
+    completes the run with the uninterrupted tables."""
+    import pandas as pd
+
+    _, full_out = full_run
+    scn = write(tmp_path / "s.toml", scenario(SPEEDS, batch_cases=1))
+    out = tmp_path / "out"
+    proc = start(scn, out, "--workers", "2")
+    try:
+        wait_for_parts(proc, out, 2)
+        os.killpg(proc.pid, signal.SIGINT)
+        time.sleep(0.02)
+        os.killpg(proc.pid, signal.SIGINT)
+        proc.communicate(timeout=30)
+        assert proc.returncode == 130
+        assert group_gone(proc.pid)
+    finally:
+        kill_group(proc)
+    for p in out.rglob("*.parquet"):
+        if not p.name.startswith(".tmp-"):
+            pd.read_parquet(p)  # whole: a half-written file would not read
+    assert run(["run", str(scn), "--out", str(out), "--resume"]) == 0
+    assert not temporaries(out)
+    assert_same_tables(out, full_out)
