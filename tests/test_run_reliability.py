@@ -260,9 +260,11 @@ def test_random_sigkills_then_resume_give_the_uninterrupted_tables(full_run, tmp
 
 
 def test_a_second_ctrl_c_exits_at_once_and_leaves_whole_files(full_run, tmp_path):
-    """Two SIGINTs 20 ms apart (the second during the cleanup of the first): the run exits
-    with 130 either way, every table and part in DIR is whole (readable), and --resume
-    completes the run with the uninterrupted tables."""
+    """Two SIGINTs 20 ms apart (the second during the cleanup of the first, or during the
+    interpreter's exit): the run exits with 130, or is killed by that SIGINT itself while
+    the interpreter shuts down (returncode -2, which a shell reports as 130 too); every
+    table and part in DIR is whole (readable), and --resume completes the run with the
+    uninterrupted tables."""
     import pandas as pd
 
     _, full_out = full_run
@@ -275,7 +277,7 @@ def test_a_second_ctrl_c_exits_at_once_and_leaves_whole_files(full_run, tmp_path
         time.sleep(0.02)
         os.killpg(proc.pid, signal.SIGINT)
         proc.communicate(timeout=30)
-        assert proc.returncode == 130
+        assert proc.returncode in (130, -signal.SIGINT)
         assert group_gone(proc.pid)
     finally:
         kill_group(proc)

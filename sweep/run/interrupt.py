@@ -60,7 +60,13 @@ def stop_on_signals() -> Iterator[None]:
         yield
     finally:
         for s, h in old.items():
-            signal.signal(s, h)
+            # After a stop the process is on its way out (the caller reports and exits): a
+            # further signal exits at once, with its code, rather than raise elsewhere.
+            signal.signal(s, _exit_at_once if seen else h)
+
+
+def _exit_at_once(signum, frame) -> None:  # noqa: ANN001 - signal handler signature
+    os._exit(128 + signum)
 
 
 @contextmanager
