@@ -287,3 +287,22 @@ def test_a_second_ctrl_c_exits_at_once_and_leaves_whole_files(full_run, tmp_path
     assert run(["run", str(scn), "--out", str(out), "--resume"]) == 0
     assert not temporaries(out)
     assert_same_tables(out, full_out)
+
+
+def test_a_library_caller_keeps_its_signal_handlers(tmp_path):
+    """`run_sweep` called from Python (a notebook, a SLURM driver) puts its handlers back
+    when the run ends, interrupted or not."""
+    import signal as sg
+
+    from sweep.run.interrupt import RunInterrupted, stop_on_signals
+
+    before = sg.getsignal(sg.SIGINT), sg.getsignal(sg.SIGTERM)
+    with stop_on_signals():
+        assert sg.getsignal(sg.SIGINT) not in before[:1]
+    assert (sg.getsignal(sg.SIGINT), sg.getsignal(sg.SIGTERM)) == before
+    with pytest.raises(RunInterrupted) as err:
+        with stop_on_signals():
+            os.kill(os.getpid(), sg.SIGTERM)
+            time.sleep(1.0)  # the handler raises here
+    assert err.value.exit_code == 143
+    assert (sg.getsignal(sg.SIGINT), sg.getsignal(sg.SIGTERM)) == before

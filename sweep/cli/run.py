@@ -75,7 +75,7 @@ def run(
 
     from sweep.run.driver import run_sweep
     from sweep.run.executor import WorkerLostError
-    from sweep.run.interrupt import RunInterrupted
+    from sweep.run.interrupt import RunInterrupted, exit_on_further_signals
 
     bar = _RichProgress()
     try:
@@ -87,6 +87,7 @@ def run(
                    "rerun with --resume", err=True)
         raise typer.Exit(1) from None
     except RunInterrupted as stop:
+        exit_on_further_signals()
         bar.stop()
         typer.echo(f"interrupted ({stop.signal_name}): {stop.kept_cases} of {stop.total_cases} cases are done and "
                    f"kept in {out}/parts (temporary files removed); continue with:\n"

@@ -60,9 +60,17 @@ def stop_on_signals() -> Iterator[None]:
         yield
     finally:
         for s, h in old.items():
-            # After a stop the process is on its way out (the caller reports and exits): a
-            # further signal exits at once, with its code, rather than raise elsewhere.
-            signal.signal(s, _exit_at_once if seen else h)
+            signal.signal(s, h)
+
+
+def exit_on_further_signals() -> None:
+    """For a process on its way out after a stop (the CLI, while it reports): a further
+    SIGINT/SIGTERM exits at once with its code instead of raising somewhere else. (Not
+    done by `stop_on_signals` itself: a library caller, a notebook say, keeps its own
+    handlers once the run is over.)"""
+    if threading.current_thread() is threading.main_thread():
+        for s in SIGNALS:
+            signal.signal(s, _exit_at_once)
 
 
 def _exit_at_once(signum, frame) -> None:  # noqa: ANN001 - signal handler signature
