@@ -33,6 +33,7 @@ import pandas as pd
 from scipy import stats
 
 from sweep.io.parquet import read_provenance
+from sweep.run.comparison import mean_ci95
 
 REPO = Path(__file__).resolve().parents[1]
 PEAK_BAND = 1.15  # a PSD peak "near" f: the largest value within [f / 1.15, f * 1.15]
@@ -52,10 +53,8 @@ def interval(x: np.ndarray) -> tuple[float, float, float, float, int]:
     x = x[np.isfinite(x)]
     if x.size == 0:
         return (np.nan,) * 4 + (0,)
-    if x.size < 2:
-        return float(x[0]), np.nan, np.nan, float(x[0] > 0), 1
-    half = stats.t.ppf(0.975, x.size - 1) * x.std(ddof=1) / np.sqrt(x.size)
-    return float(x.mean()), float(x.mean() - half), float(x.mean() + half), float(np.mean(x > 0)), int(x.size)
+    m, lo, hi = mean_ci95(x)  # the comparison table's interval
+    return m, lo, hi, float(np.mean(x > 0)), int(x.size)
 
 
 def paired(run: dict, a: str, b: str, column: str, relative: bool) -> pd.DataFrame:
@@ -112,24 +111,27 @@ def psd_peak_ratio(run: dict, speed: float, a: str, b: str) -> dict[str, np.ndar
     return out
 
 
-def synchronous_rms_mm(design, profile, window_m) -> float:
-    """RMS (mm) of the span-synchronous part of ``profile`` over the spans inside the window:
-    sampled at 101 points of each span's normalised length, averaged over the spans, mean
-    removed."""
+XI = np.linspace(0.0, 1.0, 101)  # normalised position in a span
+
+
+def span_shape(design, profile, window_m) -> np.ndarray:
+    """``profile`` sampled at `XI` of every span inside the window, averaged over the spans."""
     sx = np.asarray(design.support_x_m, float)
     spans = [(a, b) for a, b in zip(sx[:-1], sx[1:]) if a >= window_m[0] - 1e-9 and b <= window_m[1] + 1e-9]
-    xi = np.linspace(0.0, 1.0, 101)
-    shape = np.mean([profile(a + xi * (b - a)) for a, b in spans], axis=0)
+    return np.mean([profile(a + XI * (b - a)) for a, b in spans], axis=0)
+
+
+def synchronous_rms_mm(design, profile, window_m) -> float:
+    """RMS (mm) of the span-synchronous part of ``profile`` (`span_shape`, mean removed)."""
+    shape = span_shape(design, profile, window_m)
     return float(1e3 * np.sqrt(np.mean((shape - shape.mean()) ** 2)))
 
 
 def span_sag_mm(design, profile, window_m) -> float:
-    """The signed mid-span sag term of the span-averaged shape: ``a`` of the least-squares
-    fit ``a sin(pi xi) + c`` (mm; negative: the wire lower mid-span, i.e. more pre-sag)."""
-    sx = np.asarray(design.support_x_m, float)
-    spans = [(a, b) for a, b in zip(sx[:-1], sx[1:]) if a >= window_m[0] - 1e-9 and b <= window_m[1] + 1e-9]
-    xi = np.linspace(0.0, 1.0, 101)
-    shape = np.mean([profile(a + xi * (b - a)) for a, b in spans], axis=0)
+    """The signed mid-span sag term of `span_shape`: ``a`` of the least-squares fit
+    ``a sin(pi xi) + c`` (mm; negative: the wire lower mid-span, i.e. more pre-sag)."""
+    shape = span_shape(design, profile, window_m)
+    xi = XI
     (amp, _), *_ = np.linalg.lstsq(np.column_stack([np.sin(np.pi * xi), np.ones_like(xi)]), shape, rcond=None)
     return float(1e3 * amp)
 

@@ -9,11 +9,10 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from scipy import stats
 
 from sweep.report.common import FigureOutcome, panel_grid, save, skipped
 from sweep.report.loading import RunOutput
-from sweep.run.comparison import COMPARISONS
+from sweep.run.comparison import COMPARISONS, mean_ci95
 
 MIN_REALISATIONS = 3
 QUANTITY = "delta_std_pct"
@@ -23,14 +22,9 @@ def running_interval(values: np.ndarray) -> pd.DataFrame:
     """Running mean of ``values`` (in realisation order) with its Student-t 95 % interval
     after n = 1..N values (NaN interval for n = 1). Columns n, mean, low, high."""
     v = np.asarray(values, dtype=float)
-    n = np.arange(1, v.size + 1)
-    mean = np.cumsum(v) / n
-    low = np.full(v.size, np.nan)
-    high = np.full(v.size, np.nan)
-    for k in range(2, v.size + 1):
-        half = stats.t.ppf(0.975, k - 1) * v[:k].std(ddof=1) / np.sqrt(k)
-        low[k - 1], high[k - 1] = mean[k - 1] - half, mean[k - 1] + half
-    return pd.DataFrame({"n": n, "mean": mean, "low": low, "high": high})
+    rows = [mean_ci95(v[:k]) for k in range(1, v.size + 1)]
+    return pd.DataFrame({"n": np.arange(1, v.size + 1), "mean": [r[0] for r in rows], "low": [r[1] for r in rows],
+                         "high": [r[2] for r in rows]})
 
 
 def delta_convergence(run: RunOutput, out_dir: Path) -> FigureOutcome | None:

@@ -30,6 +30,19 @@ COLUMNS = ("level", "comparison", "quantity", "speed_kmh", "realisation", "n", "
            "ci95_high", "q2_5", "q97_5", "share_positive", "case_id_a", "case_id_b")
 
 
+def mean_ci95(x: np.ndarray) -> tuple[float, float, float]:
+    """Mean of ``x`` and its Student-t 95 % interval ``(mean, low, high)``; the interval
+    is NaN with fewer than 2 values (the mean too with none)."""
+    x = np.asarray(x, dtype=float)
+    if x.size == 0:
+        return float("nan"), float("nan"), float("nan")
+    m = float(x.mean())
+    if x.size < 2:
+        return m, float("nan"), float("nan")
+    half = float(stats.t.ppf(0.975, x.size - 1) * x.std(ddof=1) / np.sqrt(x.size))
+    return m, m - half, m + half
+
+
 def _differences(a: pd.Series, b: pd.Series) -> dict[str, float]:
     return {
         "delta_std_pct": 100.0 * (a["std_N"] - b["std_N"]) / b["std_N"],
@@ -59,10 +72,7 @@ def comparison_table(cases: pd.DataFrame) -> pd.DataFrame:
                 x = np.asarray(values[q], float)
                 if x.size == 0:
                     continue
-                lo = hi = float("nan")
-                if x.size >= 2:
-                    half = stats.t.ppf(0.975, x.size - 1) * x.std(ddof=1) / np.sqrt(x.size)
-                    lo, hi = x.mean() - half, x.mean() + half
+                _, lo, hi = mean_ci95(x)
                 q_lo, q_hi = np.percentile(x, [2.5, 97.5])
                 speed_rows.append({"level": "speed", "comparison": name, "quantity": q, "speed_kmh": v,
                                    "realisation": -1, "n": int(x.size), "value": float(x.mean()),

@@ -23,7 +23,7 @@ def case_statistics(output, window_m: tuple[float, float],
     Raises ValueError (and FloatingPointError) as `force_statistics` does."""
     o = output
     dt = o.time_step_s
-    filtered = lowpass.apply(np.asarray(o.contact_force_N, dtype=float), dt, padtype="odd", padlen=None)
+    filtered = lowpass.apply(o.contact_force_N, dt)
     stats = force_statistics(o.contact_force_N, o.x_m, dt, window_m, lowpass.cutoff, filtered=filtered)
     stats["max_uplift_mm"] = max_uplift_mm(o.steady_arm_x_m, o.steady_arm_max_uplift_m, window_m)
     its = o.newton_iterations

@@ -39,8 +39,7 @@ def lowpass_force(force_N: np.ndarray, dt_s: float, cutoff_hz: float = 20.0, ord
                   mode: str = "zero_phase") -> np.ndarray:
     """Butterworth low-pass of a uniformly sampled force, gain 1/sqrt(2) at ``cutoff_hz``
     as applied (zero-phase: scipy's default edge padding of ``sosfiltfilt``)."""
-    return force_filter(cutoff_hz, order, mode).apply(np.asarray(force_N, dtype=float), dt_s, padtype="odd",
-                                                      padlen=None)
+    return force_filter(cutoff_hz, order, mode).apply(force_N, dt_s)
 
 
 def window_mask(x_m: np.ndarray, window_m: tuple[float, float]) -> np.ndarray:
