@@ -66,3 +66,37 @@ def assert_same_tables(a: Path, b: Path) -> None:
     ta, tb = run_tables(a), run_tables(b)
     for name in ta:
         pd.testing.assert_frame_equal(ta[name], tb[name], check_exact=True, obj=name)
+
+
+RECORD = (Path(__file__).resolve().parents[1] / "data" / "synthetic_contact_wire_record.csv").as_posix()
+
+
+def tiny_scenario(speeds=(250, 300), methods=("ideal", "tcud", "rigid"), extra: str = "", record: str = RECORD,
+                  batch_cases: int = 16, irregularity: str = "", window_m: str = "[45, 70]") -> str:
+    """A scenario whose dynamics runs take a fraction of a second (numpy backend, 3 spans of
+    the paper's catenary, 1 m elements, 2 ms steps, the given record): ``irregularity``
+    lines go into ``[irregularity]``, ``extra`` lines at the end (``[output]``)."""
+    return f"""
+[catenary]
+preset = "paper"
+n_spans = 3                      # supports at 0, 50, 105, 153 m
+[mesh]
+contact_element_m = 1.0
+[irregularity]
+source = "record"
+record = "{record}"
+{irregularity}
+[sweep]
+speeds_kmh = {list(speeds)}
+methods = {list(methods)}
+[dynamics]
+backend = "numpy"
+time_step_s = 0.002
+batch_cases = {batch_cases}
+[analysis]
+window_m = {window_m}              # [45, 70] holds the steady arm at 50 m
+lead_m = 15
+[output]
+timeseries_decimation = 2
+{extra}
+"""

@@ -20,39 +20,12 @@ import pyarrow.dataset as ds
 import pytest
 
 from helpers import assert_same_tables, write
+from helpers import tiny_scenario as scenario
 from helpers import run_tables as tables
 from sweep.cli.app import run
 from sweep.io.parquet import read_provenance
 
 REPO = Path(__file__).resolve().parents[1]
-RECORD = (REPO / "data" / "synthetic_contact_wire_record.csv").as_posix()
-
-
-def scenario(speeds=(250, 300), methods=("ideal", "tcud", "rigid"), extra: str = "", record: str = RECORD,
-             batch_cases: int = 16) -> str:
-    return f"""
-[catenary]
-preset = "paper"
-n_spans = 3                      # supports at 0, 50, 105, 153 m
-[mesh]
-contact_element_m = 1.0
-[irregularity]
-source = "record"
-record = "{record}"
-[sweep]
-speeds_kmh = {list(speeds)}
-methods = {list(methods)}
-[dynamics]
-backend = "numpy"
-time_step_s = 0.002
-batch_cases = {batch_cases}
-[analysis]
-window_m = [45, 70]              # holds the steady arm at 50 m
-lead_m = 15
-[output]
-timeseries_decimation = 2
-{extra}
-"""
 
 
 # 4 speeds x 3 methods, one case per batch: parts arrive one by one (the kill test needs that).

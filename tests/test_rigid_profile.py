@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from helpers import write
+from helpers import tiny_scenario, write
 
 from sweep.irregularity.pipeline import Window, process_irregularity
 from sweep.irregularity.records import uniform_grid
@@ -27,27 +27,8 @@ from sweep.scenario import load_scenario
 
 
 def scenario(record: Path, rigid_profile: str) -> str:
-    return f"""
-[catenary]
-preset = "paper"
-n_spans = 3                      # supports at 0, 50, 105, 153 m
-[mesh]
-contact_element_m = 1.0
-[irregularity]
-source = "record"
-record = "{record.as_posix()}"
-rigid_profile = "{rigid_profile}"
-[sweep]
-speeds_kmh = [300]
-[dynamics]
-backend = "numpy"
-time_step_s = 0.002
-[analysis]
-window_m = [45, 100]
-lead_m = 15
-[output]
-timeseries = false
-"""
+    return tiny_scenario((300,), record=record.as_posix(), irregularity=f'rigid_profile = "{rigid_profile}"',
+                         window_m="[45, 100]", extra="timeseries = false")
 
 
 def write_record(path: Path, x_m: np.ndarray, irregularity_m: np.ndarray) -> Path:
