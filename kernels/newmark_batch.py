@@ -2,7 +2,7 @@
 
 A launch runs every case of a batch: the outermost loop is over cases (one thread each,
 in parallel on the CPU cores or the GPU), each case runs a chunk of its time loop serially;
-`run_packed` launches the chunks one after another (about 0.2 s each, so that a signal is
+`run_packed` launches the chunks one after another (about 1 s each, so that a signal is
 handled promptly), the state a case keeps in registers carried between them through
 ``carry_f``/``carry_i``, so the result is bitwise that of one launch.
 The algorithm is, step for step and operation for operation, the one of the numpy twin
@@ -391,8 +391,10 @@ if list(inspect.signature(_run).parameters)[3:] != PackedBatch.field_names():
 
 # The time loop runs in chunks of launches of about this wall time, so that the Python side
 # gets control back often (a signal handler runs between launches: Ctrl-C stops a run
-# within a fraction of a second) at a negligible launch cost.
-CHUNK_TARGET_S = 0.2
+# within about a second). benchmarks/chunking.py, 4 cases on this 2-core machine: 1 s
+# chunks cost +0.6 % and +10 % (medians of two runs) against one launch, 0.2 s chunks
+# +22 % and +23 %, though a launch itself costs under 1 ms.
+CHUNK_TARGET_S = 1.0
 FIRST_CHUNK_STEPS = 32
 
 

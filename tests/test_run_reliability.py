@@ -104,10 +104,10 @@ def test_a_signal_stops_the_run_and_resume_completes_it(full_run, tmp_path, sign
 
 
 def test_a_taichi_launch_does_not_hold_up_ctrl_c(tmp_path):
-    """The taichi backend with one long batch (6 cases of 1.2 km at 0.5 ms: about two
-    minutes of work here, one launch before the time loop was chunked): SIGINT 20 s after the start
-    (Taichi's compile takes ~6 s) stops the run within 8 s with exit code 130, no case done
-    and no temporary file left."""
+    """The taichi backend with one long batch (6 cases of 1.2 km at 0.5 ms: by the 1 km
+    throughput figures about two minutes of work, one launch before the time loop was
+    chunked): SIGINT 20 s after the start (Taichi's compile takes ~6 s) stops the run within
+    8 s with exit code 130, no case done and no temporary file left."""
     scn = write(tmp_path / "t.toml", """
 [catenary]
 preset = "paper"

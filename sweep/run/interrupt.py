@@ -2,8 +2,8 @@
 
 `stop_on_signals` turns the first SIGINT or SIGTERM into a `RunInterrupted` raised in the
 main thread at the next Python instruction: the Taichi kernels run their time loop in
-launches of about 0.2 s (`kernels.newmark_batch.run_packed`), the numpy and reference
-backends are Python loops, so a run stops within a fraction of a second. Every file of a
+launches of about 1 s (`kernels.newmark_batch.run_packed`), the numpy and reference
+backends are Python loops, so a run stops within about a second. Every file of a
 run is written atomically, so wherever the exception lands no table or part is left
 half-written; the driver then stops the workers, removes temporary files and says what was
 kept. A second signal while that cleanup runs exits at once (``os._exit``): atomic writes
