@@ -123,24 +123,24 @@ def build_case(run_m: float, element_m: float):
 def run_once(pc, m: int, arch: str) -> dict:
     """Pack m copies of ``pc``, launch, check: timings and the first case's force figures."""
     from kernels import newmark_batch as nb
-    from kernels.layout import C_STEP_OFF, pack
+    from kernels.layout import LS_CODE, LS_STEP, choose_lanes, pack
 
     t0 = time.perf_counter()
-    arrays = pack([pc] * m)
+    batch = [pc] * m
+    arrays = pack(batch, choose_lanes(batch))
     pack_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     nb.run_packed(arrays, arch)
     kernel_s = time.perf_counter() - t0
-    status = arrays["status"]
-    if status[:, 0].any():
-        bad = int(np.flatnonzero(status[:, 0])[0])
-        raise SystemExit(f"error: batch {m} on {arch}: case {bad} failed with code {int(status[bad, 0])} at "
-                         f"step {int(status[bad, 1])}")
+    status = arrays["lstate"][list(arrays.lane)]
+    if status[:, LS_CODE].any():
+        bad = int(np.flatnonzero(status[:, LS_CODE])[0])
+        raise SystemExit(f"error: batch {m} on {arch}: case {bad} failed with code {int(status[bad, LS_CODE])} at "
+                         f"step {int(status[bad, LS_STEP])}")
     n_t = pc.n_steps + 1
-    offs = arrays["case_i"][:, C_STEP_OFF]
-    f0 = arrays["out_f"][0, offs[0] + 1: offs[0] + n_t]  # step 0 is the static start-up, filled on the host
-    same = all(np.array_equal(arrays["out_f"][:, o + 1: o + n_t], arrays["out_f"][:, offs[0] + 1: offs[0] + n_t])
-               for o in offs[1:])
+    hist = [np.stack([arrays.history("out_f", r, c, n_t) for r in range(3)]) for c in range(m)]
+    f0 = hist[0][0, 1:]  # step 0 is the static start-up, filled on the host
+    same = all(np.array_equal(h[:, 1:], hist[0][:, 1:]) for h in hist[1:])
     wall = pack_s + kernel_s
     return dict(batch=m, pack_s=pack_s, kernel_s=kernel_s, wall_s=wall, cases_per_s=m / wall,
                 packed_MiB=nbytes(arrays) / 2**20, cases_identical=bool(same),

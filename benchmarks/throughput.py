@@ -1,7 +1,7 @@
-"""Throughput of the Taichi kernels against the reference solver (issue 4).
+"""Throughput of the Taichi kernels against the reference solver (issues 4 and 13).
 
-    .venv/bin/python benchmarks/throughput.py [--batches 1,2,4,8,16,32,64] [--arch cpu]
-        [--reference-m 20] [--json]
+    .venv/bin/python benchmarks/throughput.py [--threads 1] [--lane-widths 1,4,8]
+        [--batches 1,8] [--arch cpu] [--reference-m 20] [--run-m 1000] [--json]
 
 Case: the paper's catenary cut to a 1 km run (22 spans of its pattern, 1105 m, run
 50-1050 m), ideal geometry, 0.25 m contact-wire elements, Delta t = 1 ms, Faiveley CX at
@@ -15,26 +15,41 @@ Everything runs in this process, one after another, so the figures are comparabl
 machine is shared, so read ratios. Memory per case is the growth of the peak RSS from the
 compile run to the last batch, divided by its cases.
 
-With ``--json`` the last line is a JSON object with taichi_cases_per_s (best batch),
-reference_cases_per_s, ratio, single_case_wall_s, per-batch figures and memory per case.
+The realistic mix (the kernels' lane groups, `kernels.layout`): 8 speeds 250, 270, ...,
+390 km/h on the ideal catenary and 8 TCUD realisations (two 3 mm waves of random length
+and phase at the key points) at 300 km/h, 16 cases in one batch, run at every ``--lane-widths`` width with
+``--threads`` Taichi threads (1: what a core delivers). ``core_s_per_case`` is the
+best width's wall time per case, ``core_s_per_case_single`` one case alone (width 1).
+
+With ``--json`` the last line is a JSON object with taichi_cases_per_s (best batch of
+identical cases), reference_cases_per_s, ratio (the reference's time per case over
+core_s_per_case), single_case_wall_s, threads, lane_width (best), core_s_per_case,
+core_s_per_case_single, per-width and per-batch figures and memory per case.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import time
 from dataclasses import replace
+
+import numpy as np
 
 from sweep.catenary.presets import PRESETS
 from sweep.dynamics import DynamicsSettings, prepare_case
 from sweep.dynamics.batch import CaseSpec, run_cases
 from sweep.dynamics.linear_model import build_linear_catenary
+from sweep.dynamics.linearised import prepare_all, run_prepared_taichi
+from sweep.irregularity.keypoints import keypoint_frame
 from sweep.pantograph import faiveley_cx, tune_uplift
 
 SPEED_KMH = 300.0
 START_M, RUN_M = 50.0, 1000.0
+MIX_SPEEDS_KMH = tuple(250.0 + 20.0 * i for i in range(8))
+MIX_REALISATIONS = 8
 
 
 def paper_1km():
@@ -47,7 +62,10 @@ def paper_1km():
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--batches", default="1,2,4,8,16,32,64")
+    ap.add_argument("--batches", default="1,8", help="batches of identical cases")
+    ap.add_argument("--threads", type=int, default=1, help="Taichi CPU threads (1: a core's throughput)")
+    ap.add_argument("--lane-widths", default="1,4,8")
+    ap.add_argument("--realisations", type=int, default=MIX_REALISATIONS, help="TCUD realisations in the mix")
     ap.add_argument("--arch", default="cpu")
     ap.add_argument("--reference-m", type=float, default=20.0)
     ap.add_argument("--element-m", type=float, default=0.25)
@@ -55,8 +73,10 @@ def main() -> None:
                     help="metres each case runs (1000: the figures of the README; less for a smoke run)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
+    os.environ["PANTOSWEEP_TI_THREADS"] = str(args.threads)  # read when Taichi starts (kernels.runtime)
 
-    state = prepare_case(paper_1km(), None, "ideal", args.element_m).state
+    design = paper_1km()
+    state = prepare_case(design, None, "ideal", args.element_m).state
     p = tune_uplift(faiveley_cx(), SPEED_KMH)
 
     def specs(m, length_m=args.run_m):
@@ -79,6 +99,36 @@ def main() -> None:
         print(f"taichi {args.arch}: batch {m:3d}: {wall:7.1f} s, {m / wall:.4f} cases/s", flush=True)
     mem_per_case_MiB = max(0.0, (rows[-1]["peak_rss_MiB"] - rss0 / 1024) / max(rows[-1]["batch"], 1))
 
+    # The realistic mix, at every lane width (one prepared batch, packed anew each time).
+    kp = keypoint_frame(design)
+    rng = np.random.default_rng(13)
+    x = kp["x_m"].to_numpy()
+
+    def offsets():  # a smooth random irregularity: 2 x 3 mm waves of 20-60 m, random phases
+        lam, ph = rng.uniform(20.0, 60.0, 2), rng.uniform(0.0, 2 * np.pi, 2)
+        return kp.assign(offset_m=0.003 * np.sin(2 * np.pi * x[:, None] / lam + ph).sum(axis=1))
+
+    tcud = [prepare_case(design, offsets(), "tcud", args.element_m).state for _ in range(args.realisations)]
+    mix = [CaseSpec(f"v{v:g}", state, tune_uplift(faiveley_cx(), v), v, START_M, START_M + args.run_m, None,
+                    DynamicsSettings()) for v in MIX_SPEEDS_KMH]
+    mix += [CaseSpec(f"r{i}", s, p, SPEED_KMH, START_M, START_M + args.run_m, None, DynamicsSettings())
+            for i, s in enumerate(tcud)]
+    prepared = prepare_all(mix)
+    lanes_rows = []
+    for width in (int(b) for b in args.lane_widths.split(",")):
+        run_prepared_taichi(prepared[:1], arch=args.arch, lanes=width, chunk_steps=2)  # compile outside the timing
+        t0 = time.perf_counter()
+        res = run_prepared_taichi(prepared, arch=args.arch, lanes=width)
+        wall = time.perf_counter() - t0
+        assert all(code == 0 for code, _, _ in res), [code for code, _, _ in res]
+        lanes_rows.append(dict(lane_width=width, cases=len(prepared), wall_s=wall, s_per_case=wall / len(prepared)))
+        print(f"mix of {len(prepared)} cases, lane width {width:2d}: {wall:7.1f} s, {wall / len(prepared):.2f} s "
+              "per case", flush=True)
+    t0 = time.perf_counter()
+    run_prepared_taichi(prepared[:1], arch=args.arch, lanes=1)
+    single_s = time.perf_counter() - t0
+    best_lanes = min(lanes_rows, key=lambda x: x["s_per_case"])
+
     ref_walls = []
     for length_m in (args.reference_m / 4, args.reference_m):
         t0 = time.perf_counter()
@@ -100,16 +150,22 @@ def main() -> None:
           "triangular factor", flush=True)
 
     best = max(rows, key=lambda x: x["cases_per_s"])
+    core_s = best_lanes["s_per_case"]
     out = dict(
         case=f"paper catenary, {args.run_m:g} m run, 300 km/h, 0.25 m, 1 ms, Faiveley CX",
         arch=args.arch, element_m=args.element_m,
         taichi_cases_per_s=best["cases_per_s"], taichi_best_batch=best["batch"],
-        reference_cases_per_s=1.0 / ref_case_s, ratio=best["cases_per_s"] * ref_case_s,
+        reference_cases_per_s=1.0 / ref_case_s, ratio=ref_case_s / core_s,
+        ratio_identical_batches=best["cases_per_s"] * ref_case_s,
+        threads=args.threads, lane_width=best_lanes["lane_width"], core_s_per_case=core_s,
+        core_s_per_case_single=single_s, lane_widths=lanes_rows,
         single_case_wall_s=rows[0]["wall_s"] if rows[0]["batch"] == 1 else None,
         compile_or_cache_s=compile_s, memory_per_case_MiB=mem_per_case_MiB, batches=rows,
         reference_run_m=[args.reference_m / 4, args.reference_m], reference_wall_s=ref_walls, **step,
     )
-    print(f"ratio (best batch / reference) = {out['ratio']:.1f}; memory per case ~ {mem_per_case_MiB:.1f} MiB")
+    print(f"core s per case {core_s:.2f} (lane width {best_lanes['lane_width']}, {args.threads} thread(s)), alone "
+          f"{single_s:.2f}; ratio (reference / core s per case) = {out['ratio']:.1f}; memory per case ~ "
+          f"{mem_per_case_MiB:.1f} MiB")
     if args.json:
         print(json.dumps(out))
 

@@ -1,72 +1,109 @@
-"""The data layout of a batch for `kernels.newmark_batch`: row and column names (units in
-the names), and `pack`, which turns `sweep.dynamics.linearised.PreparedCase` objects into
-a `PackedBatch`: flat arrays with per-system and per-case offsets. The field order of
-`PackedBatch` is the kernel's signature (the kernel module checks it at import).
+"""The data layout of a batch for `kernels.newmark_batch`: lane groups, row and column
+names (units in the names), and `pack`, which turns `sweep.dynamics.linearised.PreparedCase`
+objects into a `PackedBatch`. The field order of `PackedBatch` is the kernel's signature
+(the kernel module checks it at import).
+
+Lanes. A kernel thread advances a *group* of ``B`` cases (lanes) in lockstep. The cases of
+a group share a sparsity *pattern* (the mesh of one catenary: the same free DOFs, LU
+ordering and factor structure, dropper and cable DOFs), not necessarily their values: the
+TCUD realisations of one catenary, its ideal state and every speed and time step on them
+share one pattern, each lane with its own factor values. Every per-lane vector is stored
+case-innermost, entry ``j`` of lane ``b`` of group ``g`` at ``(offset_g + j) * B + b``
+(a per-dropper or per-element row of q values: ``((offset_g + j) * q + column) * B + b``), so
+that the lanes' arithmetic on one entry is one SIMD operation on the CPU (the lane loop is
+unrolled at compile time) and coalesced on a GPU. Pattern arrays (``perm``, the factors'
+``*_ptr``/``*_idx``, the DOF tables) are stored once per pattern.
+
+A case's arithmetic does not depend on its lane-mates: a lane's values are its own, its
+loops run in its own order, and a lane that has finished (steps done, converged, failed,
+or a padding lane) is carried along without its state changing; so a case gives bitwise
+the same results alone, in any group and in any batch (CPU).
 """
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, fields
 
 import numpy as np
 
 from sweep.dynamics.types import MAX_PANTOGRAPH_MASSES
 
-# Work vectors of a case (rows of `work`): displacement, velocity, acceleration from the
-# static state; Newmark right-hand side; scratch; ub; S^-1 e of the two contact-wire nodes;
-# ...; cable remainders; last solve; predictor; y.
+# Lanes per group. benchmarks/throughput.py --lane-widths 1,4,8 (2026-12-15, this 2-core
+# machine, one thread, 8 cases of 50 m): 0.59, 0.46 and 0.61 ms per step and case; the old
+# one-case-per-thread kernel 0.64. A batch in which no two cases share a pattern runs at
+# width 1 (a lone case in a group of 4 pays for the idle lanes). Each width is compiled
+# once (about 10 s for 1, 30 s for 4 here; Taichi's offline cache keeps them).
+LANE_WIDTH = 4
+
+# Work vectors of a lane (rows of `work`): displacement, velocity, acceleration from the
+# static state; Newmark right-hand side; solve input; ub; S^-1 e of the two contact-wire
+# nodes; the solve's scratch; cable remainders (current, re-evaluated); u at the check; last
+# solve's u; predictor; y.
 U, V, A, H, R, UB, ZA, ZB, T, RN, UC, RN2, UL, UP, Y = range(15)
 SLOT0, NSLOT = 15, 8  # rows 15..22: S^-1 g_d of recently slack droppers
 N_ROWS = SLOT0 + NSLOT
-# Per-system integer table columns (sys_i): DOFs, offsets into the flat arrays, counts,
-# whether the geometric iteration may use the Jacobi estimate.
-S_N, S_DOF, S_PTR, S_L, S_U, S_K, S_D, S_ND, S_CW, S_SA, S_NSA, S_C, S_JAC = range(13)
-# Per-case integer table columns (case_i): its system, steps, offsets, the solve budget per
-# step, geometric nonlinearity on.
-C_SYS, C_STEPS, C_STEP_OFF, C_WORK, C_SIG, C_SA, C_MAX_SOLVES, C_GEOM = range(8)
-# Per-case float table columns (case_f): Newmark coefficients a0..a5 (1/s^2, 1/s, ...),
+# Per-pattern integer table columns (pat_i): free DOFs, offsets into the pattern arrays
+# (DOF-level, row pointers, L, U, Rayleigh stiffness, droppers, contact-wire nodes, steady
+# arms, cable elements), counts.
+P_N, P_DOF, P_PTR, P_L, P_U, P_K, P_D, P_ND, P_CW, P_SA, P_NSA, P_C = range(12)
+# Per-group integer table columns (grp_i): its pattern; offsets (in entries, times B for
+# the index) of its lane-innermost values: DOF-level (mass, U_diag, S_diag), L, U, K,
+# droppers, cable elements, work vectors, steps, slack-dropper forces, steady arms; the
+# longest lane's step count.
+G_PAT, G_DOF, G_L, G_U, G_K, G_D, G_C, G_WORK, G_STEP, G_SIG, G_SA, G_STEPS = range(12)
+# Per-lane integer table columns (case_i): steps (0: a padding lane), solve budget per
+# step, geometric nonlinearity on, the Jacobi estimate allowed (mass-dominated S).
+C_STEPS, C_MAX_SOLVES, C_GEOM, C_JAC = range(4)
+# Per-lane float table columns (case_f): Newmark coefficients a0..a5 (1/s^2, 1/s, ...),
 # time step (s), gamma, contact stiffness (N/m), slack tolerance (N), divergence limit (m),
-# static contact force (N), head reference height (m), geometric tolerance (m).
+# static contact force (N), head reference height (m), geometric tolerance (m), Rayleigh
+# alpha (1/s) and beta (s).
 (F_A0, F_A1, F_A2, F_A3, F_A4, F_A5, F_DT_S, F_GAMMA, F_KS_N_M, F_SLACK_TOL_N, F_MAX_U_M, F_STATIC_FORCE_N, F_ZP0_M,
- F_GEOM_TOL_M) = range(14)
+ F_GEOM_TOL_M, F_ALPHA_1_S, F_BETA_S) = range(16)
 NP = MAX_PANTOGRAPH_MASSES  # pantograph masses (padded)
+# Per-lane pantograph state (pstate): w, wd, wdd (m, m/s, m/s^2) and the step's wb.
+PS_W, PS_WD, PS_WDD, PS_WB = 0, NP, 2 * NP, 3 * NP
+# Per-lane loop state (lstate): the contact-wire DOFs whose S^-1 e sit in rows ZA, ZB
+# (-2: none), the status code and the failing step.
+LS_ZA, LS_ZB, LS_CODE, LS_STEP = range(4)
 
 
 @dataclass(frozen=True)
 class PackedBatch:
     """The kernel's arrays, in the order of its parameters (after ``k_begin, k_end,
-    n_cases``). Outputs and loop state are written in place: ``work``, ``sigma``,
+    n_groups``). Outputs and loop state are written in place: ``work``, ``sigma``,
     ``tension``, ``slot_d``/``slot_t``, ``out_f`` (force, head, wire uplift per step),
-    ``out_i`` (solves, slack droppers per step), ``sa_max``, ``status`` (code, failing step),
-    ``carry_f``/``carry_i`` (register state between time chunks)."""
+    ``out_i`` (solves, slack droppers per step), ``sa_max``, ``pstate``, ``lstate``.
+    ``lane`` (not a kernel argument) is the lane of every prepared case, in its order."""
 
-    sys_i: np.ndarray
-    sys_f: np.ndarray
+    pat_i: np.ndarray
+    grp_i: np.ndarray
     case_i: np.ndarray
     case_f: np.ndarray
     pant: np.ndarray
     perm: np.ndarray
-    mass: np.ndarray
     L_ptr: np.ndarray
     L_idx: np.ndarray
-    L_val: np.ndarray
     U_ptr: np.ndarray
     U_idx: np.ndarray
+    K_ptr: np.ndarray
+    K_idx: np.ndarray
+    d_dof: np.ndarray
+    c_dof: np.ndarray
+    cw_dof: np.ndarray
+    sa_dof: np.ndarray
+    mass: np.ndarray
+    L_val: np.ndarray
     U_val: np.ndarray
     U_diag: np.ndarray
     S_diag: np.ndarray
-    K_ptr: np.ndarray
-    K_idx: np.ndarray
     K_val: np.ndarray
-    d_dof: np.ndarray
     d_g: np.ndarray
     d_f: np.ndarray
-    c_dof: np.ndarray
     c_d0: np.ndarray
     c_e0: np.ndarray
     c_par: np.ndarray
-    cw_dof: np.ndarray
-    sa_dof: np.ndarray
     elem: np.ndarray
     c_lo: np.ndarray
     c_hi: np.ndarray
@@ -80,13 +117,14 @@ class PackedBatch:
     out_f: np.ndarray
     out_i: np.ndarray
     sa_max: np.ndarray
-    status: np.ndarray
-    carry_f: np.ndarray
-    carry_i: np.ndarray
+    pstate: np.ndarray
+    lstate: np.ndarray
+    lanes: int = 0
+    lane: tuple = ()
 
     @classmethod
     def field_names(cls) -> list[str]:
-        return [f.name for f in fields(cls)]
+        return [f.name for f in fields(cls) if f.name not in ("lanes", "lane")]
 
     def kernel_args(self) -> list[np.ndarray]:
         return [getattr(self, n) for n in self.field_names()]
@@ -95,26 +133,88 @@ class PackedBatch:
         return getattr(self, name)
 
     @property
-    def n_cases(self) -> int:
-        return len(self.case_i)
+    def n_groups(self) -> int:
+        return len(self.grp_i)
+
+    def lane_of(self, case: int) -> tuple[int, int]:
+        """(group, lane) of prepared case ``case``."""
+        return divmod(self.lane[case], self.lanes)
+
+    def history(self, name: str, row: int, case: int, n_t: int) -> np.ndarray:
+        """(n_t,) per-step output ``name`` (out_f or out_i) row ``row`` of case ``case``."""
+        g, b = self.lane_of(case)
+        so = self.grp_i[g, G_STEP]
+        return self[name][row].reshape(-1, self.lanes)[so: so + n_t, b]
+
+    def per_lane(self, name: str, case: int, offset_col: int, n: int) -> np.ndarray:
+        """(n,) entries of a lane-innermost array (``sa_max``, ``sigma``) of case ``case``."""
+        g, b = self.lane_of(case)
+        o = self.grp_i[g, offset_col]
+        return self[name].reshape(-1, self.lanes)[o: o + n, b]
 
 
-def pack(prepared) -> PackedBatch:
-    """Flat arrays of a batch of `PreparedCase` (systems shared by identity)."""
-    sys_of: dict[int, int] = {}
-    cats = []
-    for pc in prepared:
-        if id(pc.cat) not in sys_of:
-            sys_of[id(pc.cat)] = len(cats)
-            cats.append(pc.cat)
-    fa = [c.factor_arrays() for c in cats]
-    sys_i = np.zeros((len(cats), S_JAC + 1), np.int32)
-    sys_f = np.zeros((len(cats), 2))
+def pattern_key(cat) -> str:
+    """Digest of everything the lanes of one group must share (`LinearCatenary`)."""
+    f = cat.factor_arrays()
+    h = hashlib.sha1()
+    for a in (np.int64(cat.n), f["perm"], f["L_ptr"], f["L_idx"], f["U_ptr"], f["U_idx"], cat.K_damp.indptr,
+              cat.K_damp.indices, cat.dropper_dof, cat.cable_dof, cat.cw_dof, cat.sa_dof):
+        h.update(np.ascontiguousarray(a).astype(np.int64).tobytes())
+        h.update(b"|")
+    return h.hexdigest()
+
+
+def group_cases(prepared, lanes: int) -> list[list[int]]:
+    """Lane groups (lists of case indices, at most ``lanes`` each) of cases that share a
+    pattern; within a pattern, cases of similar length go together (longest first), so
+    that few lanes sit idle while the longest of a group runs."""
+    by_pattern: dict[str, list[int]] = {}
+    keys: dict[int, str] = {}
+    for c, pc in enumerate(prepared):
+        if id(pc.cat) not in keys:
+            keys[id(pc.cat)] = pattern_key(pc.cat)
+        by_pattern.setdefault(keys[id(pc.cat)], []).append(c)
+    groups = []
+    for cases in by_pattern.values():
+        cases = sorted(cases, key=lambda c: (-prepared[c].n_steps, c))
+        groups += [cases[i: i + lanes] for i in range(0, len(cases), lanes)]
+    return groups
+
+
+def choose_lanes(prepared, lanes: int = LANE_WIDTH) -> int:
+    """`LANE_WIDTH` (or ``lanes``) where two cases of the batch share a pattern, else 1."""
+    groups = group_cases(prepared, lanes)
+    return lanes if any(len(g) > 1 for g in groups) else 1
+
+
+def _lanes_block(values: list[np.ndarray], lanes: int) -> np.ndarray:
+    """(m, lanes) block of one group: column b is lane b's (m,) values, padding lanes
+    repeat lane 0's (finite values: nothing in a padding lane is ever stored)."""
+    cols = values + [values[0]] * (lanes - len(values))
+    return np.stack(cols, axis=-1)
+
+
+def pack(prepared, lanes: int = LANE_WIDTH) -> PackedBatch:
+    """Lane-group arrays of a batch of `PreparedCase` (`group_cases`)."""
+    if lanes < 1:
+        raise ValueError(f"lane width must be >= 1, got {lanes}")
+    groups = group_cases(prepared, lanes)
+    # Patterns: stored once each.
+    pat_of: dict[str, int] = {}
+    pat_cats = []
+    grp_pat = []
+    for grp in groups:
+        key = pattern_key(prepared[grp[0]].cat)
+        if key not in pat_of:
+            pat_of[key] = len(pat_cats)
+            pat_cats.append(prepared[grp[0]].cat)
+        grp_pat.append(pat_of[key])
+    pat_i = np.zeros((max(len(pat_cats), 1), P_C + 1), np.int32)
     offs = dict(dof=0, ptr=0, L=0, U=0, K=0, d=0, cw=0, sa=0, c=0)
-    for s, (cat, f) in enumerate(zip(cats, fa)):
-        sys_i[s] = (cat.n, offs["dof"], offs["ptr"], offs["L"], offs["U"], offs["K"], offs["d"],
-                    len(cat.dropper_T0_N), offs["cw"], offs["sa"], len(cat.sa_dof), offs["c"], int(cat.jacobi_estimate))
-        sys_f[s] = (cat.alpha_1_s, cat.beta_s)
+    for p, cat in enumerate(pat_cats):
+        f = cat.factor_arrays()
+        pat_i[p] = (cat.n, offs["dof"], offs["ptr"], offs["L"], offs["U"], offs["K"], offs["d"],
+                    len(cat.dropper_T0_N), offs["cw"], offs["sa"], len(cat.sa_dof), offs["c"])
         offs["dof"] += cat.n
         offs["ptr"] += cat.n + 1
         offs["L"] += len(f["L_val"])
@@ -124,67 +224,106 @@ def pack(prepared) -> PackedBatch:
         offs["cw"] += len(cat.cw_dof)
         offs["sa"] += len(cat.sa_dof)
         offs["c"] += len(cat.cable_dof)
-    cat_ = lambda key: np.concatenate([f[key] for f in fa])  # noqa: E731
+
+    def cat_(get, dtype=np.int32):
+        return np.concatenate([np.asarray(get(c)).ravel() for c in pat_cats]).astype(dtype) if pat_cats \
+            else np.zeros(1, dtype)
+
     out = dict(
-        sys_i=sys_i, sys_f=sys_f,
-        perm=cat_("perm").astype(np.int32), mass=np.concatenate([c.mass_kg for c in cats]),
-        L_ptr=cat_("L_ptr").astype(np.int32), L_idx=cat_("L_idx").astype(np.int32), L_val=cat_("L_val"),
-        U_ptr=cat_("U_ptr").astype(np.int32), U_idx=cat_("U_idx").astype(np.int32), U_val=cat_("U_val"),
-        U_diag=cat_("U_diag"), S_diag=np.concatenate([c.S_diag for c in cats]),
-        K_ptr=np.concatenate([c.K_damp.indptr for c in cats]).astype(np.int32),  # Rayleigh stiffness
-        K_idx=np.concatenate([c.K_damp.indices for c in cats]).astype(np.int32),
-        K_val=np.concatenate([c.K_damp.data for c in cats]).astype(float),
-        d_dof=np.concatenate([c.dropper_dof for c in cats]).astype(np.int32).reshape(-1, 6),
-        d_g=np.concatenate([c.dropper_g for c in cats]).reshape(-1, 6),
-        d_f=np.concatenate([np.stack([c.dropper_T0_N, c.dropper_k_N_m, c.dropper_c_m_N], 1) for c in cats]).reshape(-1, 3),
-        c_dof=np.concatenate([c.cable_dof for c in cats]).astype(np.int32).reshape(-1, 6),
-        c_d0=np.concatenate([c.cable_d0_m for c in cats]).reshape(-1, 3),
-        c_e0=np.concatenate([c.cable_e0 for c in cats]).reshape(-1, 3),
-        c_par=np.concatenate([c.cable_par for c in cats]).reshape(-1, 3),
-        cw_dof=np.concatenate([c.cw_dof for c in cats]).astype(np.int32),
-        sa_dof=np.concatenate([c.sa_dof for c in cats]).astype(np.int32),
+        pat_i=pat_i,
+        perm=cat_(lambda c: c.factor_arrays()["perm"]),
+        L_ptr=cat_(lambda c: c.factor_arrays()["L_ptr"]), L_idx=cat_(lambda c: c.factor_arrays()["L_idx"]),
+        U_ptr=cat_(lambda c: c.factor_arrays()["U_ptr"]), U_idx=cat_(lambda c: c.factor_arrays()["U_idx"]),
+        K_ptr=cat_(lambda c: c.K_damp.indptr), K_idx=cat_(lambda c: c.K_damp.indices),
+        d_dof=cat_(lambda c: c.dropper_dof).reshape(-1, 6) if pat_cats else np.zeros((1, 6), np.int32),
+        c_dof=cat_(lambda c: c.cable_dof).reshape(-1, 6) if pat_cats else np.zeros((1, 6), np.int32),
+        cw_dof=cat_(lambda c: c.cw_dof), sa_dof=cat_(lambda c: c.sa_dof),
     )
-    nc = len(prepared)
-    case_i = np.zeros((nc, 8), np.int32)
-    case_f = np.zeros((nc, 14))
-    pant = np.zeros((nc, NP + 2 * NP * NP))
-    so = wo = sgo = sao = 0
-    for c, pc in enumerate(prepared):
-        cat, st, co = pc.cat, pc.settings, pc.cat.coefficients
-        case_i[c] = (sys_of[id(cat)], pc.n_steps, so, wo, sgo, sao, st.newton.max_iterations,
-                     int(st.geometric_nonlinearity))
-        case_f[c] = (co.a0, co.a1, co.a2, co.a3, co.a4, co.a5, co.dt, co.gamma, st.contact_stiffness_N_m,
-                     st.slack_tolerance_N, st.max_displacement_m, pc.f_static_N, pc.z_p0_m,
-                     st.geometric_tolerance_m)
-        m = len(pc.Mp)
-        Cp = np.zeros((NP, NP))
-        Si = np.zeros((NP, NP))
-        Cp[:m, :m], Si[:m, :m] = pc.Cp, pc.Sp_inv
-        pant[c, :m] = pc.Mp
-        pant[c, NP: NP + NP * NP] = Cp.ravel()
-        pant[c, NP + NP * NP:] = Si.ravel()
-        so += pc.n_steps + 1
-        wo += cat.n
-        sgo += len(cat.dropper_T0_N)
-        sao += len(cat.sa_dof)
-    work = np.zeros((N_ROWS, wo))
-    sigma = np.zeros(sgo)
-    sa_max = np.zeros(sao)
-    for c, pc in enumerate(prepared):
-        w0, g0, a0 = case_i[c, C_WORK], case_i[c, C_SIG], case_i[c, C_SA]
-        work[U, w0: w0 + pc.cat.n] = pc.u0
-        sigma[g0: g0 + len(pc.sigma0)] = pc.sigma0
-        sa_max[a0: a0 + len(pc.cat.sa_dof)] = pc.initial_sa_uplift_m
-    out.update(
-        case_i=case_i, case_f=case_f, pant=pant,
-        elem=np.concatenate([pc.element for pc in prepared]).astype(np.int32),
-        c_lo=np.concatenate([pc.c_lo for pc in prepared]).astype(np.int32),
-        c_hi=np.concatenate([pc.c_hi for pc in prepared]).astype(np.int32),
-        Nj_s=np.concatenate([pc.N_j for pc in prepared]),
-        zref=np.concatenate([pc.zref_m for pc in prepared]),
-        work=work, sigma=sigma, tension=np.zeros(sgo), slot_d=np.full((nc, NSLOT), -1, np.int32), slot_t=np.full((nc, NSLOT), -1, np.int32),
-        out_f=np.zeros((3, so)), out_i=np.zeros((2, so), np.int32),
-        sa_max=sa_max, status=np.zeros((nc, 2), np.int32),
-        carry_f=np.zeros((nc, 3 * NP)), carry_i=np.zeros((nc, 4), np.int32),
+
+    # Groups: per-lane values, lane-innermost.
+    n_lanes = len(groups) * lanes
+    grp_i = np.zeros((len(groups), G_STEPS + 1), np.int32)
+    case_i = np.zeros((n_lanes, C_JAC + 1), np.int32)
+    case_f = np.zeros((n_lanes, F_BETA_S + 1))
+    case_f[:, F_A0:F_BETA_S + 1] = 1.0  # padding lanes: finite coefficients
+    pant = np.zeros((n_lanes, NP + 2 * NP * NP))
+    lane = [0] * len(prepared)
+    vals: dict[str, list[np.ndarray]] = {k: [] for k in (
+        "mass", "U_diag", "S_diag", "L_val", "U_val", "K_val", "d_g", "d_f", "c_d0", "c_e0", "c_par", "elem",
+        "c_lo", "c_hi", "Nj_s", "zref", "u0", "sigma0", "sa0")}
+    go = dict(dof=0, L=0, U=0, K=0, d=0, c=0, step=0, sa=0)
+    for g, grp in enumerate(groups):
+        cat0 = prepared[grp[0]].cat
+        f0 = cat0.factor_arrays()
+        n_t = max(prepared[c].n_steps for c in grp) + 1
+        grp_i[g] = (grp_pat[g], go["dof"], go["L"], go["U"], go["K"], go["d"], go["c"], go["dof"], go["step"],
+                    go["d"], go["sa"], n_t - 1)
+        go["dof"] += cat0.n
+        go["L"] += len(f0["L_val"])
+        go["U"] += len(f0["U_val"])
+        go["K"] += cat0.K_damp.nnz
+        go["d"] += len(cat0.dropper_T0_N)
+        go["c"] += len(cat0.cable_dof)
+        go["step"] += n_t
+        go["sa"] += len(cat0.sa_dof)
+
+        def steps(a, pc):  # per-step arrays padded to the group's n_t (the last entry repeated)
+            return np.concatenate([a, np.repeat(a[-1:], n_t - len(a))])
+
+        block: dict[str, list[np.ndarray]] = {k: [] for k in vals}
+        for b, c in enumerate(grp):
+            pc = prepared[c]
+            cat, st, co = pc.cat, pc.settings, pc.cat.coefficients
+            fa = cat.factor_arrays()
+            lane[c] = g * lanes + b
+            row = g * lanes + b
+            case_i[row] = (pc.n_steps, st.newton.max_iterations, int(st.geometric_nonlinearity),
+                           int(cat.jacobi_estimate))
+            case_f[row] = (co.a0, co.a1, co.a2, co.a3, co.a4, co.a5, co.dt, co.gamma, st.contact_stiffness_N_m,
+                           st.slack_tolerance_N, st.max_displacement_m, pc.f_static_N, pc.z_p0_m,
+                           st.geometric_tolerance_m, cat.alpha_1_s, cat.beta_s)
+            m = len(pc.Mp)
+            Cp = np.zeros((NP, NP))
+            Si = np.zeros((NP, NP))
+            Cp[:m, :m], Si[:m, :m] = pc.Cp, pc.Sp_inv
+            pant[row, :m] = pc.Mp
+            pant[row, NP: NP + NP * NP] = Cp.ravel()
+            pant[row, NP + NP * NP:] = Si.ravel()
+            for k, v in (("mass", cat.mass_kg), ("U_diag", fa["U_diag"]), ("S_diag", cat.S_diag),
+                         ("L_val", fa["L_val"]), ("U_val", fa["U_val"]), ("K_val", cat.K_damp.data),
+                         ("d_g", cat.dropper_g),
+                         ("d_f", np.stack([cat.dropper_T0_N, cat.dropper_k_N_m, cat.dropper_c_m_N], 1)),
+                         ("c_d0", cat.cable_d0_m), ("c_e0", cat.cable_e0), ("c_par", cat.cable_par),
+                         ("elem", steps(pc.element, pc)), ("c_lo", steps(pc.c_lo, pc)), ("c_hi", steps(pc.c_hi, pc)),
+                         ("Nj_s", steps(pc.N_j, pc)), ("zref", steps(pc.zref_m, pc)), ("u0", pc.u0),
+                         ("sigma0", pc.sigma0), ("sa0", pc.initial_sa_uplift_m)):
+                block[k].append(np.asarray(v, float))
+        for k in vals:
+            vals[k].append(_lanes_block(block[k], lanes))
+
+    def flat(key, dtype=float):  # (m, [q,] lanes) blocks -> one flat array, lanes innermost
+        bl = vals[key]
+        if not bl:
+            return np.zeros(1, dtype)
+        a = np.concatenate([x.ravel() for x in bl]).astype(dtype)
+        return a if a.size else np.zeros(1, dtype)
+
+    n_work = max(go["dof"] * lanes, 1)
+    work = np.zeros((N_ROWS, n_work))
+    if groups:
+        work[U] = flat("u0")
+    n_steps_all = max(go["step"] * lanes, 1)
+    lstate = np.zeros((max(n_lanes, 1), LS_STEP + 1), np.int32)
+    lstate[:, LS_ZA] = lstate[:, LS_ZB] = -2
+    out.update(  # work: its rows one after another (one flat array indexes faster than a 2-D one)
+        grp_i=grp_i, case_i=case_i, case_f=case_f, pant=pant,
+        mass=flat("mass"), L_val=flat("L_val"), U_val=flat("U_val"), U_diag=flat("U_diag"), S_diag=flat("S_diag"),
+        K_val=flat("K_val"), d_g=flat("d_g"), d_f=flat("d_f"), c_d0=flat("c_d0"), c_e0=flat("c_e0"),
+        c_par=flat("c_par"), elem=flat("elem", np.int32), c_lo=flat("c_lo", np.int32), c_hi=flat("c_hi", np.int32),
+        Nj_s=flat("Nj_s"), zref=flat("zref"), work=work.ravel(),
+        sigma=flat("sigma0"), tension=np.zeros(max(go["d"] * lanes, 1)),
+        slot_d=np.full((max(n_lanes, 1), NSLOT), -1, np.int32), slot_t=np.full((max(n_lanes, 1), NSLOT), -1, np.int32),
+        out_f=np.zeros((3, n_steps_all)), out_i=np.zeros((2, n_steps_all), np.int32),
+        sa_max=flat("sa0"), pstate=np.zeros((max(n_lanes, 1), 4 * NP)), lstate=lstate,
     )
-    return PackedBatch(**out)
+    return PackedBatch(**out, lanes=lanes, lane=tuple(lane))

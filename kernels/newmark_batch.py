@@ -1,28 +1,34 @@
-"""Batched Newmark integration of linearised pantograph-catenary cases (Taichi, f64).
+"""Batched Newmark integration of linearised pantograph-catenary cases (Taichi, f64), in
+lane groups.
 
-A launch runs every case of a batch: the outermost loop is over cases (one thread each,
-in parallel on the CPU cores or the GPU), each case runs a chunk of its time loop serially;
-`run_packed` launches the chunks one after another (about 1 s each, so that a signal is
-handled promptly), the state a case keeps in registers carried between them through
-``carry_f``/``carry_i``, so the result is bitwise that of one launch.
+A launch runs every lane group of a batch (`kernels.layout`): the outermost loop is over
+groups (one thread each, in parallel on the CPU cores or the GPU), and a thread advances
+its ``B`` lanes (cases that share a sparsity pattern) in lockstep through a chunk of the
+time loop. Every per-lane operation is a loop over the lanes unrolled at compile time
+(``ti.static(range(B))``) on case-innermost arrays, which LLVM turns into SIMD on the CPU;
+a triangular solve walks the shared pattern once for all lanes. `run_packed` launches the
+chunks one after another (about 1 s each, so that a signal is handled promptly); the state
+lives in the arrays between launches, so the result is bitwise that of one launch.
+
 The algorithm is, step for step and operation for operation, the one of the numpy twin
 `sweep.dynamics.linearised.run_prepared_numpy` (its module docstring writes it out); the
-tests compare the two. Cases whose `PreparedCase.cat` is the same `LinearCatenary` object
-share its system arrays and LU factors (`sweep.dynamics.linearised.prepare_all` builds one
-per static state and `system_key`: time step, Rayleigh, steady-arm stiffness, scheme).
-A case that fails stops alone, with a code and the step (`sweep.dynamics.linearised`'s
-`FAILURE_TEXT`, whose codes the kernel uses); the others go on.
+tests compare the two. The step is staged in named functions, each a stage of the twin:
+`_columns` (S^-1 e of the contact-wire nodes under the head), `_rhs` (Newmark right-hand
+side and predictor), `_pantograph_rhs`, `_remainder` (the cables' second-order force),
+`_solve`, `_contact`, `_slack` (the slack-dropper iteration), `_geometric` (the remainder's
+convergence check) and `_update` (Newmark update, divergence checks, outputs).
 
-Data layout: flat arrays with per-system and per-case offsets (`kernels.layout.pack`,
-a `PackedBatch` whose field order is the kernel's signature), so that a case's arithmetic
-does not depend on what else is in its batch (bitwise on the CPU).
+Per-lane control flow: the lanes of a group differ in speed (element under the head, step
+count), slack droppers, iteration counts and failure. The iteration counters of a step are
+shared (every lane starts a step's iterations together); per-lane masks say which lanes
+take part in an operation, and a lane outside the mask keeps its state: its loops run, in
+its own order, exactly the operations it would run alone. A lane that fails stops alone
+with a code and the step (`sweep.dynamics.types.FAILURE_TEXT`); the others go on.
 
 Updates of arrays are written ``a[i] = a[i] + x``, never ``a[i] += x``: Taichi compiles an
 augmented assignment to a global array as an atomic add (a compare-and-swap loop for f64
-on the CPU), and every case's thread owns its rows anyway. The atomics made a 1 km case
-twice as slow (200 m of the benchmarks/throughput.py case: 1.8 against 0.9 ms per step).
+on the CPU), and every group's thread owns its entries anyway.
 """
-
 
 import inspect
 import time
@@ -31,12 +37,13 @@ import numpy as np
 import taichi as ti
 
 from kernels import runtime
-from kernels.layout import (A, C_GEOM, C_MAX_SOLVES, C_SA, C_SIG, C_STEP_OFF, C_STEPS, C_SYS, C_WORK, F_A0, F_A1,
-                            F_A2, F_A3, F_A4, F_A5, F_DT_S, F_GAMMA, F_GEOM_TOL_M, F_KS_N_M, F_MAX_U_M, F_SLACK_TOL_N,
-                            F_STATIC_FORCE_N, F_ZP0_M, H, NP, NSLOT, RN, RN2, S_C, S_CW, S_D, S_DOF, S_JAC, S_K, S_L,
-                            S_N, S_ND, S_NSA, S_PTR, S_SA, S_U, SLOT0, UB, UC, UL, UP, ZA, ZB, PackedBatch, R, T, U, V,
-                            Y,
-                            pack)
+from kernels.layout import (A, C_GEOM, C_JAC, C_MAX_SOLVES, C_STEPS, F_A0, F_A1, F_A2, F_A3, F_A4, F_A5, F_ALPHA_1_S,
+                            F_BETA_S, F_DT_S, F_GAMMA, F_GEOM_TOL_M, F_KS_N_M, F_MAX_U_M, F_SLACK_TOL_N,
+                            F_STATIC_FORCE_N, F_ZP0_M, G_C, G_D, G_DOF, G_K, G_L, G_PAT, G_SA, G_SIG, G_STEP, G_STEPS,
+                            G_U, G_WORK, H, LS_CODE, LS_STEP, LS_ZA, LS_ZB, NP, NSLOT, P_C, P_CW, P_D,
+                            P_DOF, P_K, P_L, P_N, P_ND, P_NSA, P_PTR, P_SA, P_U, PS_W, PS_WB, PS_WD, PS_WDD, R, RN,
+                            RN2, SLOT0, N_ROWS, UB, UC, UL, UP, ZA, ZB, PackedBatch, T, U, V, Y,
+                            choose_lanes, pack)
 from sweep.dynamics.types import NON_FINITE, NOT_CONVERGED, NOT_CONVERGED_GEOMETRIC, OK, TOO_LARGE
 
 i32_1 = ti.types.ndarray(dtype=ti.i32, ndim=1)
@@ -45,355 +52,588 @@ f64_1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
 f64_2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
 
 
-@ti.func
-def _solve(work: ti.template(), src: ti.i32, dst: ti.i32, wo: ti.i32, n: ti.i32, do: ti.i32, po: ti.i32,
-           lo: ti.i32, uo: ti.i32, perm: ti.template(), L_ptr: ti.template(), L_idx: ti.template(),
-           L_val: ti.template(), U_ptr: ti.template(), U_idx: ti.template(), U_val: ti.template(),
-           U_diag: ti.template()):
-    """work[dst] = S^-1 work[src] with S = P^T L U P (see LinearCatenary.factor_arrays)."""
-    for i in range(n):
-        work[T, wo + perm[do + i]] = work[src, wo + i]
-    for i in range(n):
-        s = work[T, wo + i]
-        for p in range(L_ptr[po + i], L_ptr[po + i + 1]):
-            s -= L_val[lo + p] * work[T, wo + L_idx[lo + p]]
-        work[T, wo + i] = s
-    for ii in range(n):
-        i = n - 1 - ii
-        s = work[T, wo + i]
-        for p in range(U_ptr[po + i], U_ptr[po + i + 1]):
-            s -= U_val[uo + p] * work[T, wo + U_idx[uo + p]]
-        work[T, wo + i] = s / U_diag[do + i]
-    for i in range(n):
-        work[dst, wo + i] = work[T, wo + perm[do + i]]
+@ti.dataclass
+class Offsets:
+    """A group's offsets: its pattern's (``n``, DOF-level, row pointers, L, U, K, droppers,
+    contact wire, steady arms, cables) and its lane values' (``v*``: DOF-level, L, U, K,
+    droppers, cables; work, steps, slack forces, steady arms)."""
+
+    n: ti.i32
+    do: ti.i32
+    po: ti.i32
+    lo: ti.i32
+    uo: ti.i32
+    ko: ti.i32
+    dd: ti.i32
+    nd: ti.i32
+    cwo: ti.i32
+    sao: ti.i32
+    nsa: ti.i32
+    co: ti.i32
+    vo: ti.i32
+    vl: ti.i32
+    vu: ti.i32
+    vk: ti.i32
+    vd: ti.i32
+    vc: ti.i32
+    wo: ti.i32
+    so: ti.i32
+    sgo: ti.i32
+    gsa: ti.i32
+    ws: ti.i32  # stride of the rows of `work`
 
 
-@ti.func
-def _unit(work: ti.template(), row: ti.i32, wo: ti.i32, n: ti.i32, dof: ti.i32):
-    for i in range(n):
-        work[row, wo + i] = 0.0
-    if dof >= 0:
-        work[row, wo + dof] = 1.0
+def _make_kernel(B: int):
+    """The kernel for lane width ``B`` (the lane loops are unrolled: one compile per B)."""
+    lanes_i = ti.types.vector(B, ti.i32)
+    lanes_f = ti.types.vector(B, ti.f64)
 
+    @ti.func
+    def _any(m: ti.template()) -> ti.i32:
+        r = 0
+        for b in ti.static(range(B)):
+            if m[b] != 0:
+                r = 1
+        return r
 
-@ti.func
-def _at(work: ti.template(), row: ti.i32, wo: ti.i32, dof: ti.i32) -> ti.f64:
-    v = 0.0
-    if dof >= 0:
-        v = work[row, wo + dof]
-    return v
+    @ti.func
+    def _solve(work: ti.template(), src: ti.i32, dst: ti.template(), mask: ti.template(), o: ti.template(),
+               perm: ti.template(), L_ptr: ti.template(), L_idx: ti.template(), L_val: ti.template(),
+               U_ptr: ti.template(), U_idx: ti.template(), U_val: ti.template(), U_diag: ti.template()):
+        """work[dst[b]] = S_b^-1 work[src] for the lanes b in ``mask`` (S = P^T L U P, see
+        LinearCatenary.factor_arrays); the pattern is walked once for all lanes."""
+        wo, n = o.wo, o.n
+        for i in range(n):
+            pi = perm[o.do + i]
+            for b in range(B):
+                work[(T) * o.ws + (wo + pi) * B + b] = work[(src) * o.ws + (wo + i) * B + b]
+        for i in range(n):
+            s = lanes_f([work[(T) * o.ws + (wo + i) * B + b] for b in ti.static(range(B))])
+            for p in range(L_ptr[o.po + i], L_ptr[o.po + i + 1]):
+                j = L_idx[o.lo + p]
+                for b in ti.static(range(B)):
+                    s[b] -= L_val[(o.vl + p) * B + b] * work[(T) * o.ws + (wo + j) * B + b]
+            for b in ti.static(range(B)):
+                work[(T) * o.ws + (wo + i) * B + b] = s[b]
+        for ii in range(n):
+            i = n - 1 - ii
+            s = lanes_f([work[(T) * o.ws + (wo + i) * B + b] for b in ti.static(range(B))])
+            for p in range(U_ptr[o.po + i], U_ptr[o.po + i + 1]):
+                j = U_idx[o.uo + p]
+                for b in ti.static(range(B)):
+                    s[b] -= U_val[(o.vu + p) * B + b] * work[(T) * o.ws + (wo + j) * B + b]
+            for b in ti.static(range(B)):
+                work[(T) * o.ws + (wo + i) * B + b] = s[b] / U_diag[(o.vo + i) * B + b]
+        for i in range(n):
+            pi = perm[o.do + i]
+            for b in range(B):
+                if mask[b] != 0:
+                    work[dst[b] * o.ws + (wo + i) * B + b] = work[(T) * o.ws + (wo + pi) * B + b]
 
+    @ti.func
+    def _at(work: ti.template(), row: ti.i32, o: ti.template(), dof: ti.i32, b: ti.i32) -> ti.f64:
+        v = 0.0
+        if dof >= 0:
+            v = work[row * o.ws + (o.wo + dof) * B + b]
+        return v
 
-@ti.func
-def _u_at(work: ti.template(), wo: ti.i32, ra: ti.i32, rb: ti.i32, fc: ti.f64, Ni: ti.f64, Nj: ti.f64,
-          dof: ti.i32) -> ti.f64:
-    """One entry of u = ub + fc (Ni S^-1 e_i + Nj S^-1 e_j), without forming u."""
-    x = work[UB, wo + dof] + fc * (Ni * work[ra, wo + dof] + Nj * work[rb, wo + dof])
-    return x
+    @ti.func
+    def _columns(work: ti.template(), act: ti.template(), di: ti.template(), dj: ti.template(), c0: ti.i32,
+                 o: ti.template(), lstate: ti.template(), perm: ti.template(), L_ptr: ti.template(),
+                 L_idx: ti.template(), L_val: ti.template(), U_ptr: ti.template(), U_idx: ti.template(),
+                 U_val: ti.template(), U_diag: ti.template()):
+        """S^-1 e_i of the two contact-wire nodes under the head in rows ZA, ZB (cached: a
+        solve per node reached; a node that moves from the second to the first place is
+        copied)."""
+        need_a = lanes_i(0)
+        for b in range(B):
+            if act[b] != 0:
+                za, zb = lstate[c0 + b, LS_ZA], lstate[c0 + b, LS_ZB]
+                if za != di[b]:
+                    if zb == di[b]:
+                        for i in range(o.n):
+                            work[(ZA) * o.ws + (o.wo + i) * B + b] = work[(ZB) * o.ws + (o.wo + i) * B + b]
+                        lstate[c0 + b, LS_ZB] = -2
+                    else:
+                        need_a[b] = 1
+                    lstate[c0 + b, LS_ZA] = di[b]
+        for step in range(2):  # a run-time loop: one copy of the solve in the code
+            need = lanes_i(0)
+            for b in range(B):
+                if step == 0:
+                    need[b] = need_a[b]
+                elif act[b] != 0 and lstate[c0 + b, LS_ZB] != dj[b]:
+                    need[b] = 1
+                    lstate[c0 + b, LS_ZB] = dj[b]
+            if _any(need) != 0:
+                for i in range(o.n):
+                    for b in ti.static(range(B)):
+                        work[(R) * o.ws + (o.wo + i) * B + b] = 0.0
+                dst = lanes_i(ZA + step)
+                for b in range(B):
+                    dof = di[b]
+                    if step == 1:
+                        dof = dj[b]
+                    if need[b] != 0 and dof >= 0:
+                        work[(R) * o.ws + (o.wo + dof) * B + b] = 1.0
+                _solve(work, R, dst, need, o, perm, L_ptr, L_idx, L_val, U_ptr, U_idx, U_val, U_diag)
 
+    @ti.func
+    def _rhs(work: ti.template(), cf: ti.template(), o: ti.template(), mass: ti.template(), K_ptr: ti.template(),
+             K_idx: ti.template(), K_val: ti.template()):
+        """Newmark right-hand side h = M (a0 u + a2 v + a3 a + alpha y) + beta Kd y with
+        y = a1 u + a4 v + a5 a (row Y), and the predictor u + dt v + dt^2/2 a (row UP)."""
+        wo = o.wo
+        for i in range(o.n):
+            for b in ti.static(range(B)):
+                ui, vi, ai = work[(U) * o.ws + (wo + i) * B + b], work[(V) * o.ws + (wo + i) * B + b], work[(A) * o.ws + (wo + i) * B + b]
+                work[(Y) * o.ws + (wo + i) * B + b] = cf[F_A1, b] * ui + cf[F_A4, b] * vi + cf[F_A5, b] * ai
+                dt = cf[F_DT_S, b]
+                work[(UP) * o.ws + (wo + i) * B + b] = ui + dt * vi + (0.5 * dt * dt) * ai
+        for i in range(o.n):
+            ky = lanes_f(0.0)
+            for p in range(K_ptr[o.po + i], K_ptr[o.po + i + 1]):
+                j = K_idx[o.ko + p]
+                for b in ti.static(range(B)):
+                    ky[b] += K_val[(o.vk + p) * B + b] * work[(Y) * o.ws + (wo + j) * B + b]
+            for b in ti.static(range(B)):
+                x = (wo + i) * B + b
+                work[(H) * o.ws + x] = mass[(o.vo + i) * B + b] * (cf[F_A0, b] * work[(U) * o.ws + x] + cf[F_A2, b] * work[(V) * o.ws + x]
+                                                         + cf[F_A3, b] * work[(A) * o.ws + x] + cf[F_ALPHA_1_S, b] * work[(Y) * o.ws + x]) \
+                    + cf[F_BETA_S, b] * ky[b]
 
-@ti.func
-def _gu(work: ti.template(), wo: ti.i32, ra: ti.i32, rb: ti.i32, fc: ti.f64, Ni: ti.f64, Nj: ti.f64,
-        d_dof: ti.template(), d_g: ti.template(), d: ti.i32) -> ti.f64:
-    """``g_d . u`` of dropper d (its six DOFs, held ones skipped)."""
-    gu = 0.0
-    for q in ti.static(range(6)):
-        g = d_dof[d, q]
-        if g >= 0:
-            gu += d_g[d, q] * _u_at(work, wo, ra, rb, fc, Ni, Nj, g)
-    return gu
-
-
-@ti.func
-def _contact(work: ti.template(), wo: ti.i32, di: ti.i32, dj: ti.i32, Ni: ti.f64, Nj: ti.f64, z_free: ti.f64,
-             Ks: ti.f64, cc: ti.f64) -> ti.f64:
-    """Exact penalty force of the linear step at ub (the head's gap without contact z_free)."""
-    gap_b = z_free - (Ni * _at(work, UB, wo, di) + Nj * _at(work, UB, wo, dj))
-    fc = 0.0
-    if gap_b > 0.0:
-        fc = Ks * gap_b / (1.0 + Ks * cc)
-    return fc
-
-
-@ti.func
-def _remainder(work: ti.template(), out: ti.i32, src: ti.i32, wo: ti.i32, n: ti.i32,
-               co: ti.i32, e_lo: ti.i32, e_hi: ti.i32, c_dof: ti.template(), c_d0: ti.template(), c_e0: ti.template(),
-               c_par: ti.template()):
-    """work[out] = second-order cable force (`sweep.dynamics.linear_model.cable_remainder`)
-    at work[src] (the Newmark predictor UP, or UC), of the elements e_lo:e_hi."""
-    for i in range(n):
-        work[out, wo + i] = 0.0
-    for e in range(e_lo, e_hi):
-        dd = ti.Vector.zero(ti.f64, 3)
-        d0 = ti.Vector.zero(ti.f64, 3)
-        e0 = ti.Vector.zero(ti.f64, 3)
-        for q in ti.static(range(3)):
-            ui, uj = 0.0, 0.0
-            gi, gj = c_dof[co + e, q], c_dof[co + e, 3 + q]
-            if gi >= 0:
-                ui = work[src, wo + gi]
-            if gj >= 0:
-                uj = work[src, wo + gj]
-            dd[q] = uj - ui
-            d0[q] = c_d0[co + e, q]
-            e0[q] = c_e0[co + e, q]
-        k, l0, t0 = c_par[co + e, 0], c_par[co + e, 1], c_par[co + e, 2]
-        d = d0 + dd
-        L = ti.sqrt(d.dot(d))
-        ed = e0.dot(dd)
-        r = (k * (L - l0) / L) * d - t0 * d0 - k * ed * e0 - t0 * (dd - ed * e0)
-        for q in ti.static(range(3)):
-            gi, gj = c_dof[co + e, q], c_dof[co + e, 3 + q]
-            if gj >= 0:
-                work[out, wo + gj] = work[out, wo + gj] + r[q]
-            if gi >= 0:
-                work[out, wo + gi] = work[out, wo + gi] - r[q]
-
-
-@ti.kernel
-def _run(k_begin: ti.i32, k_end: ti.i32, n_cases: ti.i32, sys_i: i32_2, sys_f: f64_2, case_i: i32_2, case_f: f64_2, pant: f64_2,
-         perm: i32_1, mass: f64_1, L_ptr: i32_1, L_idx: i32_1, L_val: f64_1, U_ptr: i32_1, U_idx: i32_1,
-         U_val: f64_1, U_diag: f64_1, S_diag: f64_1, K_ptr: i32_1, K_idx: i32_1, K_val: f64_1, d_dof: i32_2, d_g: f64_2,
-         d_f: f64_2, c_dof: i32_2, c_d0: f64_2, c_e0: f64_2, c_par: f64_2, cw_dof: i32_1, sa_dof: i32_1, elem: i32_1, c_lo: i32_1, c_hi: i32_1, Nj_s: f64_1, zref: f64_1, work: f64_2,
-         sigma: f64_1, tension: f64_1, slot_d: i32_2, slot_t: i32_2, out_f: f64_2, out_i: i32_2, sa_max: f64_1,
-         status: i32_2, carry_f: f64_2, carry_i: i32_2):
-    for c in range(n_cases):
-        s = case_i[c, C_SYS]
-        n, do, po = sys_i[s, S_N], sys_i[s, S_DOF], sys_i[s, S_PTR]
-        lo, uo, ko = sys_i[s, S_L], sys_i[s, S_U], sys_i[s, S_K]
-        dof_d, nd, cwo = sys_i[s, S_D], sys_i[s, S_ND], sys_i[s, S_CW]
-        sao, nsa = sys_i[s, S_SA], sys_i[s, S_NSA]
-        co_c, jacobi = sys_i[s, S_C], sys_i[s, S_JAC]
-        geometric, tol_g = case_i[c, C_GEOM], case_f[c, F_GEOM_TOL_M]
-        n_steps, so, wo = case_i[c, C_STEPS], case_i[c, C_STEP_OFF], case_i[c, C_WORK]
-        sgo, csao, max_it = case_i[c, C_SIG], case_i[c, C_SA], case_i[c, C_MAX_SOLVES]
-        a0, a1, a2, a3 = case_f[c, F_A0], case_f[c, F_A1], case_f[c, F_A2], case_f[c, F_A3]
-        a4, a5, dt, gam = case_f[c, F_A4], case_f[c, F_A5], case_f[c, F_DT_S], case_f[c, F_GAMMA]
-        Ks, tol, max_u = case_f[c, F_KS_N_M], case_f[c, F_SLACK_TOL_N], case_f[c, F_MAX_U_M]
-        f_s, z_p0 = case_f[c, F_STATIC_FORCE_N], case_f[c, F_ZP0_M]
-        alpha, beta = sys_f[s, 0], sys_f[s, 1]
-        Mp = ti.Vector.zero(ti.f64, NP)
-        Cp = ti.Matrix.zero(ti.f64, NP, NP)
-        Spi = ti.Matrix.zero(ti.f64, NP, NP)
+    @ti.func
+    def _pantograph_rhs(c: ti.i32, b: ti.i32, cf: ti.template(), pant: ti.template(),
+                        pstate: ti.template()) -> ti.f64:
+        """wb = Sp^-1 [Mp (a0 w + a2 wd + a3 wdd) + Cp (a1 w + a4 wd + a5 wdd) + e0 f_s] of
+        lane b (stored in pstate); returns wb_0."""
+        hp = ti.Vector.zero(ti.f64, NP)
+        yv = ti.Vector.zero(ti.f64, NP)
         for i in ti.static(range(NP)):
-            Mp[i] = pant[c, i]
+            w, wd, wdd = pstate[c, PS_W + i], pstate[c, PS_WD + i], pstate[c, PS_WDD + i]
+            hp[i] = pant[c, i] * (cf[F_A0, b] * w + cf[F_A2, b] * wd + cf[F_A3, b] * wdd)
+            yv[i] = cf[F_A1, b] * w + cf[F_A4, b] * wd + cf[F_A5, b] * wdd
+        for i in ti.static(range(NP)):
+            s = 0.0
             for j in ti.static(range(NP)):
-                Cp[i, j] = pant[c, NP + NP * i + j]
-                Spi[i, j] = pant[c, NP + NP * NP + NP * i + j]
-        w = ti.Vector.zero(ti.f64, NP)
-        wd = ti.Vector.zero(ti.f64, NP)
-        wdd = ti.Vector.zero(ti.f64, NP)
-        za_dof, zb_dof = -2, -2  # dofs whose S^-1 e sit in rows ra, rb (-2: none)
-        ra, rb = ZA, ZB
-        code, fail_step = status[c, 0], status[c, 1]
-        if k_begin > 1:  # a later chunk of the time loop: the state the last one left (exact copies)
-            for i in ti.static(range(NP)):
-                w[i] = carry_f[c, i]
-                wd[i] = carry_f[c, NP + i]
-                wdd[i] = carry_f[c, 2 * NP + i]
-            za_dof, zb_dof = carry_i[c, 0], carry_i[c, 1]
-            ra, rb = carry_i[c, 2], carry_i[c, 3]
-        for k in range(k_begin, ti.min(k_end, n_steps) + 1):
-            if code != OK:
+                s += pant[c, NP + NP * i + j] * yv[j]
+            hp[i] = hp[i] + s
+        hp[0] = hp[0] + cf[F_STATIC_FORCE_N, b]
+        for i in ti.static(range(NP)):
+            s = 0.0
+            for j in ti.static(range(NP)):
+                s += pant[c, NP + NP * NP + NP * i + j] * hp[j]
+            pstate[c, PS_WB + i] = s
+        return pstate[c, PS_WB]
+
+    @ti.func
+    def _remainder(work: ti.template(), out: ti.i32, src: ti.i32, mask: ti.template(), e_lo: ti.template(),
+                   e_hi: ti.template(), o: ti.template(), c_dof: ti.template(), c_d0: ti.template(),
+                   c_e0: ti.template(), c_par: ti.template()):
+        """work[out] = the cables' second-order force
+        (`sweep.dynamics.linear_model.cable_remainder`) at work[src] of the elements
+        e_lo:e_hi of each lane in ``mask``; the lanes walk their own windows side by side
+        (element e_lo + j of every lane at once)."""
+        wo = o.wo
+        for i in range(o.n):
+            for b in ti.static(range(B)):
+                if mask[b] != 0:
+                    work[(out) * o.ws + (wo + i) * B + b] = 0.0
+        for b in range(B):
+            if mask[b] != 0:
+                for jj in range(e_lo[b], e_hi[b]):
+                    e = o.co + jj
+                    ev3 = (o.vc + jj) * 3
+                    dd = ti.Vector.zero(ti.f64, 3)
+                    d0 = ti.Vector.zero(ti.f64, 3)
+                    e0 = ti.Vector.zero(ti.f64, 3)
+                    for q in ti.static(range(3)):
+                        ui, uj = 0.0, 0.0
+                        gi, gj = c_dof[e, q], c_dof[e, 3 + q]
+                        if gi >= 0:
+                            ui = work[(src) * o.ws + (wo + gi) * B + b]
+                        if gj >= 0:
+                            uj = work[(src) * o.ws + (wo + gj) * B + b]
+                        dd[q] = uj - ui
+                        d0[q] = c_d0[(ev3 + q) * B + b]
+                        e0[q] = c_e0[(ev3 + q) * B + b]
+                    k, l0, t0 = c_par[ev3 * B + b], c_par[(ev3 + 1) * B + b], c_par[(ev3 + 2) * B + b]
+                    d = d0 + dd
+                    L = ti.sqrt(d.dot(d))
+                    ed = e0.dot(dd)
+                    r = (k * (L - l0) / L) * d - t0 * d0 - k * ed * e0 - t0 * (dd - ed * e0)
+                    for q in ti.static(range(3)):
+                        gi, gj = c_dof[e, q], c_dof[e, 3 + q]
+                        if gj >= 0:
+                            work[(out) * o.ws + (wo + gj) * B + b] = work[(out) * o.ws + (wo + gj) * B + b] + r[q]
+                        if gi >= 0:
+                            work[(out) * o.ws + (wo + gi) * B + b] = work[(out) * o.ws + (wo + gi) * B + b] - r[q]
+
+    @ti.func
+    def _contact(work: ti.template(), o: ti.template(), b: ti.i32, di: ti.i32, dj: ti.i32, Ni: ti.f64,
+                 Nj: ti.f64, z_free: ti.f64, Ks: ti.f64, cc: ti.f64) -> ti.f64:
+        """Exact penalty force of the linear step at ub (the head's gap without contact z_free)."""
+        gap_b = z_free - (Ni * _at(work, UB, o, di, b) + Nj * _at(work, UB, o, dj, b))
+        fc = 0.0
+        if gap_b > 0.0:
+            fc = Ks * gap_b / (1.0 + Ks * cc)
+        return fc
+
+    @ti.func
+    def _u_at(work: ti.template(), o: ti.template(), b: ti.i32, fc: ti.f64, Ni: ti.f64, Nj: ti.f64,
+              dof: ti.i32) -> ti.f64:
+        """One entry of u = ub + fc (Ni S^-1 e_i + Nj S^-1 e_j), without forming u."""
+        x = (o.wo + dof) * B + b
+        return work[UB * o.ws + x] + fc * (Ni * work[ZA * o.ws + x] + Nj * work[ZB * o.ws + x])
+
+    @ti.func
+    def _slack(work: ti.template(), part: ti.template(), conv: ti.template(), fc: ti.template(), k: ti.i32,
+               c0: ti.i32, cf: ti.template(), ci: ti.template(), o: ti.template(), di: ti.template(),
+               dj: ti.template(), Ni: ti.template(), Nj: ti.template(), z_free: ti.template(),
+               cc: ti.template(), d_dof: ti.template(), d_g: ti.template(), d_f: ti.template(),
+               sigma: ti.template(), tension: ti.template(), slot_d: ti.template(), slot_t: ti.template(),
+               perm: ti.template(), L_ptr: ti.template(), L_idx: ti.template(), L_val: ti.template(),
+               U_ptr: ti.template(), U_idx: ti.template(), U_val: ti.template(), U_diag: ti.template()):
+        """Slack-dropper iteration of the lanes in ``part`` at u = ub + fc S^-1 N: tensions
+        and residuals; a lane has converged (``conv``) when every |r_d| <= tol (NaN is not).
+        The tensions are kept: every dropper's update uses them (Jacobi, as the twin), not
+        the tension after the earlier droppers' updates of ub. S^-1 g_d comes from a slot
+        cache per lane (the least recently used slot replaced)."""
+        wo = o.wo
+        it = 0
+        for b in range(B):
+            if part[b] != 0:  # the others keep theirs (a lane done earlier in the step)
+                conv[b] = 0
+        while True:
+            inn = lanes_i(0)
+            for b in ti.static(range(B)):
+                if part[b] != 0 and conv[b] == 0 and it < ci[C_MAX_SOLVES, b]:
+                    inn[b] = 1
+            if _any(inn) == 0:
                 break
-            e = elem[so + k]
-            e_lo, e_hi = c_lo[so + k], c_hi[so + k]
-            di, dj = cw_dof[cwo + e], cw_dof[cwo + e + 1]
-            # Cached S^-1 e_i of the two contact-wire nodes under the head.
-            if za_dof != di:
-                if zb_dof == di:
-                    tmp = ra
-                    ra = rb
-                    rb = tmp
-                    za_dof = zb_dof
-                    zb_dof = -2
-                else:
-                    _unit(work, R, wo, n, di)
-                    _solve(work, R, ra, wo, n, do, po, lo, uo, perm, L_ptr, L_idx, L_val, U_ptr, U_idx, U_val,
-                           U_diag)
-                    za_dof = di
-            if zb_dof != dj:
-                _unit(work, R, wo, n, dj)
-                _solve(work, R, rb, wo, n, do, po, lo, uo, perm, L_ptr, L_idx, L_val, U_ptr, U_idx, U_val, U_diag)
-                zb_dof = dj
-            Nj = Nj_s[so + k]
-            Ni = 1.0 - Nj
-            yp0 = Spi[0, 0]
-            cc = yp0 + Ni * (Ni * _at(work, ra, wo, di) + Nj * _at(work, ra, wo, dj)) \
-                + Nj * (Ni * _at(work, rb, wo, di) + Nj * _at(work, rb, wo, dj))
-            # Newmark right-hand side h (Rayleigh damping C = alpha M + beta Kd) from
-            # y = a1 u + a4 v + a5 a; the predictor u + dt v + dt^2/2 a on the way.
-            for i in range(n):
-                ui, vi, ai = work[U, wo + i], work[V, wo + i], work[A, wo + i]
-                work[Y, wo + i] = a1 * ui + a4 * vi + a5 * ai
-                work[UP, wo + i] = ui + dt * vi + (0.5 * dt * dt) * ai
-            for i in range(n):
-                ky = 0.0
-                for p in range(K_ptr[po + i], K_ptr[po + i + 1]):
-                    ky += K_val[ko + p] * work[Y, wo + K_idx[ko + p]]
-                work[H, wo + i] = mass[do + i] * (a0 * work[U, wo + i] + a2 * work[V, wo + i] + a3 * work[A, wo + i]
-                                                  + alpha * work[Y, wo + i]) + beta * ky
-            hp = Mp * (a0 * w + a2 * wd + a3 * wdd) + Cp @ (a1 * w + a4 * wd + a5 * wdd)
-            hp[0] += f_s
-            wb = Spi @ hp
-            z_free = z_p0 + wb[0] - zref[so + k]
-            rn, rnew = RN, RN2  # rows of the current and the re-evaluated remainder
-            if geometric == 1:  # cable remainder at the Newmark predictor
-                _remainder(work, rn, UP, wo, n, co_c, e_lo, e_hi, c_dof, c_d0, c_e0, c_par)
-            fc = 0.0
-            it = 0
-            solves = 0
-            converged = 0
-            done = 0
-            while solves < max_it and done == 0:
-                solves += 1
-                # ub = S^-1 (h + sum sigma_d g_d - remainder)
-                for i in range(n):
-                    work[R, wo + i] = work[H, wo + i]
-                for d in range(nd):
-                    sg = sigma[sgo + d]
-                    for q in ti.static(range(6)):
-                        g = d_dof[dof_d + d, q]
-                        if g >= 0:
-                            work[R, wo + g] = work[R, wo + g] + sg * d_g[dof_d + d, q]
-                if geometric == 1:
-                    for i in range(n):
-                        work[R, wo + i] = work[R, wo + i] - work[rn, wo + i]
-                _solve(work, R, UB, wo, n, do, po, lo, uo, perm, L_ptr, L_idx, L_val, U_ptr, U_idx, U_val, U_diag)
-                fc = _contact(work, wo, di, dj, Ni, Nj, z_free, Ks, cc)
-                it = 0
-                converged = 0
-                while it < max_it and converged == 0:
-                    it += 1
-                    # Slack-dropper tensions and residuals at u = ub + fc S^-1 N; converged
-                    # when every |r_d| <= tol (NaN is not). The tensions are kept: every
-                    # dropper's update below uses them (Jacobi, as the twin), not the
-                    # tension after the earlier droppers' updates of ub.
-                    bad = 0
-                    for d in range(nd):
-                        Td = d_f[dof_d + d, 0] + d_f[dof_d + d, 1] * _gu(work, wo, ra, rb, fc, Ni, Nj, d_dof, d_g, dof_d + d)
-                        tension[sgo + d] = Td
-                        if not (ti.abs(ti.min(Td, 0.0) - sigma[sgo + d]) <= tol):
-                            bad = 1
-                    if bad == 0:
-                        converged = 1
-                    elif it < max_it:
-                        for d in range(nd):
-                            Td = tension[sgo + d]
-                            r = ti.min(Td, 0.0) - sigma[sgo + d]
-                            ds = r
+            it += 1
+            bad = lanes_i(0)
+            for d in range(o.nd):
+                dg = o.dd + d
+                for b in ti.static(range(B)):
+                    if inn[b] != 0:
+                        gu = 0.0
+                        for q in ti.static(range(6)):
+                            g = d_dof[dg, q]
+                            if g >= 0:
+                                gu += d_g[((o.vd + d) * 6 + q) * B + b] * _u_at(work, o, b, fc[b], Ni[b], Nj[b], g)
+                        x = (o.vd + d) * B + b
+                        f3 = (o.vd + d) * 3
+                        Td = d_f[f3 * B + b] + d_f[(f3 + 1) * B + b] * gu
+                        tension[x] = Td
+                        if not (ti.abs(ti.min(Td, 0.0) - sigma[x]) <= cf[F_SLACK_TOL_N, b]):
+                            bad[b] = 1
+            upd = lanes_i(0)
+            for b in range(B):
+                if inn[b] != 0:
+                    if bad[b] == 0:
+                        conv[b] = 1
+                    elif it < ci[C_MAX_SOLVES, b]:
+                        upd[b] = 1
+            if _any(upd) != 0:
+                for d in range(o.nd):
+                    dg = o.dd + d
+                    ds = lanes_f(0.0)
+                    slot = lanes_i(-1)
+                    miss = lanes_i(0)
+                    use = lanes_i(0)
+                    for b in range(B):
+                        if upd[b] != 0:
+                            x = (o.vd + d) * B + b
+                            Td = tension[x]
+                            r = ti.min(Td, 0.0) - sigma[x]
+                            ds[b] = r
                             if Td < 0.0:
-                                ds = r / (1.0 - d_f[dof_d + d, 1] * d_f[dof_d + d, 2])
-                            if ds != 0.0:
-                                # S^-1 g_d from the slot cache (least recently used slot replaced).
-                                slot = -1
-                                oldest = 0
+                                f3 = (o.vd + d) * 3
+                                ds[b] = r / (1.0 - d_f[(f3 + 1) * B + b] * d_f[(f3 + 2) * B + b])
+                            if ds[b] != 0.0:
+                                use[b] = 1
+                                c = c0 + b
                                 for q in range(NSLOT):
                                     if slot_d[c, q] == d:
-                                        slot = q
-                                if slot < 0:
+                                        slot[b] = q
+                                if slot[b] < 0:
+                                    oldest = 0
                                     for q in range(NSLOT):
                                         if slot_t[c, q] < slot_t[c, oldest]:
                                             oldest = q
-                                    slot = oldest
-                                    for i in range(n):
-                                        work[R, wo + i] = 0.0
-                                    for q in ti.static(range(6)):
-                                        g = d_dof[dof_d + d, q]
-                                        if g >= 0:
-                                            work[R, wo + g] = work[R, wo + g] + d_g[dof_d + d, q]
-                                    _solve(work, R, SLOT0 + slot, wo, n, do, po, lo, uo, perm, L_ptr, L_idx, L_val,
-                                           U_ptr, U_idx, U_val, U_diag)
-                                    slot_d[c, slot] = d
-                                slot_t[c, slot] = k
-                                for i in range(n):
-                                    work[UB, wo + i] = work[UB, wo + i] + ds * work[SLOT0 + slot, wo + i]
-                                sigma[sgo + d] = sigma[sgo + d] + ds
-                        fc = _contact(work, wo, di, dj, Ni, Nj, z_free, Ks, cc)
-                if converged == 0:
-                    done = 1
-                elif geometric == 0:
-                    done = 1
-                else:
-                    # u = ub + fc S^-1 N; the remainder there; stop when a re-solve would move
-                    # u by <= tol_g: estimated DOF by DOF as |rnew - rn|_i / S_ii where S is
-                    # mass-dominated, else measured between two solves.
-                    for i in range(n):
-                        work[UC, wo + i] = work[UB, wo + i] + fc * (Ni * work[ra, wo + i] + Nj * work[rb, wo + i])
-                    _remainder(work, rnew, UC, wo, n, co_c, e_lo, e_hi, c_dof, c_d0, c_e0, c_par)
-                    est = 0.0
-                    if jacobi == 1:
-                        for i in range(n):
-                            est = ti.max(est, ti.abs(work[rnew, wo + i] - work[rn, wo + i]) / S_diag[do + i])
+                                    slot[b] = oldest
+                                    miss[b] = 1
+                                    slot_d[c, oldest] = d
+                                slot_t[c, slot[b]] = k
+                    if _any(miss) != 0:
+                        for i in range(o.n):
+                            for b in ti.static(range(B)):
+                                work[(R) * o.ws + (wo + i) * B + b] = 0.0
+                        for q in ti.static(range(6)):
+                            g = d_dof[dg, q]
+                            if g >= 0:
+                                for b in ti.static(range(B)):
+                                    work[(R) * o.ws + (wo + g) * B + b] = work[(R) * o.ws + (wo + g) * B + b] + \
+                                        d_g[((o.vd + d) * 6 + q) * B + b]
+                        dst = lanes_i(0)
+                        for b in range(B):
+                            dst[b] = SLOT0 + ti.max(slot[b], 0)
+                        _solve(work, R, dst, miss, o, perm, L_ptr, L_idx, L_val, U_ptr, U_idx, U_val, U_diag)
+                    if _any(use) != 0:
+                        for i in range(o.n):
+                            for b in ti.static(range(B)):
+                                if use[b] != 0:
+                                    x = (wo + i) * B + b
+                                    work[(UB) * o.ws + x] = work[(UB) * o.ws + x] + ds[b] * work[(SLOT0 + slot[b]) * o.ws + x]
+                        for b in range(B):
+                            if use[b] != 0:
+                                x = (o.vd + d) * B + b
+                                sigma[x] = sigma[x] + ds[b]
+                for b in range(B):
+                    if upd[b] != 0:
+                        fc[b] = _contact(work, o, b, di[b], dj[b], Ni[b], Nj[b], z_free[b], cf[F_KS_N_M, b], cc[b])
+
+    @ti.func
+    def _geometric(work: ti.template(), chk: ti.template(), done: ti.template(), solves: ti.i32,
+                   fc: ti.template(), Ni: ti.template(), Nj: ti.template(), e_lo: ti.template(),
+                   e_hi: ti.template(), cf: ti.template(), ci: ti.template(), o: ti.template(),
+                   S_diag: ti.template(), c_dof: ti.template(), c_d0: ti.template(), c_e0: ti.template(),
+                   c_par: ti.template()):
+        """For the lanes in ``chk``: u = ub + fc S^-1 N (row UC), the remainder there (row
+        RN2); done when a re-solve would move u by <= tol_g: estimated DOF by DOF as
+        |rnew - rn|_i / S_ii where S is mass-dominated, else measured between two solves;
+        otherwise the new remainder becomes the current one (row RN)."""
+        wo = o.wo
+        for i in range(o.n):
+            for b in ti.static(range(B)):
+                if chk[b] != 0:
+                    x = (wo + i) * B + b
+                    work[(UC) * o.ws + x] = work[(UB) * o.ws + x] + fc[b] * (Ni[b] * work[(ZA) * o.ws + x] + Nj[b] * work[(ZB) * o.ws + x])
+        _remainder(work, RN2, UC, chk, e_lo, e_hi, o, c_dof, c_d0, c_e0, c_par)
+        est = lanes_f(0.0)
+        for i in range(o.n):
+            for b in ti.static(range(B)):
+                if chk[b] != 0:
+                    x = (wo + i) * B + b
+                    if ci[C_JAC, b] == 1:
+                        est[b] = ti.max(est[b], ti.abs(work[(RN2) * o.ws + x] - work[(RN) * o.ws + x]) / S_diag[(o.vo + i) * B + b])
                     else:  # stiffness-dominated S: the change between two actual solves
-                        for i in range(n):
-                            est = ti.max(est, ti.abs(work[UC, wo + i] - work[UL, wo + i]))
-                            work[UL, wo + i] = work[UC, wo + i]
-                    if est <= tol_g and (jacobi == 1 or solves > 1):
-                        done = 1
-                    else:
-                        tmp_r = rn
-                        rn = rnew
-                        rnew = tmp_r
-            if converged == 1 and done == 0:
-                code, fail_step = NOT_CONVERGED_GEOMETRIC, k
-            if converged == 0:
-                code, fail_step = NOT_CONVERGED, k
-            elif code == OK:
-                # u = ub + fc S^-1 N, the Newmark update and the divergence checks, one pass.
-                non_finite, too_large = 0, 0
-                if fc != fc:
-                    non_finite = 1
-                for i in range(n):
-                    x = work[UB, wo + i] + fc * (Ni * work[ra, wo + i] + Nj * work[rb, wo + i])
-                    if x != x or ti.abs(x) > 1.0e308:
-                        non_finite = 1
-                    elif ti.abs(x) > max_u:
-                        too_large = 1
-                    a_new = a0 * (x - work[U, wo + i]) - a2 * work[V, wo + i] - a3 * work[A, wo + i]
-                    work[V, wo + i] = work[V, wo + i] + dt * ((1.0 - gam) * work[A, wo + i] + gam * a_new)
-                    work[A, wo + i] = a_new
-                    work[U, wo + i] = x
-                if non_finite == 1:
-                    code, fail_step = NON_FINITE, k
-                elif too_large == 1:
-                    code, fail_step = TOO_LARGE, k
+                        est[b] = ti.max(est[b], ti.abs(work[(UC) * o.ws + x] - work[(UL) * o.ws + x]))
+                        work[(UL) * o.ws + x] = work[(UC) * o.ws + x]
+        again = lanes_i(0)
+        for b in range(B):
+            if chk[b] != 0:
+                if est[b] <= cf[F_GEOM_TOL_M, b] and (ci[C_JAC, b] == 1 or solves > 1):
+                    done[b] = 1
                 else:
-                    w_new = wb - fc * ti.Vector([Spi[i, 0] for i in ti.static(range(NP))])
-                    wdd_new = a0 * (w_new - w) - a2 * wd - a3 * wdd
-                    wd = wd + dt * ((1.0 - gam) * wdd + gam * wdd_new)
-                    w = w_new
-                    wdd = wdd_new
+                    again[b] = 1
+        if _any(again) != 0:
+            for i in range(o.n):
+                for b in ti.static(range(B)):
+                    if again[b] != 0:
+                        work[(RN) * o.ws + (wo + i) * B + b] = work[(RN2) * o.ws + (wo + i) * B + b]
+
+    @ti.func
+    def _update(work: ti.template(), ok: ti.template(), code: ti.template(), fail: ti.template(), k: ti.i32,
+                c0: ti.i32, fc: ti.template(), solves: ti.template(), di: ti.template(), dj: ti.template(),
+                Ni: ti.template(), Nj: ti.template(), cf: ti.template(), o: ti.template(), pant: ti.template(),
+                pstate: ti.template(), sigma: ti.template(), sa_dof: ti.template(), out_f: ti.template(),
+                out_i: ti.template(), sa_max: ti.template()):
+        """u = ub + fc S^-1 N, the Newmark update and the divergence checks in one pass,
+        then the pantograph's update and the step's outputs, for the lanes in ``ok``."""
+        wo = o.wo
+        non_finite = lanes_i(0)
+        too_large = lanes_i(0)
+        for b in ti.static(range(B)):
+            if fc[b] != fc[b]:
+                non_finite[b] = 1
+        for i in range(o.n):
+            for b in ti.static(range(B)):
+                if ok[b] != 0:
+                    xi = (wo + i) * B + b
+                    x = work[(UB) * o.ws + xi] + fc[b] * (Ni[b] * work[(ZA) * o.ws + xi] + Nj[b] * work[(ZB) * o.ws + xi])
+                    if x != x or ti.abs(x) > 1.0e308:
+                        non_finite[b] = 1
+                    elif ti.abs(x) > cf[F_MAX_U_M, b]:
+                        too_large[b] = 1
+                    a0, a2, a3, dt, gam = cf[F_A0, b], cf[F_A2, b], cf[F_A3, b], cf[F_DT_S, b], cf[F_GAMMA, b]
+                    a_new = a0 * (x - work[(U) * o.ws + xi]) - a2 * work[(V) * o.ws + xi] - a3 * work[(A) * o.ws + xi]
+                    work[(V) * o.ws + xi] = work[(V) * o.ws + xi] + dt * ((1.0 - gam) * work[(A) * o.ws + xi] + gam * a_new)
+                    work[(A) * o.ws + xi] = a_new
+                    work[(U) * o.ws + xi] = x
+        for b in range(B):
+            if ok[b] != 0:
+                c = c0 + b
+                if non_finite[b] == 1:
+                    code[b], fail[b] = NON_FINITE, k
+                elif too_large[b] == 1:
+                    code[b], fail[b] = TOO_LARGE, k
+                else:
+                    a0, a2, a3, dt, gam = cf[F_A0, b], cf[F_A2, b], cf[F_A3, b], cf[F_DT_S, b], cf[F_GAMMA, b]
+                    for i in ti.static(range(NP)):
+                        w, wd, wdd = pstate[c, PS_W + i], pstate[c, PS_WD + i], pstate[c, PS_WDD + i]
+                        w_new = pstate[c, PS_WB + i] - fc[b] * pant[c, NP + NP * NP + NP * i]
+                        wdd_new = a0 * (w_new - w) - a2 * wd - a3 * wdd
+                        pstate[c, PS_WD + i] = wd + dt * ((1.0 - gam) * wdd + gam * wdd_new)
+                        pstate[c, PS_W + i] = w_new
+                        pstate[c, PS_WDD + i] = wdd_new
                     n_slack = 0
-                    for d in range(nd):
-                        if sigma[sgo + d] < 0.0:
+                    for d in range(o.nd):
+                        if sigma[(o.vd + d) * B + b] < 0.0:
                             n_slack += 1
-                    out_f[0, so + k] = fc
-                    out_f[1, so + k] = w[0]
-                    out_f[2, so + k] = Ni * _at(work, U, wo, di) + Nj * _at(work, U, wo, dj)
-                    out_i[0, so + k] = solves
-                    out_i[1, so + k] = n_slack
-                    for q in range(nsa):
-                        sa_max[csao + q] = ti.max(sa_max[csao + q], _at(work, U, wo, sa_dof[sao + q]))
-        status[c, 0] = code
-        status[c, 1] = fail_step
-        for i in ti.static(range(NP)):
-            carry_f[c, i] = w[i]
-            carry_f[c, NP + i] = wd[i]
-            carry_f[c, 2 * NP + i] = wdd[i]
-        carry_i[c, 0], carry_i[c, 1] = za_dof, zb_dof
-        carry_i[c, 2], carry_i[c, 3] = ra, rb
+                    x = (o.so + k) * B + b
+                    out_f[0, x] = fc[b]
+                    out_f[1, x] = pstate[c, PS_W]
+                    out_f[2, x] = Ni[b] * _at(work, U, o, di[b], b) + Nj[b] * _at(work, U, o, dj[b], b)
+                    out_i[0, x] = solves[b]
+                    out_i[1, x] = n_slack
+                    for q in range(o.nsa):
+                        y = (o.gsa + q) * B + b
+                        sa_max[y] = ti.max(sa_max[y], _at(work, U, o, sa_dof[o.sao + q], b))
+
+    @ti.kernel
+    def _run(k_begin: ti.i32, k_end: ti.i32, n_groups: ti.i32, pat_i: i32_2, grp_i: i32_2, case_i: i32_2,
+             case_f: f64_2, pant: f64_2, perm: i32_1, L_ptr: i32_1, L_idx: i32_1, U_ptr: i32_1, U_idx: i32_1,
+             K_ptr: i32_1, K_idx: i32_1, d_dof: i32_2, c_dof: i32_2, cw_dof: i32_1, sa_dof: i32_1, mass: f64_1,
+             L_val: f64_1, U_val: f64_1, U_diag: f64_1, S_diag: f64_1, K_val: f64_1, d_g: f64_1, d_f: f64_1,
+             c_d0: f64_1, c_e0: f64_1, c_par: f64_1, elem: i32_1, c_lo: i32_1, c_hi: i32_1, Nj_s: f64_1,
+             zref: f64_1, work: f64_1, sigma: f64_1, tension: f64_1, slot_d: i32_2, slot_t: i32_2, out_f: f64_2,
+             out_i: i32_2, sa_max: f64_1, pstate: f64_2, lstate: i32_2):
+        for g in range(n_groups):
+            p = grp_i[g, G_PAT]
+            o = Offsets(n=pat_i[p, P_N], do=pat_i[p, P_DOF], po=pat_i[p, P_PTR], lo=pat_i[p, P_L], uo=pat_i[p, P_U],
+                        ko=pat_i[p, P_K], dd=pat_i[p, P_D], nd=pat_i[p, P_ND], cwo=pat_i[p, P_CW],
+                        sao=pat_i[p, P_SA], nsa=pat_i[p, P_NSA], co=pat_i[p, P_C], vo=grp_i[g, G_DOF],
+                        vl=grp_i[g, G_L], vu=grp_i[g, G_U], vk=grp_i[g, G_K], vd=grp_i[g, G_D], vc=grp_i[g, G_C],
+                        wo=grp_i[g, G_WORK], so=grp_i[g, G_STEP], sgo=grp_i[g, G_SIG], gsa=grp_i[g, G_SA],
+                        ws=work.shape[0] // N_ROWS)
+            c0 = g * B
+            # Per-lane settings, lanes in the columns.
+            cf = ti.Matrix.zero(ti.f64, F_BETA_S + 1, B)
+            ci = ti.Matrix.zero(ti.i32, C_JAC + 1, B)
+            for b in ti.static(range(B)):
+                for q in ti.static(range(F_BETA_S + 1)):
+                    cf[q, b] = case_f[c0 + b, q]
+                for q in ti.static(range(C_JAC + 1)):
+                    ci[q, b] = case_i[c0 + b, q]
+            code = lanes_i([lstate[c0 + b, LS_CODE] for b in ti.static(range(B))])
+            fail = lanes_i([lstate[c0 + b, LS_STEP] for b in ti.static(range(B))])
+            for k in range(k_begin, ti.min(k_end, grp_i[g, G_STEPS]) + 1):
+                act = lanes_i(0)
+                for b in range(B):
+                    if code[b] == OK and k <= ci[C_STEPS, b]:
+                        act[b] = 1
+                if _any(act) == 0:
+                    break
+                ks = (o.so + k) * B
+                di, dj, e_lo, e_hi = lanes_i(0), lanes_i(0), lanes_i(0), lanes_i(0)
+                Ni, Nj, z_free, cc = lanes_f(0.0), lanes_f(0.0), lanes_f(0.0), lanes_f(0.0)
+                for b in range(B):
+                    e = elem[ks + b]
+                    di[b], dj[b] = cw_dof[o.cwo + e], cw_dof[o.cwo + e + 1]
+                    e_lo[b], e_hi[b] = c_lo[ks + b], c_hi[ks + b]
+                    Nj[b] = Nj_s[ks + b]
+                    Ni[b] = 1.0 - Nj[b]
+                _columns(work, act, di, dj, c0, o, lstate, perm, L_ptr, L_idx, L_val, U_ptr, U_idx, U_val, U_diag)
+                for b in range(B):
+                    c = c0 + b
+                    yp0 = pant[c, NP + NP * NP]
+                    cc[b] = yp0 + Ni[b] * (Ni[b] * _at(work, ZA, o, di[b], b) + Nj[b] * _at(work, ZA, o, dj[b], b)) \
+                        + Nj[b] * (Ni[b] * _at(work, ZB, o, di[b], b) + Nj[b] * _at(work, ZB, o, dj[b], b))
+                _rhs(work, cf, o, mass, K_ptr, K_idx, K_val)
+                geo = lanes_i(0)
+                for b in range(B):
+                    if act[b] != 0:
+                        z_free[b] = cf[F_ZP0_M, b] + _pantograph_rhs(c0 + b, b, cf, pant, pstate) - zref[ks + b]
+                        if ci[C_GEOM, b] == 1:
+                            geo[b] = 1
+                if _any(geo) != 0:  # cable remainder at the Newmark predictor
+                    _remainder(work, RN, UP, geo, e_lo, e_hi, o, c_dof, c_d0, c_e0, c_par)
+                fc = lanes_f(0.0)
+                conv = lanes_i(0)
+                done = lanes_i(0)
+                solves_b = lanes_i(0)
+                for b in range(B):
+                    done[b] = 1 - act[b]
+                solves = 0
+                while True:
+                    og = lanes_i(0)
+                    for b in ti.static(range(B)):
+                        if done[b] == 0 and solves < ci[C_MAX_SOLVES, b]:
+                            og[b] = 1
+                    if _any(og) == 0:
+                        break
+                    solves += 1
+                    # ub = S^-1 (h + sum sigma_d g_d - remainder)
+                    for i in range(o.n):
+                        for b in ti.static(range(B)):
+                            work[(R) * o.ws + (o.wo + i) * B + b] = work[(H) * o.ws + (o.wo + i) * B + b]
+                    for d in range(o.nd):
+                        for q in ti.static(range(6)):
+                            gq = d_dof[o.dd + d, q]
+                            if gq >= 0:
+                                for b in ti.static(range(B)):
+                                    x = (o.wo + gq) * B + b
+                                    y = (o.vd + d) * B + b
+                                    work[(R) * o.ws + x] = work[(R) * o.ws + x] + sigma[y] * d_g[((o.vd + d) * 6 + q) * B + b]
+                    for i in range(o.n):
+                        for b in ti.static(range(B)):
+                            if geo[b] != 0:
+                                x = (o.wo + i) * B + b
+                                work[(R) * o.ws + x] = work[(R) * o.ws + x] - work[(RN) * o.ws + x]
+                    _solve(work, R, lanes_i(UB), og, o, perm, L_ptr, L_idx, L_val, U_ptr, U_idx, U_val, U_diag)
+                    for b in range(B):
+                        if og[b] != 0:
+                            solves_b[b] = solves
+                            fc[b] = _contact(work, o, b, di[b], dj[b], Ni[b], Nj[b], z_free[b], cf[F_KS_N_M, b],
+                                             cc[b])
+                    _slack(work, og, conv, fc, k, c0, cf, ci, o, di, dj, Ni, Nj, z_free, cc, d_dof, d_g, d_f, sigma,
+                           tension, slot_d, slot_t, perm, L_ptr, L_idx, L_val, U_ptr, U_idx, U_val, U_diag)
+                    chk = lanes_i(0)
+                    for b in range(B):
+                        if og[b] != 0:
+                            if conv[b] == 0 or ci[C_GEOM, b] == 0:
+                                done[b] = 1
+                            else:
+                                chk[b] = 1
+                    if _any(chk) != 0:
+                        _geometric(work, chk, done, solves, fc, Ni, Nj, e_lo, e_hi, cf, ci, o, S_diag, c_dof, c_d0,
+                                   c_e0, c_par)
+                ok = lanes_i(0)
+                for b in range(B):
+                    if act[b] != 0:
+                        if conv[b] == 1 and done[b] == 0:
+                            code[b], fail[b] = NOT_CONVERGED_GEOMETRIC, k
+                        if conv[b] == 0:
+                            code[b], fail[b] = NOT_CONVERGED, k
+                        elif code[b] == OK:
+                            ok[b] = 1
+                _update(work, ok, code, fail, k, c0, fc, solves_b, di, dj, Ni, Nj, cf, o, pant, pstate, sigma,
+                        sa_dof, out_f, out_i, sa_max)
+            for b in range(B):
+                lstate[c0 + b, LS_CODE] = code[b]
+                lstate[c0 + b, LS_STEP] = fail[b]
+
+    # The kernel's array parameters are the layout's fields, in order (no list kept by hand).
+    if list(inspect.signature(_run).parameters)[3:] != PackedBatch.field_names():
+        raise RuntimeError("kernels.newmark_batch._run and kernels.layout.PackedBatch disagree on the arrays")
+    return _run
 
 
-# The kernel's array parameters are the layout's fields, in order (no list kept by hand).
-if list(inspect.signature(_run).parameters)[3:] != PackedBatch.field_names():
-    raise RuntimeError("kernels.newmark_batch._run and kernels.layout.PackedBatch disagree on the arrays")
+_KERNELS: dict[int, object] = {}
+
+
+def kernel(lanes: int):
+    """The compiled-on-first-use kernel of lane width ``lanes``."""
+    if lanes not in _KERNELS:
+        _KERNELS[lanes] = _make_kernel(lanes)
+    return _KERNELS[lanes]
+
 
 # The time loop runs in chunks of launches of about this wall time, so that the Python side
 # gets control back often (a signal handler runs between launches: Ctrl-C stops a run
-# within about a second). benchmarks/chunking.py, 4 cases on this 2-core machine: 1 s
-# chunks cost +0.6 % and +10 % (medians of two runs) against one launch, 0.2 s chunks
-# +22 % and +23 %, though a launch itself costs under 1 ms.
+# within about a second). benchmarks/chunking.py measures what the chunks cost.
 CHUNK_TARGET_S = 1.0
 FIRST_CHUNK_STEPS = 32
 
@@ -401,14 +641,14 @@ FIRST_CHUNK_STEPS = 32
 def run_packed(arrays: PackedBatch, arch: str = "cpu", chunk_steps: int | None = None) -> int:
     """Launch the kernel on packed arrays (outputs written in place), the time loop in
     chunks: ``chunk_steps`` steps per launch, or (None) sized to `CHUNK_TARGET_S` from the
-    measured rate (on CUDA, None means one launch). Every chunk continues exactly where the last one stopped (the state that
-    lives in registers goes through ``carry_f``/``carry_i``), so the results are bitwise
-    those of one launch. Returns the number of launches."""
+    measured rate (on CUDA, None means one launch). Every chunk continues exactly where the
+    last one stopped (the loop state lives in the arrays), so the results are bitwise those
+    of one launch. Returns the number of launches."""
     runtime.init(arch)
-    n_cases = len(arrays["case_i"])
-    if n_cases == 0:
+    if arrays.n_groups == 0:
         return 0
-    n_max = int(arrays["case_i"][:, C_STEPS].max())
+    run = kernel(arrays.lanes)
+    n_max = int(arrays["grp_i"][:, G_STEPS].max())
     if arch == "cuda" and chunk_steps is None:
         # numpy arguments are copied to the device and back at every launch: one launch
         # there until the arrays live on the device (a signal then waits for the batch).
@@ -419,7 +659,7 @@ def run_packed(arrays: PackedBatch, arch: str = "cpu", chunk_steps: int | None =
     while k <= n_max:
         t0 = time.perf_counter()
         end = min(n_max, k + size - 1)
-        _run(k, end, n_cases, *args)
+        run(k, end, arrays.n_groups, *args)
         ti.sync()
         launches += 1
         if chunk_steps is None:  # aim the next launch at CHUNK_TARGET_S (at most 4x longer)
@@ -429,25 +669,27 @@ def run_packed(arrays: PackedBatch, arch: str = "cpu", chunk_steps: int | None =
     return launches
 
 
-def run_batch(prepared, arch: str = "cpu", chunk_steps: int | None = None) -> list[tuple]:
+def run_batch(prepared, arch: str = "cpu", chunk_steps: int | None = None,
+              lanes: int | None = None) -> list[tuple]:
     """Run a batch of `sweep.dynamics.linearised.PreparedCase`; per case ``(status code,
     failing step, histories)``, histories None for a failed case, else a dict of the
     (n_t,) arrays ``contact_force_N``, ``head_displacement_m``, ``contact_wire_uplift_m``,
     ``solves``, ``slack_droppers`` (step 0 left for the caller: the start-up) and the
-    (n_sa,) ``steady_arm_max_uplift_m``."""
-    arrays = pack(prepared)
+    (n_sa,) ``steady_arm_max_uplift_m``. ``lanes``: the lane width (None:
+    `kernels.layout.choose_lanes`)."""
+    arrays = pack(prepared, lanes or choose_lanes(prepared))
     run_packed(arrays, arch, chunk_steps)
     res = []
     for c, pc in enumerate(prepared):
-        code, step = (int(v) for v in arrays["status"][c])
+        row = arrays.lane[c]
+        code, step = int(arrays["lstate"][row, LS_CODE]), int(arrays["lstate"][row, LS_STEP])
         if code != OK:
             res.append((code, step, None))
             continue
-        so, n_t = arrays["case_i"][c, C_STEP_OFF], pc.n_steps + 1
-        fc, w, zc = (arrays["out_f"][r, so: so + n_t].copy() for r in range(3))
-        its, slack = (arrays["out_i"][r, so: so + n_t].astype(np.int64) for r in range(2))
-        a0 = arrays["case_i"][c, C_SA]
-        sa = arrays["sa_max"][a0: a0 + len(pc.cat.sa_dof)].copy()
+        n_t = pc.n_steps + 1
+        fc, w, zc = (arrays.history("out_f", r, c, n_t).copy() for r in range(3))
+        its, slack = (arrays.history("out_i", r, c, n_t).astype(np.int64) for r in range(2))
+        sa = arrays.per_lane("sa_max", c, G_SA, len(pc.cat.sa_dof)).copy()
         res.append((OK, 0, {"contact_force_N": fc, "head_displacement_m": w, "contact_wire_uplift_m": zc,
                             "solves": its, "slack_droppers": slack, "steady_arm_max_uplift_m": sa}))
     return res

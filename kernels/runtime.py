@@ -33,8 +33,10 @@ def init(arch: str = "cpu") -> str:
         return _current
     import taichi as ti
 
+    threads = os.environ.get("PANTOSWEEP_TI_THREADS")  # CPU threads (benchmarks: 1, a core's throughput)
     opts = dict(default_fp=ti.f64, default_ip=ti.i32, fast_math=False, log_level=ti.WARN,
-                offline_cache=True, offline_cache_file_path=os.environ.get("PANTOSWEEP_TI_CACHE") or None)
+                offline_cache=True, offline_cache_file_path=os.environ.get("PANTOSWEEP_TI_CACHE") or None,
+                cpu_max_num_threads=int(threads) if threads else None)
     opts = {k: v for k, v in opts.items() if v is not None}
     if arch == "cuda":
         if not ti._lib.core.with_cuda():

@@ -308,3 +308,40 @@ def test_kernel_matches_twin_on_every_branch(states):
             assert np.max(np.abs(getattr(a.output, f) - getattr(b.output, f))) < BRANCH_DISPLACEMENT_BOUND_M, f
         assert np.mean(a.output.newton_iterations != b.output.newton_iterations) <= BRANCH_SOLVES_DIFFERING_MAX
         assert a.output.slack_droppers.max() > 0  # the slack iteration ran in every case
+
+
+def test_lane_position_and_group_do_not_change_a_case(states):
+    """Lanes (`kernels.layout`): four cases of one pattern (ideal, tcud and rigid states, two
+    pantographs, all at 300 km/h) fill one group of four; the same case in lane 0 and in
+    lane 3, alone at width 1, and next to lane-mates that differ (another speed and window,
+    a failing case) gives bit-identical histories. A state with a released dropper has
+    another pattern, so it gets its own group."""
+    from kernels.layout import choose_lanes, group_cases
+    from sweep.dynamics.linearised import prepare_all, run_prepared_taichi
+
+    _, ideal, tcud, z_r = states
+    four = [spec(ideal, 300.0, "ideal"), spec(tcud, 300.0, "tcud"), spec(ideal, 300.0, "rigid", z_r=z_r),
+            spec(tcud, 300.0, "dsa", pantograph=dsa380_like())]
+    prepared = prepare_all(four)
+    assert group_cases(prepared, 4) == [[0, 1, 2, 3]]
+    assert len({id(pc.cat) for pc in prepared}) == 2  # two static states in one group
+    assert choose_lanes(prepared) == 4 and choose_lanes(prepared[:1]) == 1
+    first = run_prepared_taichi(prepared, lanes=4)  # "ideal" in lane 0
+    last = run_prepared_taichi(prepared[1:] + prepared[:1], lanes=4)  # in lane 3
+    alone = run_prepared_taichi(prepared[:1], lanes=1)
+    bad = replace(four[1], case_id="bad", speed_kmh=250.0, settings=DynamicsSettings(max_displacement_m=1e-3,
+                                                                                      geometric_window_m=15.0))
+    mixed = run_prepared_taichi(prepare_all([four[0], bad, spec(ideal, 320.0, "fast")]), lanes=4)
+    assert mixed[1][0] != 0 and mixed[0][0] == 0
+    for other in (last[3], alone[0], mixed[0]):
+        for f in FIELDS:
+            np.testing.assert_array_equal(getattr(first[0][2], f), getattr(other[2], f))
+        np.testing.assert_array_equal(first[0][2].newton_iterations, other[2].newton_iterations)
+
+    design = states[0]
+    kp = keypoint_frame(design)
+    off = kp.assign(offset_m=0.0)
+    off.loc[kp[kp["kind"] == "dropper"].index[4], "offset_m"] = 0.06
+    mesh = build_mesh(design, 0.5, None, off["x_m"].to_numpy(), off["offset_m"].to_numpy())
+    released = solve_tcud(mesh, release_droppers=tuple(range(mesh.n_droppers)))
+    assert len(group_cases(prepare_all([four[0], spec(released, 300.0, "released")]), 4)) == 2

@@ -317,14 +317,16 @@ def run_numpy(specs: list[CaseSpec]) -> list[CaseResult]:
     return one_at_a_time(specs, run_prepared_numpy, "numpy", prepare_all(specs))
 
 
-def run_prepared_taichi(prepared: list[PreparedCase], arch: str = "cpu",
-                        chunk_steps: int | None = None) -> list[tuple[int, int, CaseOutput | None]]:
+def run_prepared_taichi(prepared: list[PreparedCase], arch: str = "cpu", chunk_steps: int | None = None,
+                        lanes: int | None = None) -> list[tuple[int, int, CaseOutput | None]]:
     """The kernels on prepared cases: ``(status code, failing step, CaseOutput or None)``
-    each, the start-up (step 0) recorded here as the twin records it."""
+    each, the start-up (step 0) recorded here as the twin records it; ``lanes``: the lane
+    width (None: `kernels.layout.choose_lanes`)."""
     from kernels import newmark_batch
 
     out = []
-    for pc, (code, step, h) in zip(prepared, newmark_batch.run_batch(prepared, arch=arch, chunk_steps=chunk_steps)):
+    for pc, (code, step, h) in zip(prepared, newmark_batch.run_batch(prepared, arch=arch, chunk_steps=chunk_steps,
+                                                                            lanes=lanes)):
         if h is None:
             out.append((code, step, None))
             continue
