@@ -29,12 +29,16 @@ import numpy as np
 
 from sweep.dynamics.types import MAX_PANTOGRAPH_MASSES
 
-# Lanes per group. benchmarks/throughput.py --lane-widths 1,4,8 (2026-12-15, this 2-core
-# machine, one thread, 8 cases of 50 m): 0.59, 0.46 and 0.61 ms per step and case; the old
-# one-case-per-thread kernel 0.64. A batch in which no two cases share a pattern runs at
-# width 1 (a lone case in a group of 4 pays for the idle lanes). Each width is compiled
-# once (about 10 s for 1, 30 s for 4 here; Taichi's offline cache keeps them).
-LANE_WIDTH = 4
+# Lanes per group: 1 by default, because wider groups lost on the realistic mix.
+# benchmarks/throughput.py --batches 1 --lane-widths 1,4,8 --json (2026-12-15, this 2-core
+# machine, one thread, 1 km cases): the mix of 8 speeds and 8 TCUD realisations took 7.31 s
+# per case at width 1, 8.87 s at width 4. Lanes of one group idle while its longest case
+# runs, per-lane factor values are 4x the memory traffic, and the cable remainder, the
+# largest part of a step after the solves, runs lane by lane (each lane its own window).
+# On 8 identical 50 m cases width 4 was 1.3x faster than width 1 (0.46 against 0.59 ms per
+# step and case). Each width is compiled once (about 10 s for 1, 30 s for 4, 77 s for 8
+# here; Taichi's offline cache keeps them).
+LANE_WIDTH = 1
 
 # Work vectors of a lane (rows of `work`): displacement, velocity, acceleration from the
 # static state; Newmark right-hand side; solve input; ub; S^-1 e of the two contact-wire
@@ -182,7 +186,7 @@ def group_cases(prepared, lanes: int) -> list[list[int]]:
 
 
 def choose_lanes(prepared, lanes: int = LANE_WIDTH) -> int:
-    """`LANE_WIDTH` (or ``lanes``) where two cases of the batch share a pattern, else 1."""
+    """``lanes`` (default `LANE_WIDTH`) where two cases of the batch share a pattern, else 1."""
     groups = group_cases(prepared, lanes)
     return lanes if any(len(g) > 1 for g in groups) else 1
 

@@ -325,7 +325,7 @@ def test_lane_position_and_group_do_not_change_a_case(states):
     prepared = prepare_all(four)
     assert group_cases(prepared, 4) == [[0, 1, 2, 3]]
     assert len({id(pc.cat) for pc in prepared}) == 2  # two static states in one group
-    assert choose_lanes(prepared) == 4 and choose_lanes(prepared[:1]) == 1
+    assert choose_lanes(prepared, 4) == 4 and choose_lanes(prepared[:1], 4) == 1
     first = run_prepared_taichi(prepared, lanes=4)  # "ideal" in lane 0
     last = run_prepared_taichi(prepared[1:] + prepared[:1], lanes=4)  # in lane 3
     alone = run_prepared_taichi(prepared[:1], lanes=1)
