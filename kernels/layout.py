@@ -35,8 +35,8 @@ from sweep.dynamics.types import MAX_PANTOGRAPH_MASSES
 # per case at width 1, 8.87 s at width 4. Lanes of one group idle while its longest case
 # runs, per-lane factor values are 4x the memory traffic, and the cable remainder, the
 # largest part of a step after the solves, runs lane by lane (each lane its own window).
-# On 8 identical 50 m cases width 4 was 1.3x faster than width 1 (0.46 against 0.59 ms per
-# step and case). Each width is compiled once (about 10 s for 1, 30 s for 4, 77 s for 8
+# On 8 identical 50 m cases (an ad-hoc script, not kept) width 4 was 1.3x faster than width
+# 1 (0.46 against 0.59 ms per step and case). Each width is compiled once (about 10 s for 1, 30 s for 4, 77 s for 8
 # here; Taichi's offline cache keeps them).
 LANE_WIDTH = 1
 
