@@ -42,7 +42,7 @@ def main() -> None:
     ap.add_argument("--run-m", type=float, default=200.0)
     args = ap.parse_args()
     default_target = nb.CHUNK_TARGET_S
-    state = prepare_case(paper_1km(), None, "ideal", 0.25).state
+    state = prepare_case(paper_1km(), None, "ideal", 0.25)[0]
     p = tune_uplift(faiveley_cx(), 300.0)
     spec = CaseSpec("c", state, p, 300.0, 50.0, 50.0 + args.run_m, None, DynamicsSettings())
     for m in (int(v) for v in args.cases.split(",")):

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from sweep.catenary.presets import PRESETS
-from sweep.dynamics import DynamicsSettings, prepare_case
+from sweep.dynamics import DynamicsSettings, LinearisedSettings, prepare_case
 from sweep.dynamics.batch import CaseSpec, run_cases
 from sweep.pantograph import faiveley_cx, tune_uplift
 from sweep.stats import force_statistics
@@ -47,7 +47,7 @@ def main() -> None:
     args = ap.parse_args()
     design = five_spans()
     p = tune_uplift(faiveley_cx(), SPEED_KMH)
-    states = {h: prepare_case(design, None, "ideal", h).state for h in sorted({h for h, _ in GRID})}
+    states = {h: prepare_case(design, None, "ideal", h)[0] for h in sorted({h for h, _ in GRID})}
     specs = [CaseSpec(f"{h}-{dt}", states[h], p, SPEED_KMH, *RUN_M, None, DynamicsSettings(time_step_s=dt))
              for h, dt in GRID]
     t0 = time.perf_counter()
@@ -58,7 +58,7 @@ def main() -> None:
         assert r.ok, r.error
         o = r.output
         s = force_statistics(o.contact_force_N, o.x_m, dt, WINDOW_M)
-        stats[(h, dt)] = (s, float(o.newton_iterations[1:].mean()), float(o.steady_arm_max_uplift_m.max()))
+        stats[(h, dt)] = (s, float(o.solves[1:].mean()), float(o.steady_arm_max_uplift_m.max()))
         print(f"h={h} m dt={dt * 1e3:g} ms: mean {s['mean_N']:.2f} N, std {s['std_N']:.3f} N", flush=True)
 
     lines = [
@@ -117,7 +117,7 @@ def main() -> None:
         "",
     ]
     # Messenger-wire mesh (nodes at the droppers only = the default, or every 2, 1, 0.5 m).
-    mw_specs = [CaseSpec(f"mw-{mw}", prepare_case(design, None, "ideal", 0.25, messenger_element_m=mw).state, p,
+    mw_specs = [CaseSpec(f"mw-{mw}", prepare_case(design, None, "ideal", 0.25, messenger_element_m=mw)[0], p,
                          SPEED_KMH, *RUN_M, None, DynamicsSettings()) for mw in (2.0, 1.0, 0.5)]
     mw_res = [res[GRID.index((0.25, 1e-3))]] + run_cases(mw_specs, backend="taichi", arch=args.arch,
                                                          max_batch=len(mw_specs))
@@ -143,12 +143,13 @@ def main() -> None:
         "for results that need the uplift to better than a few per cent.",
         "",
     ]
-    # Window of the second-order cable force around the head (DynamicsSettings.geometric_window_m).
+    # Window of the second-order cable force around the head (LinearisedSettings.geometric_window_m).
     windows = (math.inf, 120.0, 60.0, 30.0, 15.0)
     w_specs = [replace(specs[GRID.index((h, dt))], case_id=f"win-{w}",
-                       settings=DynamicsSettings(geometric_window_m=w)) for w in windows]
+                       settings=DynamicsSettings(linearised=LinearisedSettings(geometric_window_m=w))) for w in windows]
     w_specs.append(replace(specs[GRID.index((h, dt))], case_id="linear",
-                           settings=DynamicsSettings(geometric_nonlinearity=False)))
+                           settings=DynamicsSettings(
+                               linearised=LinearisedSettings(geometric_nonlinearity=False))))
     w_res = run_cases(w_specs, backend="taichi", arch=args.arch, max_batch=len(w_specs))
     lines += [
         "## Window of the second-order cable force (0.25 m, 1 ms, against the reference)",
@@ -168,7 +169,7 @@ def main() -> None:
         lines.append(f"| {label} | {100 * (s['mean_N'] / sr['mean_N'] - 1):+.3f} % | "
                      f"{100 * (s['std_N'] / sr['std_N'] - 1):+.3f} % | {s['max_N'] - sr['max_N']:+.2f} | "
                      f"{s['min_N'] - sr['min_N']:+.2f} | {100 * rms_w / sr['std_N']:.3f} % of std | "
-                     f"{o.newton_iterations[1:].mean():.2f} |")
+                     f"{o.solves[1:].mean():.2f} |")
     lines += [
         "",
         "Reading: beyond two spans from the head the wires move too little for their",

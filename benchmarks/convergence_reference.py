@@ -28,12 +28,12 @@ WINDOW_M = (100.0, 200.0)
 
 
 def run(h_m: float, dt_s: float, design, pantograph):
-    case = prepare_case(design, None, "ideal", h_m)
+    state, _ = prepare_case(design, None, "ideal", h_m)
     t0 = time.perf_counter()
-    r = simulate(case.state, pantograph, SPEED_KMH, *RUN_M, DynamicsSettings(time_step_s=dt_s))
+    r = simulate(state, pantograph, SPEED_KMH, *RUN_M, DynamicsSettings(time_step_s=dt_s))
     wall = time.perf_counter() - t0
     s = force_statistics(r.contact_force_N, r.x_m, dt_s, WINDOW_M)
-    return s, wall, float(r.newton_iterations[1:].mean()), float(r.steady_arm_max_uplift_m.max())
+    return s, wall, float(r.solves[1:].mean()), float(r.steady_arm_max_uplift_m.max())
 
 
 def main() -> None:

@@ -107,7 +107,7 @@ def build_case(run_m: float, element_m: float):
     from sweep.dynamics.batch import CaseSpec
     from sweep.pantograph import faiveley_cx, tune_uplift
 
-    state = prepare_case(paper_1km(), None, "ideal", element_m).state
+    state = prepare_case(paper_1km(), None, "ideal", element_m)[0]
     p = tune_uplift(faiveley_cx(), SPEED_KMH)
     spec = lambda m: CaseSpec("c", state, p, SPEED_KMH, START_M, START_M + m, None, DynamicsSettings())  # noqa: E731
     t0 = time.perf_counter()

@@ -76,7 +76,7 @@ def main() -> None:
     os.environ["PANTOSWEEP_TI_THREADS"] = str(args.threads)  # read when Taichi starts (kernels.runtime)
 
     design = paper_1km()
-    state = prepare_case(design, None, "ideal", args.element_m).state
+    state = prepare_case(design, None, "ideal", args.element_m)[0]
     p = tune_uplift(faiveley_cx(), SPEED_KMH)
 
     def specs(m, length_m=args.run_m):
@@ -108,7 +108,7 @@ def main() -> None:
         lam, ph = rng.uniform(20.0, 60.0, 2), rng.uniform(0.0, 2 * np.pi, 2)
         return kp.assign(offset_m=0.003 * np.sin(2 * np.pi * x[:, None] / lam + ph).sum(axis=1))
 
-    tcud = [prepare_case(design, offsets(), "tcud", args.element_m).state for _ in range(args.realisations)]
+    tcud = [prepare_case(design, offsets(), "tcud", args.element_m)[0] for _ in range(args.realisations)]
     mix = [CaseSpec(f"v{v:g}", state, tune_uplift(faiveley_cx(), v), v, START_M, START_M + args.run_m, None,
                     DynamicsSettings()) for v in MIX_SPEEDS_KMH]
     mix += [CaseSpec(f"r{i}", s, p, SPEED_KMH, START_M, START_M + args.run_m, None, DynamicsSettings())
@@ -143,7 +143,7 @@ def main() -> None:
     cat = build_linear_catenary(state, DynamicsSettings())
     n_steps = len(first.output.t_s) - 1
     step = dict(steps=n_steps, dofs=cat.n, factor_nnz=int(len(cat.factor_arrays()["L_val"])),
-                solves_per_step=float(first.output.newton_iterations[1:].mean()),
+                solves_per_step=float(first.output.solves[1:].mean()),
                 ms_per_step=1e3 * first.wall_s / n_steps)
     print(f"one case (first batch): {n_steps} steps, {step['ms_per_step']:.2f} ms per step (packing and kernel), "
           f"{step['solves_per_step']:.2f} solves per step; {cat.n} DOFs, {step['factor_nnz']} nonzeros per "

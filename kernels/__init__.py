@@ -1,3 +1,3 @@
 """Taichi kernels of pantosweep (f64). `runtime` owns the one Taichi runtime per process;
 `newmark_batch` integrates many linearised pantograph-catenary cases per launch. Their
-numpy twin is `sweep.dynamics.linearised.run_prepared_numpy`."""
+numpy twin is `sweep.dynamics.linearised.run_prepared_numpy`, in stages of the same names."""

@@ -52,13 +52,14 @@ N_ROWS = SLOT0 + NSLOT
 # arms, cable elements), counts.
 P_N, P_DOF, P_PTR, P_L, P_U, P_K, P_D, P_ND, P_CW, P_SA, P_NSA, P_C = range(12)
 # Per-group integer table columns (grp_i): its pattern; offsets (in entries, times B for
-# the index) of its lane-innermost values: DOF-level (mass, U_diag, S_diag), L, U, K,
-# droppers, cable elements, work vectors, steps, slack-dropper forces, steady arms; the
-# longest lane's step count.
-G_PAT, G_DOF, G_L, G_U, G_K, G_D, G_C, G_WORK, G_STEP, G_SIG, G_SA, G_STEPS = range(12)
+# the index) of its lane-innermost values: DOF-level (mass, U_diag, S_diag, and the work
+# vectors within each row of `work`), L, U, K, dropper-level (d_g, d_f, sigma, tension),
+# cable elements, steps, steady arms; the longest lane's step count.
+G_PAT, G_DOF, G_L, G_U, G_K, G_D, G_C, G_STEP, G_SA, G_STEPS = range(10)
 # Per-lane integer table columns (case_i): steps (0: a padding lane), solve budget per
-# step, geometric nonlinearity on, the Jacobi estimate allowed (mass-dominated S).
-C_STEPS, C_MAX_SOLVES, C_GEOM, C_JAC = range(4)
+# step, slack iterations per solve, geometric nonlinearity on, the Jacobi estimate allowed
+# (mass-dominated S).
+C_STEPS, C_MAX_SOLVES, C_MAX_SLACK, C_GEOM, C_JAC = range(5)
 # Per-lane float table columns (case_f): Newmark coefficients a0..a5 (1/s^2, 1/s, ...),
 # time step (s), gamma, contact stiffness (N/m), slack tolerance (N), divergence limit (m),
 # static contact force (N), head reference height (m), geometric tolerance (m), Rayleigh
@@ -149,6 +150,12 @@ class PackedBatch:
         g, b = self.lane_of(case)
         so = self.grp_i[g, G_STEP]
         return self[name][row].reshape(-1, self.lanes)[so: so + n_t, b]
+
+    def row(self, r: int, case: int) -> np.ndarray:
+        """Work vector ``r`` (`U`, `V`, ..., `Y`, a slot) of case ``case``: a (n,) view."""
+        g, b = self.lane_of(case)
+        o, n = self.grp_i[g, G_DOF], self.pat_i[self.grp_i[g, G_PAT], P_N]
+        return self.work.reshape(N_ROWS, -1)[r].reshape(-1, self.lanes)[o: o + n, b]
 
     def per_lane(self, name: str, case: int, offset_col: int, n: int) -> np.ndarray:
         """(n,) entries of a lane-innermost array (``sa_max``, ``sigma``) of case ``case``."""
@@ -260,8 +267,8 @@ def pack(prepared, lanes: int = LANE_WIDTH) -> PackedBatch:
         cat0 = prepared[grp[0]].cat
         f0 = cat0.factor_arrays()
         n_t = max(prepared[c].n_steps for c in grp) + 1
-        grp_i[g] = (grp_pat[g], go["dof"], go["L"], go["U"], go["K"], go["d"], go["c"], go["dof"], go["step"],
-                    go["d"], go["sa"], n_t - 1)
+        grp_i[g] = (grp_pat[g], go["dof"], go["L"], go["U"], go["K"], go["d"], go["c"], go["step"], go["sa"],
+                    n_t - 1)
         go["dof"] += cat0.n
         go["L"] += len(f0["L_val"])
         go["U"] += len(f0["U_val"])
@@ -281,11 +288,12 @@ def pack(prepared, lanes: int = LANE_WIDTH) -> PackedBatch:
             fa = cat.factor_arrays()
             lane[c] = g * lanes + b
             row = g * lanes + b
-            case_i[row] = (pc.n_steps, st.newton.max_iterations, int(st.geometric_nonlinearity),
+            lin = st.linearised
+            case_i[row] = (pc.n_steps, lin.max_solves, lin.max_slack_iterations, int(lin.geometric_nonlinearity),
                            int(cat.jacobi_estimate))
             case_f[row] = (co.a0, co.a1, co.a2, co.a3, co.a4, co.a5, co.dt, co.gamma, st.contact_stiffness_N_m,
-                           st.slack_tolerance_N, st.max_displacement_m, pc.f_static_N, pc.z_p0_m,
-                           st.geometric_tolerance_m, cat.alpha_1_s, cat.beta_s)
+                           lin.slack_tolerance_N, st.max_displacement_m, pc.f_static_N, pc.z_p0_m,
+                           lin.geometric_tolerance_m, cat.alpha_1_s, cat.beta_s)
             m = len(pc.Mp)
             Cp = np.zeros((NP, NP))
             Si = np.zeros((NP, NP))

@@ -11,12 +11,13 @@ chunks one after another (about 1 s each, so that a signal is handled promptly);
 lives in the arrays between launches, so the result is bitwise that of one launch.
 
 The algorithm is, step for step and operation for operation, the one of the numpy twin
-`sweep.dynamics.linearised.run_prepared_numpy` (its module docstring writes it out); the
-tests compare the two. The step is staged in named functions, each a stage of the twin:
-`_columns` (S^-1 e of the contact-wire nodes under the head), `_rhs` (Newmark right-hand
-side and predictor), `_pantograph_rhs`, `_remainder` (the cables' second-order force),
-`_solve`, `_contact`, `_slack` (the slack-dropper iteration), `_geometric` (the remainder's
-convergence check) and `_update` (Newmark update, divergence checks, outputs).
+`sweep.dynamics.linearised.run_prepared_numpy` (its module docstring writes it out). The
+step is staged in named functions, each the twin's function of the same name:
+`columns` (S^-1 e of the contact-wire nodes under the head and the contact compliance),
+`rhs` (Newmark right-hand side and predictor), `pantograph_rhs`, `remainder` (the cables'
+second-order force), `solve`, `contact`, `slack` (the slack-dropper iteration), `geometric`
+(the remainder's convergence check) and `update` (Newmark update, divergence checks,
+outputs); tests/test_kernel_stages.py compares them stage by stage.
 
 Per-lane control flow: the lanes of a group differ in speed (element under the head, step
 count), slack droppers, iteration counts and failure. The iteration counters of a step are
@@ -37,10 +38,10 @@ import numpy as np
 import taichi as ti
 
 from kernels import runtime
-from kernels.layout import (A, C_GEOM, C_JAC, C_MAX_SOLVES, C_STEPS, F_A0, F_A1, F_A2, F_A3, F_A4, F_A5, F_ALPHA_1_S,
-                            F_BETA_S, F_DT_S, F_GAMMA, F_GEOM_TOL_M, F_KS_N_M, F_MAX_U_M, F_SLACK_TOL_N,
-                            F_STATIC_FORCE_N, F_ZP0_M, G_C, G_D, G_DOF, G_K, G_L, G_PAT, G_SA, G_SIG, G_STEP, G_STEPS,
-                            G_U, G_WORK, H, LS_CODE, LS_STEP, LS_ZA, LS_ZB, NP, NSLOT, P_C, P_CW, P_D,
+from kernels.layout import (A, C_GEOM, C_JAC, C_MAX_SLACK, C_MAX_SOLVES, C_STEPS, F_A0, F_A1, F_A2, F_A3, F_A4,
+                            F_A5, F_ALPHA_1_S, F_BETA_S, F_DT_S, F_GAMMA, F_GEOM_TOL_M, F_KS_N_M, F_MAX_U_M, F_SLACK_TOL_N,
+                            F_STATIC_FORCE_N, F_ZP0_M, G_C, G_D, G_DOF, G_K, G_L, G_PAT, G_SA, G_STEP, G_STEPS,
+                            G_U, H, LS_CODE, LS_STEP, LS_ZA, LS_ZB, NP, NSLOT, P_C, P_CW, P_D,
                             P_DOF, P_K, P_L, P_N, P_ND, P_NSA, P_PTR, P_SA, P_U, PS_W, PS_WB, PS_WD, PS_WDD, R, RN,
                             RN2, SLOT0, N_ROWS, UB, UC, UL, UP, ZA, ZB, PackedBatch, T, U, V, Y,
                             choose_lanes, pack)
@@ -56,7 +57,7 @@ f64_2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
 class Offsets:
     """A group's offsets: its pattern's (``n``, DOF-level, row pointers, L, U, K, droppers,
     contact wire, steady arms, cables) and its lane values' (``v*``: DOF-level, L, U, K,
-    droppers, cables; work, steps, slack forces, steady arms)."""
+    droppers, cables; ``wo``: in a row of work (the DOF-level offset), steps, steady arms)."""
 
     n: ti.i32
     do: ti.i32
@@ -78,7 +79,6 @@ class Offsets:
     vc: ti.i32
     wo: ti.i32
     so: ti.i32
-    sgo: ti.i32
     gsa: ti.i32
     ws: ti.i32  # stride of the rows of `work`
 
@@ -97,7 +97,7 @@ def _make_kernel(B: int):
         return r
 
     @ti.func
-    def _solve(work: ti.template(), src: ti.i32, dst: ti.template(), mask: ti.template(), o: ti.template(),
+    def solve(work: ti.template(), src: ti.i32, dst: ti.template(), mask: ti.template(), o: ti.template(),
                perm: ti.template(), L_ptr: ti.template(), L_idx: ti.template(), L_val: ti.template(),
                U_ptr: ti.template(), U_idx: ti.template(), U_val: ti.template(), U_diag: ti.template()):
         """work[dst[b]] = S_b^-1 work[src] for the lanes b in ``mask`` (S = P^T L U P, see
@@ -138,13 +138,14 @@ def _make_kernel(B: int):
         return v
 
     @ti.func
-    def _columns(work: ti.template(), act: ti.template(), di: ti.template(), dj: ti.template(), c0: ti.i32,
-                 o: ti.template(), lstate: ti.template(), perm: ti.template(), L_ptr: ti.template(),
-                 L_idx: ti.template(), L_val: ti.template(), U_ptr: ti.template(), U_idx: ti.template(),
-                 U_val: ti.template(), U_diag: ti.template()):
+    def columns(work: ti.template(), act: ti.template(), di: ti.template(), dj: ti.template(), Ni: ti.template(),
+                Nj: ti.template(), cc: ti.template(), c0: ti.i32, o: ti.template(), lstate: ti.template(),
+                pant: ti.template(), perm: ti.template(), L_ptr: ti.template(), L_idx: ti.template(),
+                L_val: ti.template(), U_ptr: ti.template(), U_idx: ti.template(), U_val: ti.template(),
+                U_diag: ti.template()):
         """S^-1 e_i of the two contact-wire nodes under the head in rows ZA, ZB (cached: a
         solve per node reached; a node that moves from the second to the first place is
-        copied)."""
+        copied) and the contact compliance cc = yp_0 + N^T S^-1 N."""
         need_a = lanes_i(0)
         for b in range(B):
             if act[b] != 0:
@@ -176,10 +177,14 @@ def _make_kernel(B: int):
                         dof = dj[b]
                     if need[b] != 0 and dof >= 0:
                         work[(R) * o.ws + (o.wo + dof) * B + b] = 1.0
-                _solve(work, R, dst, need, o, perm, L_ptr, L_idx, L_val, U_ptr, U_idx, U_val, U_diag)
+                solve(work, R, dst, need, o, perm, L_ptr, L_idx, L_val, U_ptr, U_idx, U_val, U_diag)
+        for b in range(B):
+            yp0 = pant[c0 + b, NP + NP * NP]
+            cc[b] = yp0 + Ni[b] * (Ni[b] * _at(work, ZA, o, di[b], b) + Nj[b] * _at(work, ZA, o, dj[b], b)) \
+                + Nj[b] * (Ni[b] * _at(work, ZB, o, di[b], b) + Nj[b] * _at(work, ZB, o, dj[b], b))
 
     @ti.func
-    def _rhs(work: ti.template(), cf: ti.template(), o: ti.template(), mass: ti.template(), K_ptr: ti.template(),
+    def rhs(work: ti.template(), cf: ti.template(), o: ti.template(), mass: ti.template(), K_ptr: ti.template(),
              K_idx: ti.template(), K_val: ti.template()):
         """Newmark right-hand side h = M (a0 u + a2 v + a3 a + alpha y) + beta Kd y with
         y = a1 u + a4 v + a5 a (row Y), and the predictor u + dt v + dt^2/2 a (row UP)."""
@@ -203,7 +208,7 @@ def _make_kernel(B: int):
                     + cf[F_BETA_S, b] * ky[b]
 
     @ti.func
-    def _pantograph_rhs(c: ti.i32, b: ti.i32, cf: ti.template(), pant: ti.template(),
+    def pantograph_rhs(c: ti.i32, b: ti.i32, cf: ti.template(), pant: ti.template(),
                         pstate: ti.template()) -> ti.f64:
         """wb = Sp^-1 [Mp (a0 w + a2 wd + a3 wdd) + Cp (a1 w + a4 wd + a5 wdd) + e0 f_s] of
         lane b (stored in pstate); returns wb_0."""
@@ -227,7 +232,7 @@ def _make_kernel(B: int):
         return pstate[c, PS_WB]
 
     @ti.func
-    def _remainder(work: ti.template(), out: ti.i32, src: ti.i32, mask: ti.template(), e_lo: ti.template(),
+    def remainder(work: ti.template(), out: ti.i32, src: ti.i32, mask: ti.template(), e_lo: ti.template(),
                    e_hi: ti.template(), o: ti.template(), c_dof: ti.template(), c_d0: ti.template(),
                    c_e0: ti.template(), c_par: ti.template()):
         """work[out] = the cables' second-order force
@@ -270,7 +275,7 @@ def _make_kernel(B: int):
                             work[(out) * o.ws + (wo + gi) * B + b] = work[(out) * o.ws + (wo + gi) * B + b] - r[q]
 
     @ti.func
-    def _contact(work: ti.template(), o: ti.template(), b: ti.i32, di: ti.i32, dj: ti.i32, Ni: ti.f64,
+    def contact(work: ti.template(), o: ti.template(), b: ti.i32, di: ti.i32, dj: ti.i32, Ni: ti.f64,
                  Nj: ti.f64, z_free: ti.f64, Ks: ti.f64, cc: ti.f64) -> ti.f64:
         """Exact penalty force of the linear step at ub (the head's gap without contact z_free)."""
         gap_b = z_free - (Ni * _at(work, UB, o, di, b) + Nj * _at(work, UB, o, dj, b))
@@ -287,7 +292,7 @@ def _make_kernel(B: int):
         return work[UB * o.ws + x] + fc * (Ni * work[ZA * o.ws + x] + Nj * work[ZB * o.ws + x])
 
     @ti.func
-    def _slack(work: ti.template(), part: ti.template(), conv: ti.template(), fc: ti.template(), k: ti.i32,
+    def slack(work: ti.template(), part: ti.template(), conv: ti.template(), fc: ti.template(), k: ti.i32,
                c0: ti.i32, cf: ti.template(), ci: ti.template(), o: ti.template(), di: ti.template(),
                dj: ti.template(), Ni: ti.template(), Nj: ti.template(), z_free: ti.template(),
                cc: ti.template(), d_dof: ti.template(), d_g: ti.template(), d_f: ti.template(),
@@ -307,7 +312,7 @@ def _make_kernel(B: int):
         while True:
             inn = lanes_i(0)
             for b in ti.static(range(B)):
-                if part[b] != 0 and conv[b] == 0 and it < ci[C_MAX_SOLVES, b]:
+                if part[b] != 0 and conv[b] == 0 and it < ci[C_MAX_SLACK, b]:
                     inn[b] = 1
             if _any(inn) == 0:
                 break
@@ -333,7 +338,7 @@ def _make_kernel(B: int):
                 if inn[b] != 0:
                     if bad[b] == 0:
                         conv[b] = 1
-                    elif it < ci[C_MAX_SOLVES, b]:
+                    elif it < ci[C_MAX_SLACK, b]:
                         upd[b] = 1
             if _any(upd) != 0:
                 for d in range(o.nd):
@@ -379,7 +384,7 @@ def _make_kernel(B: int):
                         dst = lanes_i(0)
                         for b in range(B):
                             dst[b] = SLOT0 + ti.max(slot[b], 0)
-                        _solve(work, R, dst, miss, o, perm, L_ptr, L_idx, L_val, U_ptr, U_idx, U_val, U_diag)
+                        solve(work, R, dst, miss, o, perm, L_ptr, L_idx, L_val, U_ptr, U_idx, U_val, U_diag)
                     if _any(use) != 0:
                         for i in range(o.n):
                             for b in ti.static(range(B)):
@@ -392,10 +397,10 @@ def _make_kernel(B: int):
                                 sigma[x] = sigma[x] + ds[b]
                 for b in range(B):
                     if upd[b] != 0:
-                        fc[b] = _contact(work, o, b, di[b], dj[b], Ni[b], Nj[b], z_free[b], cf[F_KS_N_M, b], cc[b])
+                        fc[b] = contact(work, o, b, di[b], dj[b], Ni[b], Nj[b], z_free[b], cf[F_KS_N_M, b], cc[b])
 
     @ti.func
-    def _geometric(work: ti.template(), chk: ti.template(), done: ti.template(), solves: ti.i32,
+    def geometric(work: ti.template(), chk: ti.template(), done: ti.template(), solves: ti.i32,
                    fc: ti.template(), Ni: ti.template(), Nj: ti.template(), e_lo: ti.template(),
                    e_hi: ti.template(), cf: ti.template(), ci: ti.template(), o: ti.template(),
                    S_diag: ti.template(), c_dof: ti.template(), c_d0: ti.template(), c_e0: ti.template(),
@@ -410,7 +415,7 @@ def _make_kernel(B: int):
                 if chk[b] != 0:
                     x = (wo + i) * B + b
                     work[(UC) * o.ws + x] = work[(UB) * o.ws + x] + fc[b] * (Ni[b] * work[(ZA) * o.ws + x] + Nj[b] * work[(ZB) * o.ws + x])
-        _remainder(work, RN2, UC, chk, e_lo, e_hi, o, c_dof, c_d0, c_e0, c_par)
+        remainder(work, RN2, UC, chk, e_lo, e_hi, o, c_dof, c_d0, c_e0, c_par)
         est = lanes_f(0.0)
         for i in range(o.n):
             for b in ti.static(range(B)):
@@ -435,7 +440,7 @@ def _make_kernel(B: int):
                         work[(RN) * o.ws + (wo + i) * B + b] = work[(RN2) * o.ws + (wo + i) * B + b]
 
     @ti.func
-    def _update(work: ti.template(), ok: ti.template(), code: ti.template(), fail: ti.template(), k: ti.i32,
+    def update(work: ti.template(), ok: ti.template(), code: ti.template(), fail: ti.template(), k: ti.i32,
                 c0: ti.i32, fc: ti.template(), solves: ti.template(), di: ti.template(), dj: ti.template(),
                 Ni: ti.template(), Nj: ti.template(), cf: ti.template(), o: ti.template(), pant: ti.template(),
                 pstate: ti.template(), sigma: ti.template(), sa_dof: ti.template(), out_f: ti.template(),
@@ -506,7 +511,7 @@ def _make_kernel(B: int):
                         ko=pat_i[p, P_K], dd=pat_i[p, P_D], nd=pat_i[p, P_ND], cwo=pat_i[p, P_CW],
                         sao=pat_i[p, P_SA], nsa=pat_i[p, P_NSA], co=pat_i[p, P_C], vo=grp_i[g, G_DOF],
                         vl=grp_i[g, G_L], vu=grp_i[g, G_U], vk=grp_i[g, G_K], vd=grp_i[g, G_D], vc=grp_i[g, G_C],
-                        wo=grp_i[g, G_WORK], so=grp_i[g, G_STEP], sgo=grp_i[g, G_SIG], gsa=grp_i[g, G_SA],
+                        wo=grp_i[g, G_DOF], so=grp_i[g, G_STEP], gsa=grp_i[g, G_SA],
                         ws=work.shape[0] // N_ROWS)
             c0 = g * B
             # Per-lane settings, lanes in the columns.
@@ -535,21 +540,17 @@ def _make_kernel(B: int):
                     e_lo[b], e_hi[b] = c_lo[ks + b], c_hi[ks + b]
                     Nj[b] = Nj_s[ks + b]
                     Ni[b] = 1.0 - Nj[b]
-                _columns(work, act, di, dj, c0, o, lstate, perm, L_ptr, L_idx, L_val, U_ptr, U_idx, U_val, U_diag)
-                for b in range(B):
-                    c = c0 + b
-                    yp0 = pant[c, NP + NP * NP]
-                    cc[b] = yp0 + Ni[b] * (Ni[b] * _at(work, ZA, o, di[b], b) + Nj[b] * _at(work, ZA, o, dj[b], b)) \
-                        + Nj[b] * (Ni[b] * _at(work, ZB, o, di[b], b) + Nj[b] * _at(work, ZB, o, dj[b], b))
-                _rhs(work, cf, o, mass, K_ptr, K_idx, K_val)
+                columns(work, act, di, dj, Ni, Nj, cc, c0, o, lstate, pant, perm, L_ptr, L_idx, L_val, U_ptr, U_idx,
+                        U_val, U_diag)
+                rhs(work, cf, o, mass, K_ptr, K_idx, K_val)
                 geo = lanes_i(0)
                 for b in range(B):
                     if act[b] != 0:
-                        z_free[b] = cf[F_ZP0_M, b] + _pantograph_rhs(c0 + b, b, cf, pant, pstate) - zref[ks + b]
+                        z_free[b] = cf[F_ZP0_M, b] + pantograph_rhs(c0 + b, b, cf, pant, pstate) - zref[ks + b]
                         if ci[C_GEOM, b] == 1:
                             geo[b] = 1
                 if _any(geo) != 0:  # cable remainder at the Newmark predictor
-                    _remainder(work, RN, UP, geo, e_lo, e_hi, o, c_dof, c_d0, c_e0, c_par)
+                    remainder(work, RN, UP, geo, e_lo, e_hi, o, c_dof, c_d0, c_e0, c_par)
                 fc = lanes_f(0.0)
                 conv = lanes_i(0)
                 done = lanes_i(0)
@@ -582,13 +583,13 @@ def _make_kernel(B: int):
                             if geo[b] != 0:
                                 x = (o.wo + i) * B + b
                                 work[(R) * o.ws + x] = work[(R) * o.ws + x] - work[(RN) * o.ws + x]
-                    _solve(work, R, lanes_i(UB), og, o, perm, L_ptr, L_idx, L_val, U_ptr, U_idx, U_val, U_diag)
+                    solve(work, R, lanes_i(UB), og, o, perm, L_ptr, L_idx, L_val, U_ptr, U_idx, U_val, U_diag)
                     for b in range(B):
                         if og[b] != 0:
                             solves_b[b] = solves
-                            fc[b] = _contact(work, o, b, di[b], dj[b], Ni[b], Nj[b], z_free[b], cf[F_KS_N_M, b],
+                            fc[b] = contact(work, o, b, di[b], dj[b], Ni[b], Nj[b], z_free[b], cf[F_KS_N_M, b],
                                              cc[b])
-                    _slack(work, og, conv, fc, k, c0, cf, ci, o, di, dj, Ni, Nj, z_free, cc, d_dof, d_g, d_f, sigma,
+                    slack(work, og, conv, fc, k, c0, cf, ci, o, di, dj, Ni, Nj, z_free, cc, d_dof, d_g, d_f, sigma,
                            tension, slot_d, slot_t, perm, L_ptr, L_idx, L_val, U_ptr, U_idx, U_val, U_diag)
                     chk = lanes_i(0)
                     for b in range(B):
@@ -598,7 +599,7 @@ def _make_kernel(B: int):
                             else:
                                 chk[b] = 1
                     if _any(chk) != 0:
-                        _geometric(work, chk, done, solves, fc, Ni, Nj, e_lo, e_hi, cf, ci, o, S_diag, c_dof, c_d0,
+                        geometric(work, chk, done, solves, fc, Ni, Nj, e_lo, e_hi, cf, ci, o, S_diag, c_dof, c_d0,
                                    c_e0, c_par)
                 ok = lanes_i(0)
                 for b in range(B):
@@ -609,7 +610,7 @@ def _make_kernel(B: int):
                             code[b], fail[b] = NOT_CONVERGED, k
                         elif code[b] == OK:
                             ok[b] = 1
-                _update(work, ok, code, fail, k, c0, fc, solves_b, di, dj, Ni, Nj, cf, o, pant, pstate, sigma,
+                update(work, ok, code, fail, k, c0, fc, solves_b, di, dj, Ni, Nj, cf, o, pant, pstate, sigma,
                         sa_dof, out_f, out_i, sa_max)
             for b in range(B):
                 lstate[c0 + b, LS_CODE] = code[b]

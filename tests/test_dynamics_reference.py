@@ -203,7 +203,7 @@ def test_time_step_convergence_and_mean(run_300):
         sel = (r.x_m >= 65.0) & (r.x_m <= 95.0)
         f = lowpass_force(r.contact_force_N, dt)
         stats[dt] = (f[sel].mean(), f[sel].std())
-        assert r.newton_iterations[1:].max() <= 4
+        assert r.solves[1:].max() <= 4
     (m1, s1), (m2, s2) = stats[1e-3], stats[5e-4]
     assert abs(s2 / s1 - 1) < 0.01
     assert abs(m2 / m1 - 1) < 0.005
@@ -237,11 +237,11 @@ def short_cases():
     zero = keypoint_frame(d, 0.0)
     ideal = prepare_case(d, None, "ideal", 0.5)
     cases = {"ideal": ideal,
-             "rigid": prepare_case(d, zero, "rigid", 0.5, ideal_state=ideal.state),
+             "rigid": prepare_case(d, zero, "rigid", 0.5, ideal_state=ideal[0]),
              "tcud": prepare_case(d, zero, "tcud", 0.5)}
     p = tune_uplift(faiveley_cx(), 300.0)
     s = DynamicsSettings(time_step_s=2e-3)
-    return {k: simulate(c.state, p, 300.0, 55.0, 70.0, s, z_r=c.z_r) for k, c in cases.items()}
+    return {k: simulate(state, p, 300.0, 55.0, 70.0, s, z_r=z_r) for k, (state, z_r) in cases.items()}
 
 
 def test_rigid_with_zero_offsets_equals_ideal(short_cases):

@@ -11,7 +11,7 @@ from __future__ import annotations
 import functools
 import subprocess
 import sys
-from dataclasses import replace
+from dataclasses import fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +19,7 @@ import pytest
 from helpers import small_design
 
 from sweep.catenary.mesh import build_mesh
-from sweep.dynamics import DynamicsSettings
+from sweep.dynamics import DynamicsSettings, LinearisedSettings
 from sweep.dynamics.batch import CaseSpec, run_cases
 from sweep.dynamics.cases import UniformProfile, prepare_case
 from sweep.irregularity.keypoints import keypoint_frame
@@ -37,9 +37,9 @@ def states():
     ideal = solve_tcud(build_mesh(design, 0.5))
     kp = keypoint_frame(design)
     offsets = kp.assign(offset_m=0.004 * np.sin(2 * np.pi * kp["x_m"].to_numpy() / 37.0))
-    tcud = prepare_case(design, offsets, "tcud", 0.5).state
-    rigid = prepare_case(design, offsets, "rigid", 0.5, ideal_state=ideal)
-    return design, ideal, tcud, rigid.z_r
+    tcud = prepare_case(design, offsets, "tcud", 0.5)[0]
+    _, z_r = prepare_case(design, offsets, "rigid", 0.5, ideal_state=ideal)
+    return design, ideal, tcud, z_r
 
 
 def dense_profile(length_m: float = 150.0) -> UniformProfile:
@@ -51,7 +51,13 @@ def dense_profile(length_m: float = 150.0) -> UniformProfile:
 
 def spec(state, speed_kmh=300.0, name="c", pantograph=None, z_r=None, **settings):
     p = tune_uplift(pantograph or faiveley_cx(), speed_kmh)
-    return CaseSpec(name, state, p, speed_kmh, *RUN_M, z_r, DynamicsSettings(**settings))
+    return CaseSpec(name, state, p, speed_kmh, *RUN_M, z_r, settings_of(**settings))
+
+
+def settings_of(**kw) -> DynamicsSettings:
+    """DynamicsSettings with ``kw`` (the `LinearisedSettings` names routed there)."""
+    lin = {k: kw.pop(k) for k in list(kw) if k in {f.name for f in fields(LinearisedSettings)}}
+    return DynamicsSettings(**kw, linearised=LinearisedSettings(**lin))
 
 
 def mixed_batch(states):
@@ -83,7 +89,9 @@ def test_taichi_matches_numpy_twin(states, tolerance_N):
     pantograph), so the comparison runs at the default slack tolerance and at 1e-9 N."""
     specs = mixed_batch(states)
     if tolerance_N is not None:
-        specs = [replace(s, settings=replace(s.settings, slack_tolerance_N=tolerance_N)) for s in specs]
+        specs = [replace(s, settings=replace(s.settings, linearised=replace(s.settings.linearised,
+                                                                           slack_tolerance_N=tolerance_N)))
+                 for s in specs]
     tk = run_cases(specs, backend="taichi")
     tw = run_cases(specs, backend="numpy")
     for a, b in zip(tk, tw):
@@ -91,7 +99,7 @@ def test_taichi_matches_numpy_twin(states, tolerance_N):
         assert np.max(np.abs(a.output.contact_force_N - b.output.contact_force_N)) < TWIN_FORCE_BOUND_N
         for f in FIELDS[1:]:
             assert np.max(np.abs(getattr(a.output, f) - getattr(b.output, f))) < TWIN_DISPLACEMENT_BOUND_M
-        assert np.mean(a.output.newton_iterations != b.output.newton_iterations) <= TWIN_SOLVES_DIFFERING_MAX
+        assert np.mean(a.output.solves != b.output.solves) <= TWIN_SOLVES_DIFFERING_MAX
         np.testing.assert_array_equal(a.output.t_s, b.output.t_s)
 
 
@@ -104,7 +112,7 @@ def test_batch_equals_each_case_alone_bitwise(states):
         alone = run_cases([s], backend="taichi")[0]
         for f in FIELDS:
             np.testing.assert_array_equal(getattr(b.output, f), getattr(alone.output, f))
-        np.testing.assert_array_equal(b.output.newton_iterations, alone.output.newton_iterations)
+        np.testing.assert_array_equal(b.output.solves, alone.output.solves)
 
 
 def test_diverging_case_fails_alone(states):
@@ -153,7 +161,7 @@ def test_linearised_model_agrees_with_reference(states, method):
     if method == "tcud":
         kp = keypoint_frame(design)
         offsets = kp.assign(offset_m=0.004 * np.sin(2 * np.pi * kp["x_m"].to_numpy() / 37.0))
-        s = spec(prepare_case(design, offsets, "tcud", 0.25).state, 300.0)
+        s = spec(prepare_case(design, offsets, "tcud", 0.25)[0], 300.0)
     else:
         s = spec(solve_tcud(build_mesh(design, 0.25)), 300.0, z_r=dense_profile())
     k = run_cases([s], backend="taichi")[0].output
@@ -261,7 +269,7 @@ def test_time_chunks_are_bitwise_one_launch(states):
                 continue
             for f in FIELDS:
                 np.testing.assert_array_equal(getattr(oa, f), getattr(ob, f))
-            np.testing.assert_array_equal(oa.newton_iterations, ob.newton_iterations)
+            np.testing.assert_array_equal(oa.solves, ob.solves)
     assert whole[1][0] != 0 and whole[0][0] == 0
     from kernels.layout import PackedBatch, pack
 
@@ -306,7 +314,7 @@ def test_kernel_matches_twin_on_every_branch(states):
         assert np.max(np.abs(a.output.contact_force_N - b.output.contact_force_N)) < BRANCH_FORCE_BOUND_N, a.case_id
         for f in FIELDS[1:]:
             assert np.max(np.abs(getattr(a.output, f) - getattr(b.output, f))) < BRANCH_DISPLACEMENT_BOUND_M, f
-        assert np.mean(a.output.newton_iterations != b.output.newton_iterations) <= BRANCH_SOLVES_DIFFERING_MAX
+        assert np.mean(a.output.solves != b.output.solves) <= BRANCH_SOLVES_DIFFERING_MAX
         assert a.output.slack_droppers.max() > 0  # the slack iteration ran in every case
 
 
@@ -329,14 +337,14 @@ def test_lane_position_and_group_do_not_change_a_case(states):
     first = run_prepared_taichi(prepared, lanes=4)  # "ideal" in lane 0
     last = run_prepared_taichi(prepared[1:] + prepared[:1], lanes=4)  # in lane 3
     alone = run_prepared_taichi(prepared[:1], lanes=1)
-    bad = replace(four[1], case_id="bad", speed_kmh=250.0, settings=DynamicsSettings(max_displacement_m=1e-3,
-                                                                                      geometric_window_m=15.0))
+    bad = replace(four[1], case_id="bad", speed_kmh=250.0, settings=settings_of(max_displacement_m=1e-3,
+                                                                                geometric_window_m=15.0))
     mixed = run_prepared_taichi(prepare_all([four[0], bad, spec(ideal, 320.0, "fast")]), lanes=4)
     assert mixed[1][0] != 0 and mixed[0][0] == 0
     for other in (last[3], alone[0], mixed[0]):
         for f in FIELDS:
             np.testing.assert_array_equal(getattr(first[0][2], f), getattr(other[2], f))
-        np.testing.assert_array_equal(first[0][2].newton_iterations, other[2].newton_iterations)
+        np.testing.assert_array_equal(first[0][2].solves, other[2].solves)
 
     design = states[0]
     kp = keypoint_frame(design)

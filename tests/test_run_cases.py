@@ -68,8 +68,11 @@ def test_schema_literals_and_defaults_follow_the_library():
         s.time_step_s, s.contact_stiffness_N_m, s.rayleigh_alpha_1_s, s.rayleigh_beta_s,
         s.steady_arm_stiffness_N_m, s.max_displacement_m)
     assert (d.newton_tolerance_N, d.newton_max_iterations) == (s.newton.force_tolerance, s.newton.max_iterations)
-    assert (d.slack_tolerance_N, d.geometric_nonlinearity, d.geometric_tolerance_m, d.geometric_window_m) == (
-        s.slack_tolerance_N, s.geometric_nonlinearity, s.geometric_tolerance_m, s.geometric_window_m)
+    lin = s.linearised
+    assert (d.max_solves, d.slack_tolerance_N, d.max_slack_iterations, d.geometric_nonlinearity,
+            d.geometric_tolerance_m, d.geometric_window_m) == (
+        lin.max_solves, lin.slack_tolerance_N, lin.max_slack_iterations, lin.geometric_nonlinearity,
+        lin.geometric_tolerance_m, lin.geometric_window_m)
 
 
 def test_cases_are_the_product_with_stable_ids(tmp_path):

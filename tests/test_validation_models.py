@@ -69,7 +69,7 @@ def _output(force, x, sa_x, sa_up, dt):
     z = np.zeros(n)
     return CaseOutput(t_s=dt * np.arange(n), x_m=x, contact_force_N=force, head_displacement_m=z,
                       contact_wire_uplift_m=z, steady_arm_x_m=sa_x, steady_arm_max_uplift_m=sa_up,
-                      newton_iterations=np.zeros(n, int), slack_droppers=np.zeros(n, int),
+                      solves=np.zeros(n, int), slack_droppers=np.zeros(n, int),
                       static_contact_force_N=100.0, speed_kmh=72.0, time_step_s=dt)
 
 

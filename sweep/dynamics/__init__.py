@@ -6,12 +6,12 @@ the Taichi kernels (`kernels.newmark_batch`); `batch.run_cases`: many cases on a
 backends; `cases`: static states of the ideal and irregular geometries.
 """
 
-from sweep.dynamics.cases import METHODS, CaseInput, LinearProfile, prepare_case
+from sweep.dynamics.cases import METHODS, LinearProfile, prepare_case
 from sweep.dynamics.newmark import LinearSystem, NewmarkScheme, NewtonSettings, integrate, newmark_step
 from sweep.dynamics.reference import CoupledSystem, simulate
-from sweep.dynamics.types import DynamicsSettings
+from sweep.dynamics.types import DynamicsSettings, LinearisedSettings
 
 __all__ = [
-    "METHODS", "CaseInput", "CoupledSystem", "DynamicsSettings", "LinearProfile",
+    "METHODS", "CoupledSystem", "DynamicsSettings", "LinearisedSettings", "LinearProfile",
     "LinearSystem", "NewmarkScheme", "NewtonSettings", "integrate", "newmark_step", "prepare_case", "simulate",
 ]

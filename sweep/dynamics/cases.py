@@ -73,15 +73,6 @@ Profile = LinearProfile | UniformProfile
 
 
 @dataclass(frozen=True)
-class CaseInput:
-    """What `sweep.dynamics.reference.simulate` needs from a method."""
-
-    method: str
-    state: StaticState
-    z_r: Profile | None
-
-
-@dataclass(frozen=True)
 class StaticsOptions:
     """TCUD controls: the scenario's ``[statics]`` (defaults: `solve_tcud`'s)."""
 
@@ -131,7 +122,8 @@ def keypoint_profile(offsets: pd.DataFrame | None) -> LinearProfile | None:
 
 def prepare_case(design: CatenaryDesign, offsets: pd.DataFrame | None, method: str,
                  contact_element_m: float = 0.25, messenger_element_m: float | None = None,
-                 ideal_state: StaticState | None = None, statics: StaticsOptions = StaticsOptions()) -> CaseInput:
+                 ideal_state: StaticState | None = None,
+                 statics: StaticsOptions = StaticsOptions()) -> tuple[StaticState, Profile | None]:
     """Static state and ``z_r`` of ``method`` for the key-point ``offsets`` (columns kind,
     x_m, offset_m; None = no irregularity), through `method_inputs` and
     `solve_static_state` as the sweep runs them; rigid's z_r is the key points joined.
@@ -147,4 +139,4 @@ def prepare_case(design: CatenaryDesign, offsets: pd.DataFrame | None, method: s
         state = ideal_state
     else:
         state = solve_static_state(design, contact_element_m, messenger_element_m, geometry, statics)
-    return CaseInput(method, state, z_r)
+    return state, z_r

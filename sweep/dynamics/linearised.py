@@ -37,7 +37,7 @@ the rigid irregularity ``z_r`` (previous method).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -47,6 +47,7 @@ from sweep.dynamics.linear_model import (LinearCatenary, build_linear_catenary, 
 from sweep.dynamics.types import (CASE_ERRORS, FAILURE_TEXT, MAX_PANTOGRAPH_MASSES, NON_FINITE, NOT_CONVERGED,
                                   NOT_CONVERGED_GEOMETRIC, OK, TOO_LARGE, CaseOutput, CaseResult, CaseSpec, error_text)
 from sweep.errors import ConvergenceError
+
 
 @dataclass
 class PreparedCase:
@@ -150,7 +151,7 @@ def prepare(spec: CaseSpec, cat: LinearCatenary) -> PreparedCase:
         u0 = Klu.solve(load + _scatter_droppers(cat, sigma))
         T = _dropper_tension(cat, u0)
         r = np.minimum(T, 0.0) - sigma
-        if np.max(np.abs(r), initial=0.0) <= s.slack_tolerance_N:
+        if np.max(np.abs(r), initial=0.0) <= s.linearised.slack_tolerance_N:
             break
         for d in np.flatnonzero(T < 0.0):
             if d not in c_static:
@@ -169,105 +170,202 @@ def prepare(spec: CaseSpec, cat: LinearCatenary) -> PreparedCase:
     Mp, Cp, Kp = p.matrices()
     co = cat.coefficients
     Sp = Kp + co.a0 * np.diag(Mp) + co.a1 * Cp
-    c_lo, c_hi = remainder_window(cat, x, s.geometric_window_m)
+    c_lo, c_hi = remainder_window(cat, x, s.linearised.geometric_window_m)
     return PreparedCase(spec, cat, n_steps, x, e, Nj, zref, c_lo, c_hi, Mp, Cp, np.linalg.inv(Sp), f_s, z_p0,
                         u0, sigma)
 
 
+# --- the twin, in the kernel's stages ------------------------------------------------------
+# Each function below is the stage of the same name in `kernels.newmark_batch` (there a
+# ti.func over the lanes of a group); tests/test_kernels.py compares them stage by stage.
+
+
+@dataclass
+class TwinState:
+    """The loop state between steps (the kernel keeps it in ``work``, ``pstate``, ``sigma``
+    and its caches): catenary increments ``u, v, a`` from the static state, pantograph
+    ``w, wd, wdd``, slack-dropper forces ``sigma``; ``cache``: S^-1 e_i of the contact-wire
+    nodes under the head; ``zd``: S^-1 g_d of the droppers that went slack."""
+
+    u: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    w: np.ndarray
+    wd: np.ndarray
+    wdd: np.ndarray
+    sigma: np.ndarray
+    cache: dict = field(default_factory=dict)
+    zd: dict = field(default_factory=dict)
+
+    @classmethod
+    def start(cls, pc: PreparedCase) -> TwinState:
+        n, m = pc.cat.n, len(pc.Mp)
+        return cls(pc.u0.copy(), np.zeros(n), np.zeros(n), np.zeros(m), np.zeros(m), np.zeros(m), pc.sigma0.copy())
+
+
+@dataclass(frozen=True)
+class Head:
+    """Where the head is at a step: the contact-wire z DOFs ``di``, ``dj`` (-1: held) of the
+    element under it and their shape functions."""
+
+    di: int
+    dj: int
+    Ni: float
+    Nj: float
+
+    @classmethod
+    def at(cls, pc: PreparedCase, k: int) -> Head:
+        e, Nj = int(pc.element[k]), float(pc.N_j[k])
+        return cls(int(pc.cat.cw_dof[e]), int(pc.cat.cw_dof[e + 1]), 1.0 - Nj, Nj)
+
+    def dot(self, vec: np.ndarray) -> float:
+        """``N . vec``."""
+        return _uz(vec, self.di, self.dj, self.Ni, self.Nj)
+
+
+def columns(pc: PreparedCase, st: TwinState, hd: Head) -> tuple[np.ndarray, np.ndarray, float]:
+    """``(S^-1 e_i, S^-1 e_j, c)`` of the nodes under the head (cached: one solve per node
+    reached), ``c = yp_0 + N^T S^-1 N`` the contact compliance of the linear step."""
+    for d in list(st.cache):
+        if d not in (hd.di, hd.dj):
+            del st.cache[d]
+    for d in (hd.di, hd.dj):
+        if d not in st.cache:
+            st.cache[d] = solve(pc.cat, _node_vector(pc.cat, d)) if d >= 0 else np.zeros(pc.cat.n)
+    za, zb = st.cache[hd.di], st.cache[hd.dj]
+    return za, zb, pc.Sp_inv[0, 0] + hd.Ni * hd.dot(za) + hd.Nj * hd.dot(zb)
+
+
+def rhs(pc: PreparedCase, u: np.ndarray, v: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(h, predictor)``: h = M (a0 u + a2 v + a3 a + alpha y) + beta Kd y with
+    y = a1 u + a4 v + a5 a, and the Newmark predictor u + dt v + dt^2/2 a."""
+    cat, co = pc.cat, pc.cat.coefficients
+    y = co.a1 * u + co.a4 * v + co.a5 * a
+    h = cat.mass_kg * (co.a0 * u + co.a2 * v + co.a3 * a + cat.alpha_1_s * y) + cat.beta_s * (cat.K_damp @ y)
+    return h, u + co.dt * v + (0.5 * co.dt * co.dt) * a
+
+
+def pantograph_rhs(pc: PreparedCase, w: np.ndarray, wd: np.ndarray, wdd: np.ndarray) -> np.ndarray:
+    """wb = Sp^-1 [Mp (a0 w + a2 wd + a3 wdd) + Cp (a1 w + a4 wd + a5 wdd) + e0 f_s]."""
+    co = pc.cat.coefficients
+    hp = pc.Mp * (co.a0 * w + co.a2 * wd + co.a3 * wdd) + pc.Cp @ (co.a1 * w + co.a4 * wd + co.a5 * wdd)
+    hp[0] += pc.f_static_N
+    return pc.Sp_inv @ hp
+
+
+def remainder(pc: PreparedCase, u: np.ndarray, k: int) -> np.ndarray:
+    """The cables' second-order force at ``u`` of the window around the head at step k."""
+    return cable_remainder(pc.cat, u, int(pc.c_lo[k]), int(pc.c_hi[k]))
+
+
+def solve(cat: LinearCatenary, b: np.ndarray) -> np.ndarray:
+    """S^-1 b."""
+    return cat.solve(b)
+
+
+def contact(pc: PreparedCase, k: int, hd: Head, wb: np.ndarray, c: float, ub: np.ndarray) -> float:
+    """Exact penalty force of the linear step at ``ub`` (0 without contact)."""
+    gap_b = pc.z_p0_m + wb[0] - pc.zref_m[k] - hd.dot(ub)
+    Ks = pc.settings.contact_stiffness_N_m
+    return Ks * gap_b / (1.0 + Ks * c) if gap_b > 0.0 else 0.0
+
+
+def slack(pc: PreparedCase, st: TwinState, k: int, hd: Head, wb: np.ndarray, cols, ub: np.ndarray):
+    """The slack-dropper iteration at ``u = ub + fc S^-1 N`` (``cols``: `columns`); updates
+    ``st.sigma`` (and ``st.zd``), returns ``(ub, fc, u)``. Raises ConvergenceError."""
+    cat, lin = pc.cat, pc.settings.linearised
+    za, zb, c = cols
+    kd, cd = cat.dropper_k_N_m, cat.dropper_c_m_N
+    fc = contact(pc, k, hd, wb, c, ub)
+    for it in range(1, lin.max_slack_iterations + 1):
+        u = ub + fc * (hd.Ni * za + hd.Nj * zb)
+        T = _dropper_tension(cat, u)
+        r = np.minimum(T, 0.0) - st.sigma
+        if np.max(np.abs(r), initial=0.0) <= lin.slack_tolerance_N:
+            return ub, fc, u
+        if it == lin.max_slack_iterations:
+            break
+        ds = np.where(T < 0.0, r / (1.0 - kd * cd), r)  # every ds_d from the same T: Jacobi
+        for d in np.flatnonzero(ds):  # S^-1 g_d of a changing dropper, cached
+            if d not in st.zd:
+                st.zd[d] = solve(cat, _dropper_vector(cat, d))
+            ub = ub + ds[d] * st.zd[d]
+        st.sigma = st.sigma + ds
+        fc = contact(pc, k, hd, wb, c, ub)
+    raise ConvergenceError(f"{FAILURE_TEXT[NOT_CONVERGED]} at step {k} (x = {pc.x_m[k]:.3f} m)")
+
+
+def geometric(pc: PreparedCase, solves: int, rn: np.ndarray, rn_new: np.ndarray, u: np.ndarray,
+              u_last: np.ndarray | None) -> bool:
+    """Whether a re-solve with the remainder ``rn_new`` at ``u`` would move u by at most the
+    tolerance: estimated DOF by DOF as |rn_new - rn|_i / S_ii where S is mass-dominated
+    (the axial part of the remainder meets the wire's EA/l and moves nothing), else
+    measured as the change from the last solve's ``u_last``."""
+    cat, tol_g = pc.cat, pc.settings.linearised.geometric_tolerance_m
+    if cat.jacobi_estimate:
+        return bool(np.max(np.abs(rn_new - rn) / cat.S_diag) <= tol_g)
+    return solves > 1 and bool(np.max(np.abs(u - u_last)) <= tol_g)
+
+
+def update(pc: PreparedCase, st: TwinState, k: int, u_new: np.ndarray, w_new: np.ndarray, fc: float) -> None:
+    """Divergence checks and the Newmark update of catenary and pantograph (raises
+    ConvergenceError on a non-finite or too large displacement)."""
+    co = pc.cat.coefficients
+    umax = float(np.max(np.abs(u_new)))
+    if not (np.isfinite(umax) and np.isfinite(fc)):
+        raise ConvergenceError(f"{FAILURE_TEXT[NON_FINITE]} at step {k} (x = {pc.x_m[k]:.3f} m)")
+    if umax > pc.settings.max_displacement_m:
+        raise ConvergenceError(f"{FAILURE_TEXT[TOO_LARGE]} ({umax:.3g} m) at step {k} (x = {pc.x_m[k]:.3f} m)")
+    a_new = co.a0 * (u_new - st.u) - co.a2 * st.v - co.a3 * st.a
+    st.v = st.v + co.dt * ((1.0 - co.gamma) * st.a + co.gamma * a_new)
+    st.u, st.a = u_new, a_new
+    wdd_new = co.a0 * (w_new - st.w) - co.a2 * st.wd - co.a3 * st.wdd
+    st.wd = st.wd + co.dt * ((1.0 - co.gamma) * st.wdd + co.gamma * wdd_new)
+    st.w, st.wdd = w_new, wdd_new
+
+
+def step(pc: PreparedCase, st: TwinState, k: int) -> tuple[float, int]:
+    """Advance ``st`` by step k (the module docstring); returns ``(contact force, solves)``.
+    Raises ConvergenceError."""
+    cat, lin = pc.cat, pc.settings.linearised
+    hd = Head.at(pc, k)
+    cols = columns(pc, st, hd)
+    h, predictor = rhs(pc, st.u, st.v, st.a)
+    wb = pantograph_rhs(pc, st.w, st.wd, st.wdd)
+    # Remainder at the Newmark predictor, not at u_n: the head moves a third of an element
+    # per step and the remainder with it.
+    rn = remainder(pc, predictor, k) if lin.geometric_nonlinearity else None
+    u_last = None
+    for solves in range(1, lin.max_solves + 1):
+        b = h + _scatter_droppers(cat, st.sigma)
+        ub, fc, u = slack(pc, st, k, hd, wb, cols, solve(cat, b - rn if rn is not None else b))
+        if rn is None:
+            break
+        rn_new = remainder(pc, u, k)
+        if geometric(pc, solves, rn, rn_new, u, u_last):
+            break
+        if solves == lin.max_solves:
+            raise ConvergenceError(f"{FAILURE_TEXT[NOT_CONVERGED_GEOMETRIC]} at step {k} (x = {pc.x_m[k]:.3f} m)")
+        u_last, rn = u, rn_new
+    update(pc, st, k, u, wb - fc * pc.Sp_inv[:, 0], fc)
+    return fc, solves
+
+
 def run_prepared_numpy(pc: PreparedCase) -> CaseOutput:
-    """The numpy twin of the kernel (module docstring). Raises ConvergenceError."""
-    cat, s, co = pc.cat, pc.settings, pc.cat.coefficients
-    Ks, tol, max_it = s.contact_stiffness_N_m, s.slack_tolerance_N, s.newton.max_iterations
-    M, K, al, be = cat.mass_kg, cat.K_damp, cat.alpha_1_s, cat.beta_s
+    """The numpy twin of the kernel (module docstring), `step` by step. Raises
+    ConvergenceError."""
+    cat = pc.cat
     n_t = pc.n_steps + 1
     fc_out, w_out, zc_out = np.zeros(n_t), np.zeros(n_t), np.zeros(n_t)
     its, slack_out = np.zeros(n_t, np.int64), np.zeros(n_t, np.int64)
-    u, v, a = pc.u0.copy(), np.zeros(cat.n), np.zeros(cat.n)
-    w, wd, wdd = np.zeros(len(pc.Mp)), np.zeros(len(pc.Mp)), np.zeros(len(pc.Mp))
-    sigma = pc.sigma0.copy()
-    yp = pc.Sp_inv[:, 0]
-    kd, cd = cat.dropper_k_N_m, cat.dropper_c_m_N
-    geometric, tol_g = s.geometric_nonlinearity, s.geometric_tolerance_m
-
     fc_out[0], w_out[0], zc_out[0], slack_out[0] = initial_record(pc)
     sa_max = sa_uplift(cat, pc.u0)
-    cache: dict[int, np.ndarray] = {}  # S^-1 e_i of the contact-wire nodes under the head
-    zd: dict[int, np.ndarray] = {}  # S^-1 g_d of the droppers that went slack
+    st = TwinState.start(pc)
     for k in range(1, n_t):
-        e = int(pc.element[k])
-        di, dj = int(cat.cw_dof[e]), int(cat.cw_dof[e + 1])
-        for d in list(cache):
-            if d not in (di, dj):
-                del cache[d]
-        for d in (di, dj):
-            if d not in cache:
-                cache[d] = cat.solve(_node_vector(cat, d)) if d >= 0 else np.zeros(cat.n)
-        za, zb = cache[di], cache[dj]
-        Nj = pc.N_j[k]
-        Ni = 1.0 - Nj
-        c = yp[0] + Ni * _uz(za, di, dj, Ni, Nj) + Nj * _uz(zb, di, dj, Ni, Nj)
-
-        y = co.a1 * u + co.a4 * v + co.a5 * a
-        h = M * (co.a0 * u + co.a2 * v + co.a3 * a + al * y) + be * (K @ y)
-        hp = pc.Mp * (co.a0 * w + co.a2 * wd + co.a3 * wdd) + pc.Cp @ (co.a1 * w + co.a4 * wd + co.a5 * wdd)
-        hp[0] += pc.f_static_N
-        wb = pc.Sp_inv @ hp
-        def contact(ub):
-            gap_b = pc.z_p0_m + wb[0] - pc.zref_m[k] - _uz(ub, di, dj, Ni, Nj)
-            fc = Ks * gap_b / (1.0 + Ks * c) if gap_b > 0.0 else 0.0
-            return fc, ub + fc * (Ni * za + Nj * zb)
-
-        # Remainder at the Newmark predictor u_n + dt v_n + dt^2/2 a_n (not at u_n: the head
-        # moves a third of an element per step and the remainder with it).
-        win = int(pc.c_lo[k]), int(pc.c_hi[k])
-        rn = cable_remainder(cat, u + co.dt * v + (0.5 * co.dt * co.dt) * a, *win) if geometric else None
-        for solves in range(1, max_it + 1):
-            rhs = h + _scatter_droppers(cat, sigma)
-            ub = cat.solve(rhs - rn if geometric else rhs)
-            fc, u_new = contact(ub)
-            for it in range(1, max_it + 1):
-                T = _dropper_tension(cat, u_new)
-                r = np.minimum(T, 0.0) - sigma
-                if np.max(np.abs(r), initial=0.0) <= tol:
-                    break
-                if it == max_it:
-                    raise ConvergenceError(f"{FAILURE_TEXT[NOT_CONVERGED]} at step {k} (x = {pc.x_m[k]:.3f} m)")
-                ds = np.where(T < 0.0, r / (1.0 - kd * cd), r)
-                for d in np.flatnonzero(ds):  # S^-1 g_d of a changing dropper, cached
-                    if d not in zd:
-                        zd[d] = cat.solve(_dropper_vector(cat, d))
-                    ub = ub + ds[d] * zd[d]
-                sigma = sigma + ds
-                fc, u_new = contact(ub)
-            if not geometric:
-                break
-            # What a re-solve would change, estimated DOF by DOF (Jacobi: |dr_i| / S_ii);
-            # the axial part of the remainder meets the wire's EA/l and moves nothing.
-            rn_new = cable_remainder(cat, u_new, *win)
-            if cat.jacobi_estimate:
-                if np.max(np.abs(rn_new - rn) / cat.S_diag) <= tol_g:
-                    break
-            elif solves > 1 and np.max(np.abs(u_new - u_last)) <= tol_g:
-                break
-            u_last = u_new
-            if solves == max_it:
-                raise ConvergenceError(f"{FAILURE_TEXT[NOT_CONVERGED_GEOMETRIC]} at step {k} (x = {pc.x_m[k]:.3f} m)")
-            rn = rn_new
-        w_new = wb - fc * yp
-        umax = float(np.max(np.abs(u_new)))
-        if not (np.isfinite(umax) and np.isfinite(fc)):
-            raise ConvergenceError(f"{FAILURE_TEXT[NON_FINITE]} at step {k} (x = {pc.x_m[k]:.3f} m)")
-        if umax > s.max_displacement_m:
-            raise ConvergenceError(f"{FAILURE_TEXT[TOO_LARGE]} ({umax:.3g} m) at step {k} (x = {pc.x_m[k]:.3f} m)")
-        a_new = co.a0 * (u_new - u) - co.a2 * v - co.a3 * a
-        v = v + co.dt * ((1.0 - co.gamma) * a + co.gamma * a_new)
-        u, a = u_new, a_new
-        wdd_new = co.a0 * (w_new - w) - co.a2 * wd - co.a3 * wdd
-        wd = wd + co.dt * ((1.0 - co.gamma) * wdd + co.gamma * wdd_new)
-        w, wdd = w_new, wdd_new
-        fc_out[k], w_out[k], zc_out[k] = fc, w[0], _uz(u, di, dj, Ni, Nj)
-        its[k], slack_out[k] = solves, int(np.count_nonzero(sigma < 0))
-        sa_max = np.maximum(sa_max, sa_uplift(cat, u))
+        fc_out[k], its[k] = step(pc, st, k)
+        w_out[k], zc_out[k] = st.w[0], Head.at(pc, k).dot(st.u)
+        slack_out[k] = int(np.count_nonzero(st.sigma < 0))
+        sa_max = np.maximum(sa_max, sa_uplift(cat, st.u))
     return output_of(pc, fc_out, w_out, zc_out, sa_max, its, slack_out)
 
 
@@ -285,7 +383,7 @@ def output_of(pc: PreparedCase, fc, w, zc, sa_max, its, slack) -> CaseOutput:
     return CaseOutput(
         t_s=dt * np.arange(pc.n_steps + 1), x_m=pc.x_m, contact_force_N=fc, head_displacement_m=w,
         contact_wire_uplift_m=zc, steady_arm_x_m=pc.cat.sa_x_m, steady_arm_max_uplift_m=sa_max,
-        newton_iterations=its, slack_droppers=slack, static_contact_force_N=pc.f_static_N,
+        solves=its, slack_droppers=slack, static_contact_force_N=pc.f_static_N,
         speed_kmh=float(pc.spec.speed_kmh), time_step_s=dt,
     )
 

@@ -63,9 +63,11 @@ class NewtonSettings:
     ``max|du| <= displacement_tolerance`` and ``max|R| <= round_off_factor *
     force_tolerance`` (the round-off floor of stiff elements: a 1e-15 m chord error of a
     0.25 m contact-wire element is already 6e-8 N). At most ``max_iterations`` linear
-    solves per step."""
+    solves per step. The defaults are the reference solver's (`DynamicsSettings.newton`):
+    1e-4 N is 1e-6 of a contact force (1e-6 N changes no output digit and costs a third more
+    iterations)."""
 
-    force_tolerance: float = 1e-6
+    force_tolerance: float = 1e-4
     displacement_tolerance: float = 1e-9
     max_iterations: int = 20
     round_off_factor: float = 1e3

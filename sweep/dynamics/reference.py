@@ -310,7 +310,7 @@ def simulate(state: StaticState, pantograph: Pantograph | None, speed_kmh: float
         "contact force" is that constant)
     z_r : rigid irregularity (chainage m -> m) of the previous method; ``None`` = 0
 
-    Returns the `CaseOutput` every backend returns (``newton_iterations``: linear solves per
+    Returns the `CaseOutput` every backend returns (``solves``: linear solves per
     step, 0 at t = 0; the steady arms' uplift from the static state without the pantograph).
 
     Raises
@@ -371,7 +371,7 @@ def simulate(state: StaticState, pantograph: Pantograph | None, speed_kmh: float
         contact_wire_uplift_m=out["zc"],
         steady_arm_x_m=sa_x,
         steady_arm_max_uplift_m=sa_up.max(axis=0),
-        newton_iterations=iters,
+        solves=iters,
         slack_droppers=slack,
         static_contact_force_N=sys_.f_static_N,
         speed_kmh=float(speed_kmh),

@@ -18,26 +18,21 @@ from sweep.statics.tcud import StaticState
 
 
 @dataclass(frozen=True)
-class DynamicsSettings:
-    """Case settings (every backend; the fields each backend reads are said below).
+class LinearisedSettings:
+    """Iteration controls of the linearised backends (`sweep.dynamics.linearised`: the
+    numpy twin and the Taichi kernels); the reference solver reads none of them.
 
-    time_step_s : Newmark step
-    contact_stiffness_N_m : penalty K_s (50 000 N/m is common; 82 300 also appears)
-    rayleigh_alpha_1_s, rayleigh_beta_s : ``C = alpha M + beta K0``; defaults the 2015
-        benchmark-like values 0.0125 1/s and 1e-4 s [unverified]
-    steady_arm_stiffness_N_m : vertical spring at each registration point [unverified]
-    newton : Newton settings (forces in N, displacements in m); 1e-4 N is 1e-6 of the
-        contact force (1e-6 N changes no output digit and costs a third more iterations)
-    max_displacement_m : any |u| above this is a divergence
-    slack_tolerance_N : the linearised backends (`sweep.dynamics.linearised`) iterate the
-        slack-dropper forces until they change by at most this; their iterations are cheap
-        (no new solve), and a loose value lets round-off choose when to stop, which the
-        contact dynamics amplify (1e-4 N gave 0.4 N pointwise differences between two
-        round-off orders, 1e-7 N gives 1e-3 N)
-    geometric_nonlinearity, geometric_tolerance_m : the linearised backends add the cables'
-        second-order force (`sweep.dynamics.linear_model.cable_remainder`), iterated with
-        full solves until a re-solve would change the displacements by at most the
-        tolerance, estimated DOF by DOF (False: purely linear cables)
+    max_solves : linear solves per step at most (one per geometric iteration); a step
+        that needs more fails as not converged
+    slack_tolerance_N : the slack-dropper forces are iterated until they change by at most
+        this; the iterations are cheap (no new solve), and a loose value lets round-off
+        choose when to stop, which the contact dynamics amplify (1e-4 N gave 0.4 N
+        pointwise differences between two round-off orders, 1e-7 N gives 1e-3 N)
+    max_slack_iterations : slack-dropper iterations per solve at most
+    geometric_nonlinearity, geometric_tolerance_m : add the cables' second-order force
+        (`sweep.dynamics.linear_model.cable_remainder`), iterated with full solves until a
+        re-solve would change the displacements by at most the tolerance, estimated DOF by
+        DOF (False: purely linear cables)
     geometric_window_m : that force is evaluated for the cable elements within this
         half-width of the head only (120 m, two spans each side: on the paper's 5 spans
         the contact force's RMS difference to the reference is 0.339 % of sigma, against
@@ -45,17 +40,37 @@ class DynamicsSettings:
         ``inf``: everywhere
     """
 
+    max_solves: int = 20
+    slack_tolerance_N: float = 1e-7
+    max_slack_iterations: int = 20
+    geometric_nonlinearity: bool = True
+    geometric_tolerance_m: float = 3e-6
+    geometric_window_m: float = 120.0
+
+
+@dataclass(frozen=True)
+class DynamicsSettings:
+    """Case settings: the model's (every backend) and each backend's iteration controls.
+
+    time_step_s : Newmark step
+    contact_stiffness_N_m : penalty K_s (50 000 N/m is common; 82 300 also appears)
+    rayleigh_alpha_1_s, rayleigh_beta_s : ``C = alpha M + beta K0``; defaults the 2015
+        benchmark-like values 0.0125 1/s and 1e-4 s [unverified]
+    steady_arm_stiffness_N_m : vertical spring at each registration point [unverified]
+    max_displacement_m : any |u| above this is a divergence
+    newton : the reference solver's Newton settings (forces in N, displacements in m;
+        defaults: `NewtonSettings`'s)
+    linearised : the linearised backends' controls (`LinearisedSettings`)
+    """
+
     time_step_s: float = 1e-3
     contact_stiffness_N_m: float = 50_000.0
     rayleigh_alpha_1_s: float = 0.0125
     rayleigh_beta_s: float = 1e-4
     steady_arm_stiffness_N_m: float = 0.0
-    newton: NewtonSettings = field(default_factory=lambda: NewtonSettings(1e-4, 1e-9, 20))
     max_displacement_m: float = 1.0
-    slack_tolerance_N: float = 1e-7
-    geometric_nonlinearity: bool = True
-    geometric_tolerance_m: float = 3e-6
-    geometric_window_m: float = 120.0
+    newton: NewtonSettings = field(default_factory=NewtonSettings)
+    linearised: LinearisedSettings = field(default_factory=LinearisedSettings)
 
 
 BACKENDS = ("taichi", "numpy", "reference")
@@ -96,7 +111,7 @@ class CaseOutput:
     contact_force_N : unfiltered penalty force; head_displacement_m : from the head's static
     position at start-up; contact_wire_uplift_m : wire displacement under the head from the
     static state; steady_arm_max_uplift_m : (n_sa,) largest uplift of every registration
-    point over the run (at ``steady_arm_x_m``); newton_iterations : linear solves per step;
+    point over the run (at ``steady_arm_x_m``); solves : linear solves per step;
     slack_droppers : droppers slack at the converged step.
     """
 
@@ -107,7 +122,7 @@ class CaseOutput:
     contact_wire_uplift_m: np.ndarray
     steady_arm_x_m: np.ndarray
     steady_arm_max_uplift_m: np.ndarray
-    newton_iterations: np.ndarray
+    solves: np.ndarray
     slack_droppers: np.ndarray
     static_contact_force_N: float
     speed_kmh: float

@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from sweep.catenary.design import CatenaryDesign
-from sweep.dynamics.types import DynamicsSettings
+from sweep.dynamics.types import DynamicsSettings, LinearisedSettings
 from sweep.errors import ScenarioError
 from sweep.io.hashing import file_sha256, sha256_hex
 from sweep.irregularity.filtering import irregularity_filter
@@ -124,11 +124,13 @@ def build_plan(scn: Scenario) -> RunPlan:
         time_step_s=d.time_step_s, contact_stiffness_N_m=d.contact_stiffness_N_m,
         rayleigh_alpha_1_s=d.rayleigh_alpha_1_s, rayleigh_beta_s=d.rayleigh_beta_s,
         steady_arm_stiffness_N_m=d.steady_arm_stiffness_N_m,
+        max_displacement_m=d.max_displacement_m,
         newton=dataclasses.replace(DynamicsSettings().newton, force_tolerance=d.newton_tolerance_N,
                                    max_iterations=d.newton_max_iterations),
-        max_displacement_m=d.max_displacement_m, slack_tolerance_N=d.slack_tolerance_N,
-        geometric_nonlinearity=d.geometric_nonlinearity, geometric_tolerance_m=d.geometric_tolerance_m,
-        geometric_window_m=d.geometric_window_m,
+        linearised=LinearisedSettings(
+            max_solves=d.max_solves, slack_tolerance_N=d.slack_tolerance_N,
+            max_slack_iterations=d.max_slack_iterations, geometric_nonlinearity=d.geometric_nonlinearity,
+            geometric_tolerance_m=d.geometric_tolerance_m, geometric_window_m=d.geometric_window_m),
     )
     _check_backend(file, d.backend)
     a = scn.analysis

@@ -53,7 +53,7 @@ CASE_COLUMNS = (
     "case_id", "speed_kmh", "method", "realisation", "seed", "status", "error", "target_mean_N",
     "mean_N", "std_N", "stat_max_N", "stat_min_N", "max_N", "min_N", "q1_N", "median_N", "q3_N",
     "whisker_low_N", "whisker_high_N", "contact_loss_pct", "max_uplift_mm", "wall_s",
-    "n_samples", "mean_newton_iterations", "max_slack_droppers", "backend",
+    "n_samples", "mean_solves_per_step", "max_slack_droppers", "backend",
 )
 PSD_COLUMNS = ("case_id", "frequency_per_m", "psd")
 TIMESERIES_COLUMNS = ("case_id", "x_m", "t_s", "force_N", "force_filtered_N", "head_z_m")

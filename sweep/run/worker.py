@@ -57,7 +57,7 @@ def failed(case_id: str, error: str, backend: str, wall_s: float = 0.0) -> CaseO
 def empty_stats() -> dict:
     s = {k: float("nan") for k in STAT_COLUMNS}
     s["n_samples"] = 0
-    s.update(max_uplift_mm=float("nan"), mean_newton_iterations=float("nan"), max_slack_droppers=-1)
+    s.update(max_uplift_mm=float("nan"), mean_solves_per_step=float("nan"), max_slack_droppers=-1)
     return s
 
 

@@ -197,6 +197,7 @@ class SweepSection(StrictModel):
 
 # One source of the dynamics defaults: the schema reads them from the settings type.
 _D = DynamicsSettings()
+_L = _D.linearised
 
 
 class DynamicsSection(StrictModel):
@@ -211,18 +212,24 @@ class DynamicsSection(StrictModel):
     rayleigh_beta_s: NonNegativeFloat = Field(_D.rayleigh_beta_s, description="Rayleigh stiffness coefficient in s")
     steady_arm_stiffness_N_m: NonNegativeFloat = Field(
         _D.steady_arm_stiffness_N_m, description="vertical spring at each steady-arm point in N/m")
+    # The reference backend's Newton iteration.
     newton_tolerance_N: PositiveFloat = Field(_D.newton.force_tolerance,
                                               description="Newton force tolerance in N (reference backend)")
     newton_max_iterations: PositiveInt = Field(_D.newton.max_iterations,
-                                               description="Newton iterations (solves) per step")
+                                               description="Newton iterations per step (reference backend)")
+    # The linearised backends' (taichi, numpy) iterations.
+    max_solves: PositiveInt = Field(
+        _L.max_solves, description="linear solves (geometric iterations) per step at most (taichi and numpy backends)")
     slack_tolerance_N: PositiveFloat = Field(
-        _D.slack_tolerance_N, description="slack-dropper force tolerance in N (taichi and numpy backends)")
+        _L.slack_tolerance_N, description="slack-dropper force tolerance in N (taichi and numpy backends)")
+    max_slack_iterations: PositiveInt = Field(
+        _L.max_slack_iterations, description="slack-dropper iterations per solve at most (taichi and numpy backends)")
     geometric_nonlinearity: bool = Field(
-        _D.geometric_nonlinearity, description="second-order cable forces in the taichi and numpy backends")
+        _L.geometric_nonlinearity, description="second-order cable forces in the taichi and numpy backends")
     geometric_tolerance_m: PositiveFloat = Field(
-        _D.geometric_tolerance_m, description="estimated displacement change in m that ends the geometric iterations")
+        _L.geometric_tolerance_m, description="estimated displacement change in m that ends the geometric iterations")
     geometric_window_m: float = Field(
-        _D.geometric_window_m, gt=0, allow_inf_nan=True,
+        _L.geometric_window_m, gt=0, allow_inf_nan=True,
         description="half-width in m of the window around the head where the second-order cable forces are "
                     "evaluated (inf: the whole catenary)")
     max_displacement_m: PositiveFloat = Field(

@@ -16,7 +16,7 @@ from sweep.stats.contact import force_filter, force_statistics, max_uplift_mm
 def case_statistics(output, window_m: tuple[float, float],
                     lowpass: LowPass = force_filter()) -> tuple[dict, np.ndarray]:
     """``(stats, filtered force)`` of a `sweep.dynamics.types.CaseOutput`: the keys of
-    `sweep.stats.contact.STAT_COLUMNS`, ``max_uplift_mm``, ``mean_newton_iterations``
+    `sweep.stats.contact.STAT_COLUMNS`, ``max_uplift_mm``, ``mean_solves_per_step``
     (linear solves per step, the start-up left out) and ``max_slack_droppers``; the force
     filtered once with ``lowpass`` over the whole run.
 
@@ -26,7 +26,7 @@ def case_statistics(output, window_m: tuple[float, float],
     filtered = lowpass.apply(o.contact_force_N, dt)
     stats = force_statistics(o.contact_force_N, o.x_m, dt, window_m, lowpass.cutoff, filtered=filtered)
     stats["max_uplift_mm"] = max_uplift_mm(o.steady_arm_x_m, o.steady_arm_max_uplift_m, window_m)
-    its = o.newton_iterations
-    stats["mean_newton_iterations"] = float(np.mean(its[1:])) if len(its) > 1 else float("nan")
+    its = o.solves
+    stats["mean_solves_per_step"] = float(np.mean(its[1:])) if len(its) > 1 else float("nan")
     stats["max_slack_droppers"] = int(np.max(o.slack_droppers)) if len(o.slack_droppers) else 0
     return stats, filtered
