@@ -139,6 +139,28 @@ def test_bad_case_input_fails_without_stopping_the_batch(states):
     assert res[1].ok
 
 
+@pytest.mark.parametrize("caps, reason", [
+    (dict(max_slack_iterations=1), "slack-dropper iteration did not converge"),
+    (dict(max_solves=1), "geometric (cable remainder) iteration did not converge"),
+])
+def test_iteration_caps_are_separate(states, caps, reason):
+    """max_slack_iterations caps the slack-dropper iteration, max_solves the geometric one:
+    each cap alone fails a case whose steps need more (2 slack iterations where a dropper
+    goes slack; 2 solves at a tight geometric tolerance), in the kernel and the twin alike,
+    while the other cap keeps its default."""
+    tight = dict(geometric_tolerance_m=1e-9)
+    base = spec(states[1], 300.0, "cap", **tight)
+    out = run_cases([base], backend="taichi")[0].output
+    assert out.slack_droppers.max() > 0 and out.solves.max() >= 2
+    capped = replace(base, settings=settings_of(**tight, **caps))
+    others = {k: getattr(capped.settings.linearised, k) for k in ("max_solves", "max_slack_iterations")
+              if k not in caps}
+    assert others == {k: getattr(LinearisedSettings(), k) for k in others}
+    tk, tw = run_cases([capped], backend="taichi")[0], run_cases([capped], backend="numpy")[0]
+    assert tk.status == tw.status == "failed"
+    assert reason in tk.error and tk.error == tw.error, (tk.error, tw.error)
+
+
 # The linearised model (kernels) against the full nonlinear reference at 300 km/h, 0.25 m.
 # Observed (tcud / rigid-filtered, 2026-12-15): filtered-force RMS difference 0.32 / 0.23 %
 # of sigma, mean -0.007 / -0.005 %, sigma +0.018 / -0.003 %, steady-arm uplift 2.9e-4 /
