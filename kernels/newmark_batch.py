@@ -83,8 +83,18 @@ class Offsets:
     ws: ti.i32  # stride of the rows of `work`
 
 
-def _make_kernel(B: int):
-    """The kernel for lane width ``B`` (the lane loops are unrolled: one compile per B)."""
+# Stages that give the same result run twice (they only read the state and overwrite their
+# output rows): `kernel`'s ``twice`` makes a kernel that runs one of them twice, so that the
+# difference of wall times is that stage's cost (benchmarks/step_profile.py).
+REPEATABLE_STAGES = ("rhs", "remainder", "solve")
+
+
+def _make_kernel(B: int, twice: str = ""):
+    """The kernel for lane width ``B`` (the lane loops are unrolled: one compile per B);
+    ``twice``: one of `REPEATABLE_STAGES` run twice (profiling only), "" none."""
+    if twice and twice not in REPEATABLE_STAGES:
+        raise ValueError(f"twice: one of {REPEATABLE_STAGES} or '', got {twice!r}")
+    n_rhs, n_rem, n_solve = (2 if twice == s else 1 for s in REPEATABLE_STAGES)
     lanes_i = ti.types.vector(B, ti.i32)
     lanes_f = ti.types.vector(B, ti.f64)
 
@@ -542,7 +552,8 @@ def _make_kernel(B: int):
                     Ni[b] = 1.0 - Nj[b]
                 columns(work, act, di, dj, Ni, Nj, cc, c0, o, lstate, pant, perm, L_ptr, L_idx, L_val, U_ptr, U_idx,
                         U_val, U_diag)
-                rhs(work, cf, o, mass, K_ptr, K_idx, K_val)
+                for _ in ti.static(range(n_rhs)):
+                    rhs(work, cf, o, mass, K_ptr, K_idx, K_val)
                 geo = lanes_i(0)
                 for b in range(B):
                     if act[b] != 0:
@@ -550,7 +561,8 @@ def _make_kernel(B: int):
                         if ci[C_GEOM, b] == 1:
                             geo[b] = 1
                 if _any(geo) != 0:  # cable remainder at the Newmark predictor
-                    remainder(work, RN, UP, geo, e_lo, e_hi, o, c_dof, c_d0, c_e0, c_par)
+                    for _ in ti.static(range(n_rem)):
+                        remainder(work, RN, UP, geo, e_lo, e_hi, o, c_dof, c_d0, c_e0, c_par)
                 fc = lanes_f(0.0)
                 conv = lanes_i(0)
                 done = lanes_i(0)
@@ -583,7 +595,8 @@ def _make_kernel(B: int):
                             if geo[b] != 0:
                                 x = (o.wo + i) * B + b
                                 work[(R) * o.ws + x] = work[(R) * o.ws + x] - work[(RN) * o.ws + x]
-                    solve(work, R, lanes_i(UB), og, o, perm, L_ptr, L_idx, L_val, U_ptr, U_idx, U_val, U_diag)
+                    for _ in ti.static(range(n_solve)):
+                        solve(work, R, lanes_i(UB), og, o, perm, L_ptr, L_idx, L_val, U_ptr, U_idx, U_val, U_diag)
                     for b in range(B):
                         if og[b] != 0:
                             solves_b[b] = solves
@@ -622,14 +635,14 @@ def _make_kernel(B: int):
     return _run
 
 
-_KERNELS: dict[int, object] = {}
+_KERNELS: dict[tuple[int, str], object] = {}
 
 
-def kernel(lanes: int):
-    """The compiled-on-first-use kernel of lane width ``lanes``."""
-    if lanes not in _KERNELS:
-        _KERNELS[lanes] = _make_kernel(lanes)
-    return _KERNELS[lanes]
+def kernel(lanes: int, twice: str = ""):
+    """The compiled-on-first-use kernel of lane width ``lanes`` (``twice``: `_make_kernel`)."""
+    if (lanes, twice) not in _KERNELS:
+        _KERNELS[lanes, twice] = _make_kernel(lanes, twice)
+    return _KERNELS[lanes, twice]
 
 
 # The time loop runs in chunks of launches of about this wall time, so that the Python side
@@ -639,16 +652,16 @@ CHUNK_TARGET_S = 1.0
 FIRST_CHUNK_STEPS = 32
 
 
-def run_packed(arrays: PackedBatch, arch: str = "cpu", chunk_steps: int | None = None) -> int:
+def run_packed(arrays: PackedBatch, arch: str = "cpu", chunk_steps: int | None = None, twice: str = "") -> int:
     """Launch the kernel on packed arrays (outputs written in place), the time loop in
     chunks: ``chunk_steps`` steps per launch, or (None) sized to `CHUNK_TARGET_S` from the
     measured rate (on CUDA, None means one launch). Every chunk continues exactly where the
     last one stopped (the loop state lives in the arrays), so the results are bitwise those
-    of one launch. Returns the number of launches."""
+    of one launch. Returns the number of launches. ``twice``: profiling (`_make_kernel`)."""
     runtime.init(arch)
     if arrays.n_groups == 0:
         return 0
-    run = kernel(arrays.lanes)
+    run = kernel(arrays.lanes, twice)
     n_max = int(arrays["grp_i"][:, G_STEPS].max())
     if arch == "cuda" and chunk_steps is None:
         # numpy arguments are copied to the device and back at every launch: one launch

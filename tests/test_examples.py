@@ -58,6 +58,7 @@ BENCHMARK_SMOKE = {
     "chunking": ["--cases", "1", "--reps", "1", "--run-m", "5"],
     "gpu_on_cpu": ["--arch", "cpu", "--run-m", "5", "--batches", "1", "--cpu-batches", ""],
     "fault_soak": ["--runs", "1"],
+    "step_profile": ["--run-m", "2", "--reps", "1", "--json"],
 }
 
 
