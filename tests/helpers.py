@@ -72,10 +72,11 @@ RECORD = (Path(__file__).resolve().parents[1] / "data" / "synthetic_contact_wire
 
 
 def tiny_scenario(speeds=(250, 300), methods=("ideal", "tcud", "rigid"), extra: str = "", record: str = RECORD,
-                  batch_cases: int = 16, irregularity: str = "", window_m: str = "[45, 70]") -> str:
+                  batch_cases: int = 16, irregularity: str = "", window_m: str = "[45, 70]", sweep: str = "") -> str:
     """A scenario whose dynamics runs take a fraction of a second (numpy backend, 3 spans of
     the paper's catenary, 1 m elements, 2 ms steps, the given record): ``irregularity``
-    lines go into ``[irregularity]``, ``extra`` lines at the end (``[output]``)."""
+    lines go into ``[irregularity]``, ``sweep`` lines into ``[sweep]``, ``extra`` lines at
+    the end (``[output]``, or tables such as ``[defects.NAME]``)."""
     return f"""
 [catenary]
 preset = "paper"
@@ -89,6 +90,7 @@ record = "{record}"
 [sweep]
 speeds_kmh = {list(speeds)}
 methods = {list(methods)}
+{sweep}
 [dynamics]
 backend = "numpy"
 time_step_s = 0.002

@@ -43,7 +43,7 @@ def full_run(tmp_path_factory):
 
 
 CASE_COLUMNS = [
-    "case_id", "speed_kmh", "method", "realisation", "seed", "status", "error", "target_mean_N", "mean_N", "std_N",
+    "case_id", "speed_kmh", "method", "defect_set", "realisation", "seed", "status", "error", "target_mean_N", "mean_N", "std_N",
     "stat_max_N", "stat_min_N", "max_N", "min_N", "q1_N", "median_N", "q3_N", "whisker_low_N", "whisker_high_N",
     "contact_loss_pct", "max_uplift_mm", "wall_s",
 ]
@@ -62,6 +62,7 @@ def test_tables_schema_and_provenance(full_run):
     assert list(cases["method"][:3]) == ["ideal", "tcud", "rigid"]
     assert set(cases["speed_kmh"]) == {float(v) for v in SPEEDS}
     assert (cases["realisation"] == 0).all() and (cases["seed"] == -1).all()
+    assert (cases["defect_set"] == "none").all()
     np.testing.assert_allclose(cases["target_mean_N"], 0.00097 * cases["speed_kmh"] ** 2 + 70)
     # The tuned static force is the target; the dynamic mean stays near it.
     assert ((cases["mean_N"] - cases["target_mean_N"]).abs() < 0.15 * cases["target_mean_N"]).all()

@@ -25,6 +25,7 @@ import pandas as pd
 
 from sweep.catenary.design import CatenaryDesign
 from sweep.catenary.mesh import build_mesh
+from sweep.defects.model import FaultProfile, SumProfile
 from sweep.statics.tcud import StaticState, solve_tcud
 
 METHODS = ("ideal", "tcud", "rigid")
@@ -85,20 +86,33 @@ class StaticsOptions:
 ZERO_PROFILE = LinearProfile(np.zeros(1), np.zeros(1))
 
 
-def method_inputs(method: str, keypoints: LinearProfile | None,
-                  rigid_z_r: Profile | None) -> tuple[LinearProfile | None, Profile | None]:
+def method_inputs(method: str, keypoints: LinearProfile | None, rigid_z_r: Profile | None,
+                  height_faults: tuple = (), keypoint_x_m: np.ndarray | None = None):
     """``(geometry offsets, z_r)`` of ``method`` (the module docstring's table): the
     key-point offsets TCUD builds in (None: the nominal geometry) and the rigid
     irregularity of the contact law (None: 0). ``keypoints`` and ``rigid_z_r`` are the
     realisation's (`sweep.run.profiles.RealisationProfiles`); the one case pipeline of the
-    sweep, the validation, the tests and the benchmarks."""
+    sweep, the validation, the tests and the benchmarks.
+
+    ``height_faults`` (`sweep.defects.model.Defect` of kind height_fault) are part of the
+    catenary: ideal and tcud build them into the TCUD targets at the key points
+    (``keypoint_x_m``, the design's), rigid adds them to z_r."""
     if method == "ideal":
-        return None, None
-    if method == "tcud":
-        return keypoints, None
+        geometry, z_r = None, None
+    elif method == "tcud":
+        geometry, z_r = keypoints, None
+    elif method == "rigid":
+        geometry, z_r = None, rigid_z_r if rigid_z_r is not None else ZERO_PROFILE
+    else:
+        raise ValueError(f"unknown method {method!r}: one of {METHODS}")
+    if not height_faults:
+        return geometry, z_r
+    faults = FaultProfile(tuple(height_faults))
     if method == "rigid":
-        return None, rigid_z_r if rigid_z_r is not None else ZERO_PROFILE
-    raise ValueError(f"unknown method {method!r}: one of {METHODS}")
+        return geometry, SumProfile((z_r, faults))
+    x = np.asarray(keypoint_x_m if geometry is None else geometry.x_m, dtype=float)
+    base = np.zeros(len(x)) if geometry is None else np.asarray(geometry.z_m, dtype=float)
+    return LinearProfile(x, base + faults(x)), z_r
 
 
 def solve_static_state(design: CatenaryDesign, contact_element_m: float, messenger_element_m: float | None,

@@ -24,6 +24,7 @@ import pyarrow.dataset as ds
 from sweep.errors import InputError
 from sweep.io.parquet import read_provenance
 from sweep.run.comparison import COLUMNS as COMPARISON_COLUMNS
+from sweep.defects.model import NO_DEFECTS
 from sweep.run.comparison import comparison_table
 from sweep.run.store import PSD_COLUMNS
 
@@ -162,6 +163,8 @@ def load_run(run_dir: str | Path) -> RunOutput:
     if missing:
         raise InputError(f"{cases_path}: missing columns {missing}; expected the cases table of `pantosweep run`")
     cases = cases.copy()
+    if "defect_set" not in cases.columns:  # a run before defect sets existed
+        cases["defect_set"] = NO_DEFECTS
     cases["speed_kmh"] = cases["speed_kmh"].astype(float)
     cases["realisation"] = cases["realisation"].astype(int)
     cases["case_id"] = cases["case_id"].astype(str)

@@ -1,20 +1,24 @@
 """The cases of a sweep, their stable ids, and the batches they are computed in.
 
-Cases are the cartesian product speeds x realisations x methods, ordered by speed, then
-realisation, then method (the scenario's order). A case id is the first 16 hex digits of
-the sha256 of a canonical JSON of everything that sets the case's result (catenary, mesh,
-statics, pantograph and mean-force target, dynamics settings and backend, analysis
-window and filter, method, speed, realisation and, for tcud and rigid, the irregularity
-and the content of its input files; ``irregularity.rigid_profile`` for rigid only). Output
-options and the arch are not part of it.
+Cases are the cartesian product speeds x realisations x defect sets x methods, ordered by
+speed, then realisation, then defect set, then method (the scenario's orders). A case id
+is the first 16 hex digits of the sha256 of a canonical JSON of everything that sets the
+case's result (catenary, mesh, statics, pantograph and mean-force target, dynamics
+settings and backend, analysis window and filter, method, speed, realisation and, for tcud
+and rigid, the irregularity and the content of its input files;
+``irregularity.rigid_profile`` for rigid only; a defect set other than "none", its name and
+the defects that change something). Output options and the arch are not part of it, and
+the cases of "none" keep the ids they had before defect sets existed.
 
 Shared computations
     The ideal method does not see the irregularity, so the ideal cases of realisations
-    1..n-1 share the computation of realisation 0 (``compute_id``); each still has its own
-    row, id and outputs. A static state (TCUD) is solved once per distinct geometry
-    (``geometry_id``): the nominal one for ideal and rigid at every speed and realisation,
-    one per realisation for tcud; batches group cases of one geometry so a worker solves
-    it once and reuses it (`sweep.run.worker`).
+    1..n-1 share the computation of realisation 0 (``compute_id``, per defect set); each
+    still has its own row, id and outputs. A static state (TCUD, then the installation
+    defects) is solved once per distinct geometry (``geometry_id``): the nominal one for
+    ideal and rigid at every speed and realisation, one per realisation for tcud, each with
+    the defects it builds in (height faults: ideal and tcud; installation defects: all);
+    batches group cases of one geometry so a worker solves it once and reuses it
+    (`sweep.run.worker`).
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from sweep.catenary.design import CatenaryDesign
+from sweep.defects.model import NO_DEFECTS, DefectSet
 from sweep.dynamics.cases import LinearProfile, Profile, StaticsOptions, method_inputs
 from sweep.dynamics.types import DynamicsSettings
 from sweep.io.hashing import sha256_hex
@@ -46,6 +51,7 @@ class Case:
     seed: int
     compute_id: str  # the case whose computation this one shares (itself, or ideal of realisation 0)
     geometry_id: str  # the static state it runs on
+    defect_set: str = NO_DEFECTS
 
     @property
     def computed(self) -> bool:
@@ -57,19 +63,32 @@ class Case:
         return self.method != "ideal"
 
 
-def geometry_id(settings: dict, irregularity: dict, method: str, realisation: int) -> str:
+def built_in_defects(defects: DefectSet, method: str) -> list[dict]:
+    """The defects a method's static state builds in: all but the height faults under rigid
+    (they go to its z_r)."""
+    return [d.describe() for d in defects.active if method != "rigid" or d.installation]
+
+
+def geometry_id(settings: dict, irregularity: dict, method: str, realisation: int,
+                defects: DefectSet = DefectSet(NO_DEFECTS)) -> str:
     """``settings`` = `RunPlan.settings_dict`, ``irregularity`` = `RunPlan.irregularity_dict(method)`."""
     base = {"catenary": settings["catenary"], "mesh": settings["mesh"], "statics": settings["statics"]}
     if method == "tcud":
         base |= {"irregularity": irregularity, "realisation": int(realisation)}
+    built_in = built_in_defects(defects, method)
+    if built_in:
+        base["defects"] = built_in
     return sha256_hex(base)
 
 
-def case_params(settings: dict, irregularity: dict, method: str, speed_kmh: float, realisation: int) -> dict:
+def case_params(settings: dict, irregularity: dict, method: str, speed_kmh: float, realisation: int,
+                defects: DefectSet = DefectSet(NO_DEFECTS)) -> dict:
     """What sets a case's result (see the module docstring)."""
     p = settings | {"method": method, "speed_kmh": float(speed_kmh), "realisation": int(realisation)}
     if method != "ideal":
         p["irregularity"] = irregularity
+    if defects.name != NO_DEFECTS:
+        p["defect_set"] = {"name": defects.name, "defects": defects.describe()}
     return p
 
 
@@ -78,16 +97,17 @@ def expand_cases(plan: RunPlan) -> list[Case]:
     irr = {m: plan.irregularity_dict(m) for m in plan.methods}
     out = []
     for v in plan.speeds_kmh:
-        ideal_rep = None
+        ideal_rep: dict[str, str] = {}
         for k in range(plan.n_realisations):
-            for m in plan.methods:
-                cid = sha256_hex(case_params(settings, irr[m], m, v, k))[:CASE_ID_HEX]
-                if m == "ideal":
-                    ideal_rep = ideal_rep or cid
-                    compute = ideal_rep
-                else:
-                    compute = cid
-                out.append(Case(cid, float(v), m, k, plan.seed, compute, geometry_id(settings, irr[m], m, k)))
+            for ds in plan.defect_sets:
+                for m in plan.methods:
+                    cid = sha256_hex(case_params(settings, irr[m], m, v, k, ds))[:CASE_ID_HEX]
+                    if m == "ideal":
+                        compute = ideal_rep.setdefault(ds.name, cid)
+                    else:
+                        compute = cid
+                    out.append(Case(cid, float(v), m, k, plan.seed, compute, geometry_id(settings, irr[m], m, k, ds),
+                                    ds.name))
     ids = [c.case_id for c in out]
     if len(set(ids)) != len(ids):  # 64 bits: a collision means a bug in case_params
         raise RuntimeError("duplicate case ids")
@@ -134,6 +154,7 @@ class Batch:
     geometry_id: str
     geometry_offsets: LinearProfile | None  # key-point offsets (x_m, z_m); None: the nominal geometry
     tasks: tuple[CaseTask, ...]
+    defects: DefectSet = DefectSet(NO_DEFECTS)  # installed after TCUD (`sweep.defects.install`)
 
 
 def run_context(plan: RunPlan, arch: str) -> RunContext:
@@ -162,14 +183,19 @@ def make_batches(plan: RunPlan, context: RunContext, cases: list[Case], profiles
     if workers > 1:
         size = max(1, min(size, math.ceil(len(cases) / workers)))
     batches = []
+    sets = {ds.name: ds for ds in plan.defect_sets}
+    keypoint_x_m = plan.design.keypoints()["x_m"]
+
     def inputs(c: Case):
         p = profiles[c.realisation] if c.needs_offsets else None
-        return method_inputs(c.method, p.keypoints if p else None, p.rigid(plan.rigid_profile) if p else None)
+        return method_inputs(c.method, p.keypoints if p else None, p.rigid(plan.rigid_profile) if p else None,
+                             sets[c.defect_set].height_faults, keypoint_x_m)
 
     for gid, group in groups.items():
-        geo, _ = inputs(group[0])  # one geometry per group
+        geo, _ = inputs(group[0])  # one geometry per group (its id includes the built-in defects)
+        installed = DefectSet(group[0].defect_set, sets[group[0].defect_set].installation)
         for i in range(0, len(group), size):
             tasks = tuple(CaseTask(c.case_id, c.method, c.speed_kmh, plan.pantograph_at(c.speed_kmh), inputs(c)[1])
                           for c in group[i: i + size])
-            batches.append(Batch(context, gid, geo, tasks))
+            batches.append(Batch(context, gid, geo, tasks, installed))
     return batches

@@ -1,16 +1,21 @@
 """Paired method differences (``comparison.parquet``), from the cases table.
 
-Pairs, at the same speed and realisation (both cases ok):
+Pairs, at the same speed and realisation (both cases ok), within each defect set:
 
     tcud_vs_ideal  a = tcud,  b = ideal   (what the irregular geometry changes)
     rigid_vs_tcud  a = rigid, b = tcud    (the previous method's error against TCUD)
+
+and, when the sweep has "none", for every other defect set and method:
+
+    defect_vs_none a = the case with the defects, b = the same method without them
 
 Quantities: ``delta_std_pct = 100 (std_a - std_b) / std_b``, ``delta_max_N = max_a - max_b``,
 ``delta_max_pct = 100 (max_a - max_b) / max_b`` (std and max of the 20 Hz filtered force
 over the analysis window).
 
 Columns: ``level`` ("pair": one realisation; "speed": over the realisations of a speed),
-``comparison``, ``quantity``, ``speed_kmh``, ``realisation`` (-1 on speed rows), ``n``
+``comparison``, ``defect_set`` (of case a), ``method`` (defect_vs_none: the method; "" for
+the method pairs), ``quantity``, ``speed_kmh``, ``realisation`` (-1 on speed rows), ``n``
 (pairs: 1; speed rows: realisations with both cases ok), ``value`` (the difference; on speed
 rows its mean), ``ci95_low``/``ci95_high`` (speed rows: Student-t 95 % interval of the mean,
 NaN when n < 2), ``q2_5``/``q97_5`` (speed rows: 2.5 and 97.5 % quantiles of the
@@ -24,9 +29,12 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from sweep.defects.model import NO_DEFECTS
+
 COMPARISONS = (("tcud_vs_ideal", "tcud", "ideal"), ("rigid_vs_tcud", "rigid", "tcud"))
+DEFECT_VS_NONE = "defect_vs_none"
 QUANTITIES = ("delta_std_pct", "delta_max_N", "delta_max_pct")
-COLUMNS = ("level", "comparison", "quantity", "speed_kmh", "realisation", "n", "value", "ci95_low",
+COLUMNS = ("level", "comparison", "defect_set", "method", "quantity", "speed_kmh", "realisation", "n", "value", "ci95_low",
            "ci95_high", "q2_5", "q97_5", "share_positive", "case_id_a", "case_id_b")
 
 
@@ -51,30 +59,48 @@ def _differences(a: pd.Series, b: pd.Series) -> dict[str, float]:
     }
 
 
+def _pairs(cases: pd.DataFrame):
+    """``(comparison, defect_set, method, a_key, b_key)`` of every pairing, the keys
+    ``(defect_set, method)``: the method pairs within each defect set, then each defect set
+    against "none" with the same method."""
+    sets = list(dict.fromkeys(cases["defect_set"]))
+    methods = list(dict.fromkeys(cases["method"]))
+    for ds in sets:
+        for name, ma, mb in COMPARISONS:
+            yield name, ds, "", (ds, ma), (ds, mb)
+    if NO_DEFECTS in sets:
+        for ds in sets:
+            if ds != NO_DEFECTS:
+                for m in methods:
+                    yield DEFECT_VS_NONE, ds, m, (ds, m), (NO_DEFECTS, m)
+
+
 def comparison_table(cases: pd.DataFrame) -> pd.DataFrame:
+    if "defect_set" not in cases.columns:  # a table of a run before defect sets existed
+        cases = cases.assign(defect_set=NO_DEFECTS)
     ok = cases[cases["status"] == "ok"]
-    by_key = {(r.speed_kmh, r.realisation, r.method): r for r in ok.itertuples(index=False)}
+    by_key = {(r.defect_set, r.method, r.speed_kmh, r.realisation): r for r in ok.itertuples(index=False)}
     pair_rows, speed_rows = [], []
-    for name, ma, mb in COMPARISONS:
+    for name, ds, method, ka, kb in _pairs(cases):
+        tag = {"comparison": name, "defect_set": ds, "method": method}
         for v in sorted(cases["speed_kmh"].unique()):
             values: dict[str, list[float]] = {q: [] for q in QUANTITIES}
             for k in sorted(cases.loc[cases["speed_kmh"] == v, "realisation"].unique()):
-                a, b = by_key.get((v, k, ma)), by_key.get((v, k, mb))
+                a, b = by_key.get((*ka, v, k)), by_key.get((*kb, v, k))
                 if a is None or b is None:
                     continue
                 d = _differences(pd.Series(a._asdict()), pd.Series(b._asdict()))
                 for q in QUANTITIES:
                     values[q].append(d[q])
-                    pair_rows.append({"level": "pair", "comparison": name, "quantity": q, "speed_kmh": v,
-                                      "realisation": int(k), "n": 1, "value": d[q], "case_id_a": a.case_id,
-                                      "case_id_b": b.case_id})
+                    pair_rows.append({"level": "pair", **tag, "quantity": q, "speed_kmh": v, "realisation": int(k),
+                                      "n": 1, "value": d[q], "case_id_a": a.case_id, "case_id_b": b.case_id})
             for q in QUANTITIES:
                 x = np.asarray(values[q], float)
                 if x.size == 0:
                     continue
                 _, lo, hi = mean_ci95(x)
                 q_lo, q_hi = np.percentile(x, [2.5, 97.5])
-                speed_rows.append({"level": "speed", "comparison": name, "quantity": q, "speed_kmh": v,
+                speed_rows.append({"level": "speed", **tag, "quantity": q, "speed_kmh": v,
                                    "realisation": -1, "n": int(x.size), "value": float(x.mean()),
                                    "ci95_low": lo, "ci95_high": hi, "q2_5": float(q_lo), "q97_5": float(q_hi),
                                    "share_positive": float(np.mean(x > 0.0)), "case_id_a": "", "case_id_b": ""})
@@ -83,6 +109,6 @@ def comparison_table(cases: pd.DataFrame) -> pd.DataFrame:
         df[k] = df[k].astype(float)
     for k in ("realisation", "n"):
         df[k] = df[k].astype(np.int64)
-    for k in ("level", "comparison", "quantity", "case_id_a", "case_id_b"):
+    for k in ("level", "comparison", "defect_set", "method", "quantity", "case_id_a", "case_id_b"):
         df[k] = df[k].fillna("").astype(str)
     return df

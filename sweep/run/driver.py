@@ -162,7 +162,8 @@ def _run_locked(scn, plan: RunPlan, cases: list[Case], by_id: dict[str, Case], s
         command="run", scenario_file=str(scn.path), scenario_text=scn.text, scenario_name=scn.name, arch=arch,
         workers=workers, executor=where["executor"], scheduler=where.get("scheduler"), fingerprint=plan.fingerprint,
         settings=plan.settings_dict(), irregularity=plan.irregularity_dict(), speeds_kmh=list(plan.speeds_kmh),
-        methods=list(plan.methods), n_realisations=plan.n_realisations, invocations=store.info["invocations"],
+        methods=list(plan.methods), defect_sets=plan.defects_dict(), n_realisations=plan.n_realisations,
+        invocations=store.info["invocations"],
     )
     write_parquet_atomic(table, store.dir / "cases.parquet", meta)
     write_parquet_atomic(store.read_psd(cases), store.dir / "psd.parquet", meta)

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from sweep.catenary.design import CatenaryDesign
+from sweep.defects.model import NO_DEFECTS, Defect, DefectError, DefectSet, check, location_m
 from sweep.dynamics.types import DynamicsSettings, LinearisedSettings
 from sweep.errors import ScenarioError
 from sweep.io.hashing import file_sha256, sha256_hex
@@ -47,6 +48,7 @@ class RunPlan:
     scenario: Scenario
     speeds_kmh: tuple[float, ...]
     methods: tuple[str, ...]
+    defect_sets: tuple[DefectSet, ...]  # in the sweep's order; "none": the intact catenary
     n_realisations: int
     seed: int  # irregularity seed of stochastic realisations, else NO_SEED
     pantograph: Pantograph  # overrides applied; uplift tuned per speed (`pantograph_at`)
@@ -95,6 +97,11 @@ class RunPlan:
                          "cutoff_hz": self.cutoff_hz, "psd_segment_m": self.psd_segment_m,
                          "filter": self.force_filter.describe()},
         }
+
+    def defects_dict(self) -> dict[str, list[dict]]:
+        """Every defect set of the sweep: its items, each with its chainage ``at_m``."""
+        return {ds.name: [d.describe() | {"at_m": location_m(self.design, d)} for d in ds.items]
+                for ds in self.defect_sets}
 
     def irregularity_dict(self, method: str | None = None) -> dict[str, Any]:
         """The irregularity section and its files' hashes; for a ``method`` other than
@@ -150,7 +157,7 @@ def build_plan(scn: Scenario) -> RunPlan:
         "files": files,
     })
     return RunPlan(
-        scenario=scn, speeds_kmh=speeds, methods=tuple(scn.sweep.methods),
+        scenario=scn, speeds_kmh=speeds, methods=tuple(scn.sweep.methods), defect_sets=_defect_sets(scn),
         n_realisations=irr.n_realisations if stochastic else 1, seed=irr.seed if stochastic else NO_SEED,
         pantograph=pantograph, mean_force_target=target, settings=settings, backend=d.backend,
         batch_cases=d.batch_cases, window_m=window, start_x_m=start, end_x_m=end, cutoff_hz=a.cutoff_hz,
@@ -221,6 +228,35 @@ def _pantograph(scn: Scenario) -> Pantograph:
             raise ScenarioError(scn.path, f"pantograph.{key}", value, f"{n} values, one per mass, head first")
         changes[key] = tuple(float(v) for v in value)
     return dataclasses.replace(base, **changes) if changes else base
+
+
+def _defect_sets(scn: Scenario) -> tuple[DefectSet, ...]:
+    """``sweep.defect_sets`` resolved: each a ``[defects.NAME]`` table (or "none"), every item
+    checked against the catenary (`sweep.defects.model.check`)."""
+    tables = scn.raw.defects
+    if NO_DEFECTS in tables:
+        raise ScenarioError(scn.path, f"defects.{NO_DEFECTS}", NO_DEFECTS,
+                            f"another name: {NO_DEFECTS!r} is the intact catenary")
+    out = []
+    for name in scn.sweep.defect_sets:
+        if name == NO_DEFECTS:
+            out.append(DefectSet(NO_DEFECTS))
+            continue
+        if name not in tables:
+            defined = ", ".join(repr(n) for n in tables) or "none defined"
+            raise ScenarioError(scn.path, "sweep.defect_sets", name,
+                                f"{NO_DEFECTS!r} or the name of a [defects.NAME] table ({defined})")
+        items = []
+        for i, item in enumerate(tables[name].items):
+            d = Defect(**item.model_dump(exclude_none=True))
+            try:
+                check(scn.catenary, d)
+            except DefectError as err:
+                raise ScenarioError(scn.path, f"defects.{name}.items[{i}].{err.field}", err.value,
+                                    err.expected) from None
+            items.append(d)
+        out.append(DefectSet(name, tuple(items)))
+    return tuple(out)
 
 
 def _check_backend(file: Path, backend: str) -> None:

@@ -50,7 +50,7 @@ TABLES = ("cases.parquet", "psd.parquet", "comparison.parquet")
 
 # cases.parquet: the columns of issue 5, then diagnostics.
 CASE_COLUMNS = (
-    "case_id", "speed_kmh", "method", "realisation", "seed", "status", "error", "target_mean_N",
+    "case_id", "speed_kmh", "method", "defect_set", "realisation", "seed", "status", "error", "target_mean_N",
     "mean_N", "std_N", "stat_max_N", "stat_min_N", "max_N", "min_N", "q1_N", "median_N", "q3_N",
     "whisker_low_N", "whisker_high_N", "contact_loss_pct", "max_uplift_mm", "wall_s",
     "n_samples", "mean_solves_per_step", "max_slack_droppers", "backend",
@@ -246,6 +246,7 @@ class RunStore:
                                  self._psd_part(case.case_id))
         row = {
             "case_id": case.case_id, "speed_kmh": float(case.speed_kmh), "method": case.method,
+            "defect_set": case.defect_set,
             "realisation": int(case.realisation), "seed": int(case.seed), "status": outcome.status,
             "error": outcome.error, "target_mean_N": float(target_mean_N),
             **{k: outcome.stats[k] for k in CASE_COLUMNS if k in outcome.stats},
@@ -289,7 +290,7 @@ def _typed_cases(df: pd.DataFrame) -> pd.DataFrame:
     """Fixed dtypes, so one-row parts and the whole table share a schema."""
     df = df.copy()
     for k in CASE_COLUMNS:
-        if k in ("case_id", "method", "status", "error", "backend"):
+        if k in ("case_id", "method", "defect_set", "status", "error", "backend"):
             df[k] = df[k].astype(str)
         elif k in ("realisation", "seed", "n_samples", "max_slack_droppers"):
             df[k] = df[k].astype(np.int64)

@@ -18,6 +18,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from sweep.defects.install import install
+from sweep.defects.model import DefectSet
 from sweep.dynamics import batch as dyn_batch
 from sweep.dynamics.cases import solve_static_state
 from sweep.pantograph.model import KMH_PER_M_S
@@ -70,12 +72,15 @@ def _where(err: BaseException) -> str:
     return f" (at {Path(f.filename).name}:{f.lineno} in {f.name})"
 
 
-def static_state(ctx: RunContext, geometry_id: str, offsets) -> StaticState:
-    """TCUD of the nominal (``offsets`` None) or irregular geometry, cached by id."""
+def static_state(ctx: RunContext, geometry_id: str, offsets, defects: DefectSet | None = None) -> StaticState:
+    """TCUD of the nominal (``offsets`` None) or irregular geometry, then the installation
+    ``defects`` built in (`sweep.defects.install`), cached by id."""
     if geometry_id in _states:
         _states.move_to_end(geometry_id)
         return _states[geometry_id]
     state = solve_static_state(ctx.design, ctx.contact_element_m, ctx.messenger_element_m, offsets, ctx.statics)
+    if defects is not None:
+        state = install(state, defects, ctx.statics.max_iterations, ctx.statics.tolerance_N)
     _states[geometry_id] = state
     while len(_states) > _STATE_CACHE_SIZE:
         _states.popitem(last=False)
@@ -86,9 +91,10 @@ def run_batch(batch: Batch) -> list[CaseOutcome]:
     ctx = batch.context
     t0 = time.perf_counter()
     try:
-        state = static_state(ctx, batch.geometry_id, batch.geometry_offsets)
+        state = static_state(ctx, batch.geometry_id, batch.geometry_offsets, batch.defects)
     except Exception as err:  # noqa: BLE001 - a geometry that cannot be solved fails its cases only
-        msg = f"static state (TCUD): {dyn_batch.error_text(err)}"
+        what = "TCUD" if not batch.defects.installation else f"TCUD and defect set {batch.defects.name!r}"
+        msg = f"static state ({what}): {dyn_batch.error_text(err)}"
         return [failed(t.case_id, msg, ctx.backend, time.perf_counter() - t0) for t in batch.tasks]
     specs = [
         dyn_batch.CaseSpec(t.case_id, state, t.pantograph, t.speed_kmh, ctx.start_x_m, ctx.end_x_m, t.z_r,

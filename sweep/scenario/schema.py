@@ -179,6 +179,9 @@ class SweepSection(StrictModel):
     speed_range: SpeedRangeSection | None = Field(None, description="train speeds as a range")
     methods: Annotated[list[MethodName], Field(min_length=1)] = Field(
         default_factory=lambda: ["ideal", "tcud", "rigid"], description="methods to compare")
+    defect_sets: Annotated[list[str], Field(min_length=1)] = Field(
+        default_factory=lambda: ["none"], description='defect sets to run ("none": the intact catenary, or names '
+                                                     "of [defects.NAME] tables)")
 
     @field_validator("speeds_kmh")
     @classmethod
@@ -193,6 +196,39 @@ class SweepSection(StrictModel):
         if len(set(v)) != len(v):
             raise ValueError("each method once")
         return v
+
+    @field_validator("defect_sets")
+    @classmethod
+    def _unique_defect_sets(cls, v: list[str]) -> list[str]:
+        if len(set(v)) != len(v):
+            raise ValueError("each defect set once")
+        return v
+
+
+DefectKindName = Literal["dropper_broken", "dropper_length_error_m", "point_mass", "height_fault", "wire_wear"]
+
+
+class DefectItem(StrictModel):
+    """One defect of a ``[defects.NAME]`` set (`sweep.defects.model`: which keys each kind
+    takes; spans and droppers counted from 1)."""
+
+    kind: DefectKindName = Field(description="defect kind")
+    span: PositiveInt | None = Field(None, description="span number, from 1")
+    dropper: PositiveInt | None = Field(None, description="dropper number within its span, from 1")
+    delta_m: FiniteFloat | None = Field(None, description="dropper length error in m (> 0: longer)")
+    x_m: FiniteFloat | None = Field(None, description="chainage in m")
+    mass_kg: NonNegativeFloat | None = Field(None, description="point mass in kg")
+    amplitude_m: FiniteFloat | None = Field(None, description="height fault amplitude in m (< 0: a dip)")
+    length_m: PositiveFloat | None = Field(None, description="length in m")
+    wear_fraction: Annotated[float, Field(ge=0, lt=1, allow_inf_nan=False)] | None = Field(
+        None, description="worn share of the contact wire's cross-section, 0 <= w < 1")
+
+
+class DefectSetSection(StrictModel):
+    """``[defects.NAME]``: a named set of defects, run with ``sweep.defect_sets = ["NAME"]``."""
+
+    description: str | None = Field(None, description="free text")
+    items: list[DefectItem] = Field(description="the defects of the set")
 
 
 # One source of the dynamics defaults: the schema reads them from the settings type.
@@ -280,6 +316,7 @@ class ScenarioFile(StrictModel):
     )
     pantograph: PantographSection = Field(default_factory=PantographSection, description="pantograph")
     sweep: SweepSection = Field(default_factory=SweepSection, description="speeds and methods")
+    defects: dict[str, DefectSetSection] = Field(default_factory=dict, description="named defect sets")
     dynamics: DynamicsSection = Field(default_factory=DynamicsSection, description="dynamics settings")
     analysis: AnalysisSection = Field(default_factory=AnalysisSection, description="analysis window")
     output: OutputSection = Field(default_factory=OutputSection, description="output options")
