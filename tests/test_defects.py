@@ -13,7 +13,7 @@ from test_kernels import FIELDS, REF_RMS_OF_SIGMA, TWIN_DISPLACEMENT_BOUND_M, TW
 
 from sweep.catenary.mesh import build_mesh
 from sweep.cli.app import run
-from sweep.defects.install import _contact_wire, height_change, install
+from sweep.defects.install import contact_wire_nodes, height_change, install
 from sweep.defects.model import Defect, DefectSet, dropper_index
 from sweep.dynamics import DynamicsSettings
 from sweep.dynamics.batch import CaseSpec, run_cases
@@ -85,7 +85,7 @@ def test_point_mass_lowers_the_wire_by_its_weight_over_the_static_stiffness(inta
     design, st = intact
     x0, m = 70.1, 5.0
     loaded = install(st, DefectSet("p", (Defect("point_mass", x_m=x0, mass_kg=m),)))
-    cw, cx = _contact_wire(st)
+    cw, cx = contact_wire_nodes(st)
     e = int(np.searchsorted(cx, x0) - 1)
     Nj = (x0 - cx[e]) / (cx[e + 1] - cx[e])
     drop = -((1 - Nj) * (_z(loaded, cw[e]) - _z(st, cw[e])) + Nj * (_z(loaded, cw[e + 1]) - _z(st, cw[e + 1])))
@@ -218,3 +218,20 @@ def test_bad_defect_exits_2_with_one_line(tmp_path, capsys):
     assert run(["run", str(f), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert "defects.d.items[0].span = 9: expected a span number 1..3" in err and "Traceback" not in err
+
+
+def test_shape_reports_the_height_change_of_a_defect_set(tmp_path, capsys):
+    """``pantosweep shape --defects NAME``: the contact wire under a broken dropper drops by
+    what the installation gives, the table and summary say so; an unknown set exits 2."""
+    f = tmp_path / "s.toml"
+    f.write_text(tiny_scenario(speeds=(300,), sweep='defect_sets = ["broken"]', extra=ZERO))
+    assert run(["shape", str(f), "--out", str(tmp_path / "shape"), "--defects", "broken"]) == 0
+    table = pd.read_parquet(tmp_path / "shape" / "defect_height_change.parquet")
+    assert list(table.columns) == ["x_m", "z_intact_m", "z_defective_m", "dz_m"]
+    np.testing.assert_array_equal(table["dz_m"], table["z_defective_m"] - table["z_intact_m"])
+    scn = load_scenario(f)
+    x_broken = scn.catenary.dropper_table()["x_m"][dropper_index(scn.catenary, 2, 3)]
+    assert table["x_m"][table["dz_m"].idxmin()] == pytest.approx(x_broken)
+    assert "contact wire down at most" in capsys.readouterr().out
+    assert run(["shape", str(f), "--out", str(tmp_path / "shape2"), "--defects", "nope"]) == 2
+    assert "--defects = 'nope'" in capsys.readouterr().err

@@ -15,16 +15,64 @@ def _fmt_range(lo: float, hi: float, unit: str) -> str:
     return f"{lo:.2f} .. {hi:.2f} {unit}"
 
 
+def _defect_report(scn, res, targets, chosen, out: Path) -> None:
+    """The contact-wire height change of a defect set, written and summarised."""
+    import numpy as np
+
+    from sweep.defects.install import contact_wire_nodes, height_change, install
+    from sweep.io import write_parquet_atomic, write_text_atomic
+    from sweep.statics.shape import find_shape
+
+    state = res.state
+    if chosen.height_faults:
+        from sweep.defects.model import FaultProfile
+
+        faulted = targets.assign(offset_m=targets["offset_m"].to_numpy(float)
+                                 + FaultProfile(chosen.height_faults)(targets["x_m"].to_numpy(float)))
+        try:
+            state = find_shape(scn.catenary, faulted, contact_element_m=scn.mesh.contact_element_m,
+                               messenger_element_m=scn.mesh.messenger_element_m,
+                               max_iterations=scn.statics.max_iterations, tolerance_N=scn.statics.tolerance_N,
+                               release_droppers=tuple(scn.statics.release_droppers)).state
+        except InfeasibleTargetError as err:
+            raise InputError(f"{scn.path}: defect set {chosen.name!r}: infeasible target: {err}") from err
+    state = install(state, chosen, scn.statics.max_iterations, scn.statics.tolerance_N)
+    dz = height_change(res.state, state)
+    table = dz.assign(z_defective_m=0.0)
+    table.insert(1, "z_intact_m", 0.0)
+    cw, _ = contact_wire_nodes(res.state)
+    table["z_intact_m"], table["z_defective_m"] = res.state.X_m[cw, 2], state.X_m[cw, 2]
+    table = table[["x_m", "z_intact_m", "z_defective_m", "dz_m"]]
+    write_parquet_atomic(table, out / "defect_height_change.parquet")
+    lo, hi = int(table["dz_m"].idxmin()), int(table["dz_m"].idxmax())
+    taut = state.dropper_tension_N[~state.dropper_released]
+    summary = {"defect_set": chosen.name, "defects": chosen.describe(),
+               "max_drop_mm": max(0.0, -1e3 * float(table["dz_m"][lo])), "max_drop_at_m": float(table["x_m"][lo]),
+               "max_rise_mm": max(0.0, 1e3 * float(table["dz_m"][hi])), "max_rise_at_m": float(table["x_m"][hi]),
+               "released_droppers": [int(i) for i in np.flatnonzero(state.dropper_released)],
+               "dropper_tension_range_N": [float(taut.min()), float(taut.max())]}
+    write_text_atomic(out / "defect_summary.json", json.dumps(summary, indent=2) + "\n")
+    typer.echo(f"  defect set {chosen.name!r}: contact wire down at most {summary['max_drop_mm']:.1f} mm "
+               f"(at {summary['max_drop_at_m']:.1f} m), up at most {summary['max_rise_mm']:.1f} mm "
+               f"(at {summary['max_rise_at_m']:.1f} m); dropper tensions "
+               f"{_fmt_range(*summary['dropper_tension_range_N'], 'N')}")
+
+
 @app.command()
 def shape(
     scenario: Path = typer.Argument(..., help="Scenario TOML file."),
     out: Path = typer.Option(..., "--out", help="Output directory."),
+    defects: str | None = typer.Option(None, "--defects", help="A [defects.NAME] set of the scenario: also "
+                                       "write the contact-wire height change it makes."),
 ) -> None:
     """Find the catenary's initial configuration (TCUD) with the scenario's irregularity.
 
     Writes DIR/nodes.parquet, DIR/droppers.parquet, DIR/elements.parquet,
     DIR/supports.parquet, DIR/steady_arms.parquet, DIR/contact_wire_height.png and
-    DIR/summary.json, and prints a summary.
+    DIR/summary.json, and prints a summary. With ``--defects NAME``: the state the train
+    meets with that defect set (height faults in the TCUD targets, then the installation
+    defects) against the intact one, in DIR/defect_height_change.parquet (x_m,
+    z_intact_m, z_defective_m, dz_m) and DIR/defect_summary.json.
     """
     from sweep.io import provenance, write_parquet_atomic, write_text_atomic
     from sweep.irregularity.pipeline import keypoint_targets
@@ -34,6 +82,10 @@ def shape(
 
     scn = load_scenario(scenario)
     targets = keypoint_targets(scn.catenary, scn.irregularity, scn.base_dir)
+    if defects is not None:
+        from sweep.run.plan import defect_set
+
+        chosen = defect_set(scn, defects, "--defects")  # checked before the TCUD runs
     try:
         res = find_shape(
             scn.catenary,
@@ -72,6 +124,8 @@ def shape(
     typer.echo(f"  steady-arm reactions   {_fmt_range(*s['steady_arm_reaction_z_range_N'], 'N')} (vertical)")
     typer.echo(f"  wave speed             {s['wave_speed_m_s']:.2f} m/s = {s['wave_speed_kmh']:.1f} km/h")
     typer.echo(f"  critical speed (70 %)  {s['critical_speed_kmh']:.1f} km/h")
+    if defects is not None:
+        _defect_report(scn, res, targets, chosen, out)
     typer.echo(f"  written to             {out}")
     if not ok:
         typer.echo("error: the forward check does not return the targets within target_tolerance_m", err=True)

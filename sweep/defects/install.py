@@ -23,7 +23,7 @@ from sweep.statics.forward import solve_static
 from sweep.statics.tcud import StaticState
 
 
-def _contact_wire(state: StaticState) -> tuple[np.ndarray, np.ndarray]:
+def contact_wire_nodes(state: StaticState) -> tuple[np.ndarray, np.ndarray]:
     """Contact-wire nodes in chainage order and their chainages at ``state``."""
     cw = np.flatnonzero(state.mesh.wire == CONTACT)
     cw = cw[np.argsort(state.X_m[cw, 0], kind="stable")]
@@ -44,7 +44,7 @@ def install(state: StaticState, defects: DefectSet, max_iterations: int = 50,
     released = state.dropper_released.copy()
     pm, load = mesh.point_mass_kg.copy(), mesh.point_load_N.copy()
     rho, weight, EA = mesh.cable_mass_kg_m.copy(), mesh.cable_weight_N_m.copy(), mesh.cable_EA_N.copy()
-    cw, cw_x = _contact_wire(state)
+    cw, cw_x = contact_wire_nodes(state)
     for d in items:
         if d.kind in ("dropper_broken", "dropper_length_error_m"):
             i = dropper_index(design, d.span, d.dropper)
@@ -75,5 +75,5 @@ def install(state: StaticState, defects: DefectSet, max_iterations: int = 50,
 
 def height_change(intact: StaticState, defective: StaticState) -> pd.DataFrame:
     """Contact-wire height change along the section (``x_m``, ``dz_m``; up positive)."""
-    cw, x = _contact_wire(intact)
+    cw, x = contact_wire_nodes(intact)
     return pd.DataFrame({"x_m": x, "dz_m": defective.X_m[cw, 2] - intact.X_m[cw, 2]})

@@ -230,33 +230,32 @@ def _pantograph(scn: Scenario) -> Pantograph:
     return dataclasses.replace(base, **changes) if changes else base
 
 
-def _defect_sets(scn: Scenario) -> tuple[DefectSet, ...]:
-    """``sweep.defect_sets`` resolved: each a ``[defects.NAME]`` table (or "none"), every item
-    checked against the catenary (`sweep.defects.model.check`)."""
+def defect_set(scn: Scenario, name: str, key: str = "sweep.defect_sets") -> DefectSet:
+    """The ``[defects.NAME]`` table ``name`` of the scenario (or "none"), every item checked
+    against the catenary (`sweep.defects.model.check`); ScenarioError naming ``key`` for an
+    unknown name, the item's key for a defect that does not fit."""
     tables = scn.raw.defects
     if NO_DEFECTS in tables:
         raise ScenarioError(scn.path, f"defects.{NO_DEFECTS}", NO_DEFECTS,
                             f"another name: {NO_DEFECTS!r} is the intact catenary")
-    out = []
-    for name in scn.sweep.defect_sets:
-        if name == NO_DEFECTS:
-            out.append(DefectSet(NO_DEFECTS))
-            continue
-        if name not in tables:
-            defined = ", ".join(repr(n) for n in tables) or "none defined"
-            raise ScenarioError(scn.path, "sweep.defect_sets", name,
-                                f"{NO_DEFECTS!r} or the name of a [defects.NAME] table ({defined})")
-        items = []
-        for i, item in enumerate(tables[name].items):
-            d = Defect(**item.model_dump(exclude_none=True))
-            try:
-                check(scn.catenary, d)
-            except DefectError as err:
-                raise ScenarioError(scn.path, f"defects.{name}.items[{i}].{err.field}", err.value,
-                                    err.expected) from None
-            items.append(d)
-        out.append(DefectSet(name, tuple(items)))
-    return tuple(out)
+    if name == NO_DEFECTS:
+        return DefectSet(NO_DEFECTS)
+    if name not in tables:
+        defined = ", ".join(repr(n) for n in tables) or "none defined"
+        raise ScenarioError(scn.path, key, name, f"{NO_DEFECTS!r} or the name of a [defects.NAME] table ({defined})")
+    items = []
+    for i, item in enumerate(tables[name].items):
+        d = Defect(**item.model_dump(exclude_none=True))
+        try:
+            check(scn.catenary, d)
+        except DefectError as err:
+            raise ScenarioError(scn.path, f"defects.{name}.items[{i}].{err.field}", err.value, err.expected) from None
+        items.append(d)
+    return DefectSet(name, tuple(items))
+
+
+def _defect_sets(scn: Scenario) -> tuple[DefectSet, ...]:
+    return tuple(defect_set(scn, name) for name in scn.sweep.defect_sets)
 
 
 def _check_backend(file: Path, backend: str) -> None:
