@@ -19,6 +19,7 @@ from sweep.dynamics import DynamicsSettings
 from sweep.dynamics.batch import CaseSpec, run_cases
 from sweep.errors import ScenarioError
 from sweep.pantograph import faiveley_cx, tune_uplift
+from sweep.report.build import build_report
 from sweep.run.plan import build_plan
 from sweep.scenario.loader import load_scenario
 from sweep.statics.assembly import tangents
@@ -185,6 +186,13 @@ def test_zero_severity_defects_give_the_results_of_none_bitwise(tmp_path):
     comp = pd.read_parquet(tmp_path / "out" / "comparison.parquet")
     zero_rows = comp[(comp["comparison"] == "defect_vs_none") & (comp["defect_set"] == "zero")]
     assert len(zero_rows) and (zero_rows["value"] == 0.0).all()
+    # The report: method figures of "none", one figure of the sets against it, the force
+    # around each set's defects.
+    rep = build_report(tmp_path / "out")
+    files = {f.file for f in rep.written}
+    assert {"defects_vs_speed.png", "defect_force_zero.png", "defect_force_broken.png", "std_vs_speed.png"} <= files
+    assert all("Defect set: 'none'" in f.caption for f in rep.written if f.file == "std_vs_speed.png")
+    assert "Defect sets against the intact catenary" in rep.html_path.read_text()
 
 
 @pytest.mark.parametrize("sweep, extra, key, words", [

@@ -10,6 +10,8 @@ import pandas as pd
 from sweep.io.atomic import write_text_atomic
 from sweep.report.common import FigureOutcome
 from sweep.report.convergence_figure import delta_convergence
+from sweep.report.defect_figures import (DEFECT_FILES_GLOB, base_set, defect_force, defect_summary, defects_vs_speed,
+                                         restricted)
 from sweep.report.force_figures import boxplots, filter_note, force_along_track
 from sweep.report.html import render_html
 from sweep.report.loading import RunOutput, load_run
@@ -54,11 +56,13 @@ def summary_table(run: RunOutput) -> pd.DataFrame | str:
 def build_report(run_dir: str | Path, out_dir: str | Path | None = None) -> Report:
     """Write the figures and ``report.html`` of ``run_dir`` into ``out_dir``
     (default ``run_dir/report``). `InputError` if ``run_dir`` is not a run output."""
-    run = load_run(run_dir)
-    out = Path(out_dir) if out_dir is not None else run.run_dir / "report"
+    full = load_run(run_dir)
+    out = Path(out_dir) if out_dir is not None else full.run_dir / "report"
     out.mkdir(parents=True, exist_ok=True)
-    for old in [*(out / n for n in REPORT_FILES), *out.glob(ALONG_TRACK_GLOB)]:
+    for old in [*(out / n for n in REPORT_FILES), *out.glob(ALONG_TRACK_GLOB), *out.glob(DEFECT_FILES_GLOB)]:
         old.unlink(missing_ok=True)
+    base = base_set(full)
+    run = restricted(full, base)  # the method figures: one defect set ("none" when swept)
     comp = comparison_summary(run)
     figures = [*force_along_track(run, out), boxplots(run, out),
                *(stat_vs_speed(run, out, c) for c in ("std_N", "mean_N", "max_N")),
@@ -66,6 +70,12 @@ def build_report(run_dir: str | Path, out_dir: str | Path | None = None) -> Repo
     mc = delta_convergence(run, out)  # Monte Carlo runs only
     if mc is not None:
         figures.append(mc)
+    if len(set(full.cases["defect_set"])) > 1:
+        for f in figures:
+            f.caption = f"{f.caption} Defect set: {base!r}.".strip()
+    dv = defects_vs_speed(full, out)
+    if dv is not None:
+        figures += [dv, *defect_force(full, out)]
     note = filter_note(run)
     for f in figures:  # every figure but the PSD (of the unfiltered force) shows filtered statistics
         if f.file is not None and f.file != "psd.png" and note:
@@ -76,7 +86,11 @@ def build_report(run_dir: str | Path, out_dir: str | Path | None = None) -> Repo
         ("Statistics per method and speed (mean over realisations)", summary_table(run)),
         (f"Method comparison ({source}): paired differences a - b per speed, mean over the realisations",
          comp if not comp.empty else "No method pair has ok cases at a common speed and realisation."),
-        ("All cases (cases.parquet)", run.cases),
     ]
-    path = write_text_atomic(out / "report.html", render_html(run, figures, tables))
+    ds = defect_summary(full)
+    if ds is not None:
+        tables.append(("Defect sets against the intact catenary: a (with the set) - b (none), same method, per "
+                       "speed, mean over the realisations", ds))
+    tables.append(("All cases (cases.parquet)", full.cases))
+    path = write_text_atomic(out / "report.html", render_html(full, figures, tables))
     return Report(path, figures)
