@@ -243,3 +243,43 @@ def test_shape_reports_the_height_change_of_a_defect_set(tmp_path, capsys):
     assert "contact wire down at most" in capsys.readouterr().out
     assert run(["shape", str(f), "--out", str(tmp_path / "shape2"), "--defects", "nope"]) == 2
     assert "--defects = 'nope'" in capsys.readouterr().err
+
+
+def test_height_faults_go_into_the_targets_or_into_z_r(intact):
+    """ideal and tcud build a height fault into the TCUD key-point targets (added to the
+    irregularity), rigid adds it to z_r; the other methods' z_r stay 0."""
+    from sweep.dynamics.cases import LinearProfile, method_inputs
+    from sweep.defects.model import height_fault_m
+
+    design, _ = intact
+    kp_x = design.keypoints()["x_m"]
+    fault = Defect("height_fault", x_m=75.0, amplitude_m=-0.02, length_m=30.0)
+    irr = LinearProfile(kp_x, 0.003 * np.sin(kp_x / 7.0))
+    g_ideal, z_ideal = method_inputs("ideal", irr, irr, (fault,), kp_x)
+    g_tcud, z_tcud = method_inputs("tcud", irr, irr, (fault,), kp_x)
+    g_rigid, z_rigid = method_inputs("rigid", irr, irr, (fault,), kp_x)
+    np.testing.assert_array_equal(g_ideal.z_m, height_fault_m(fault, kp_x))
+    np.testing.assert_array_equal(g_tcud.z_m, irr.z_m + height_fault_m(fault, kp_x))
+    assert z_ideal is None and z_tcud is None and g_rigid is None
+    x = np.linspace(40.0, 110.0, 71)
+    np.testing.assert_array_equal(z_rigid(x), irr(x) + height_fault_m(fault, x))
+    assert height_fault_m(fault, np.array([75.0]))[0] == -0.02
+
+
+def test_mass_and_stiffness_defects_keep_the_matrix_patterns(intact):
+    """A point mass and a worn stretch change values only: the linear model has the same
+    DOFs and the same sparsity of K and of the Rayleigh stiffness (the LU factor's
+    structure may still differ: SuperLU leaves out entries that come out exactly 0, which
+    the level wire of the ideal geometry has and a loaded one has not)."""
+    from sweep.dynamics.linear_model import build_linear_catenary
+
+    _, st = intact
+    worn = install(st, DefectSet("w", (Defect("point_mass", x_m=62.0, mass_kg=2.0),
+                                       Defect("wire_wear", x_m=80.0, length_m=10.0, wear_fraction=0.2))))
+    a, b = (build_linear_catenary(s, DynamicsSettings()) for s in (st, worn))
+    for M in ("K", "K_damp"):
+        np.testing.assert_array_equal(getattr(a, M).indptr, getattr(b, M).indptr)
+        np.testing.assert_array_equal(getattr(a, M).indices, getattr(b, M).indices)
+    for name in ("dropper_dof", "cable_dof", "cw_dof", "sa_dof"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    assert not np.array_equal(a.mass_kg, b.mass_kg) and not np.array_equal(a.K.data, b.K.data)

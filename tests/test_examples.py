@@ -51,7 +51,9 @@ def test_gpu_benchmark_exits_3_without_a_device():
 # Each benchmark with a tiny length: it runs to the end, exits 0, prints no traceback.
 # Not smoke-run: convergence_kernel.py, convergence_reference.py and sensitivity.py (each
 # is minutes of converged runs, with no shorter form), paper_reproduction.py (it reads three
-# sweeps' outputs; `test_cli_report` covers the tables it reads).
+# sweeps' outputs; `test_cli_report` covers the tables it reads), defects.py (a minute of
+# runs of scenarios/defects.toml, which the scenario test plans; tests/test_defects.py runs
+# the pipeline it reads).
 BENCHMARK_SMOKE = {
     "tcud_section": ["--repeat", "1", "--element", "1.0"],
     "throughput": ["--batches", "1", "--lane-widths", "1,4", "--realisations", "1", "--reference-m", "1", "--run-m", "5", "--json"],
