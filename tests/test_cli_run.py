@@ -76,7 +76,8 @@ def test_tables_schema_and_provenance(full_run):
     assert at300.loc["rigid", "std_N"] != at300.loc["ideal", "std_N"]
 
     ts = pd.read_parquet(out / "timeseries")
-    assert {"case_id", "x_m", "t_s", "force_N", "force_filtered_N", "head_z_m", "method", "speed_kmh"} == set(ts.columns)
+    assert {"case_id", "defect_set", "x_m", "t_s", "force_N", "force_filtered_N", "head_z_m", "method",
+            "speed_kmh"} == set(ts.columns)
     assert set(ts["case_id"]) == set(cases["case_id"])
     one = ts[ts["case_id"] == cases["case_id"][0]].sort_values("t_s")
     assert one["x_m"].iloc[0] == pytest.approx(30.0)  # window start - lead_m
@@ -88,7 +89,7 @@ def test_tables_schema_and_provenance(full_run):
         assert (out / "timeseries" / f"method={c.method}" / f"speed_kmh={c.speed_kmh:g}" / f"{c.case_id}.parquet").exists()
 
     psd = pd.read_parquet(out / "psd.parquet")
-    assert list(psd.columns) == ["case_id", "frequency_per_m", "psd"]
+    assert list(psd.columns) == ["case_id", "defect_set", "frequency_per_m", "psd"]
     assert set(psd["case_id"]) == set(cases["case_id"]) and (psd["psd"] >= 0).all()
 
     comp = pd.read_parquet(out / "comparison.parquet")

@@ -21,7 +21,7 @@ SCENARIOS = sorted((REPO / "scenarios").glob("*.toml"))
 def test_the_shipped_scenarios_are_there():
     names = {p.name for p in SCENARIOS}
     assert {"quick.toml", "paper.toml", "monte_carlo.toml", "paper_monte_carlo.toml",
-            "paper_record_14_spans.toml"} <= names
+            "paper_record_14_spans.toml", "defects.toml"} <= names
 
 
 @pytest.mark.parametrize("path", SCENARIOS, ids=[p.stem for p in SCENARIOS])
@@ -29,7 +29,7 @@ def test_every_scenario_plans(path):
     """Loads, plans and expands into cases with unique ids; below the wave speed."""
     plan = build_plan(load_scenario(path))
     cases = expand_cases(plan)
-    assert len(cases) == len(plan.speeds_kmh) * plan.n_realisations * len(plan.methods)
+    assert len(cases) == len(plan.speeds_kmh) * plan.n_realisations * len(plan.methods) * len(plan.defect_sets)
     assert len({c.case_id for c in cases}) == len(cases)
 
 

@@ -26,7 +26,6 @@ from sweep.io.parquet import read_provenance
 from sweep.run.comparison import COLUMNS as COMPARISON_COLUMNS
 from sweep.defects.model import NO_DEFECTS
 from sweep.run.comparison import comparison_table
-from sweep.run.store import PSD_COLUMNS
 
 try:
     import tomllib
@@ -41,6 +40,7 @@ REQUIRED_CASE_COLUMNS = (
 )
 METHOD_ORDER = ("ideal", "tcud", "rigid")
 TIMESERIES_COLUMNS = ("case_id", "x_m", "force_filtered_N")
+PSD_COLUMNS = ("case_id", "frequency_per_m", "psd")  # (runs before defect sets have no defect_set)
 
 
 @dataclass

@@ -55,8 +55,8 @@ CASE_COLUMNS = (
     "whisker_low_N", "whisker_high_N", "contact_loss_pct", "max_uplift_mm", "wall_s",
     "n_samples", "mean_solves_per_step", "max_slack_droppers", "backend",
 )
-PSD_COLUMNS = ("case_id", "frequency_per_m", "psd")
-TIMESERIES_COLUMNS = ("case_id", "x_m", "t_s", "force_N", "force_filtered_N", "head_z_m")
+PSD_COLUMNS = ("case_id", "defect_set", "frequency_per_m", "psd")
+TIMESERIES_COLUMNS = ("case_id", "defect_set", "x_m", "t_s", "force_N", "force_filtered_N", "head_z_m")
 
 
 def speed_label(speed_kmh: float) -> str:
@@ -239,10 +239,12 @@ class RunStore:
         if ok and outcome.timeseries is not None:
             ts = outcome.timeseries.copy()
             ts.insert(0, "case_id", case.case_id)
+            ts.insert(1, "defect_set", case.defect_set)
             write_parquet_atomic(ts, self.timeseries_path(case))
         if ok and outcome.psd is not None:
             f, p = outcome.psd
-            write_parquet_atomic(pd.DataFrame({"case_id": case.case_id, "frequency_per_m": f, "psd": p}),
+            write_parquet_atomic(pd.DataFrame({"case_id": case.case_id, "defect_set": case.defect_set,
+                                               "frequency_per_m": f, "psd": p}),
                                  self._psd_part(case.case_id))
         row = {
             "case_id": case.case_id, "speed_kmh": float(case.speed_kmh), "method": case.method,
@@ -282,7 +284,8 @@ class RunStore:
     def read_psd(self, cases: list[Case]) -> pd.DataFrame:
         frames = [pd.read_parquet(p) for c in cases if (p := self._psd_part(c.case_id)).exists()]
         if not frames:
-            return pd.DataFrame({k: pd.Series(dtype=str if k == "case_id" else float) for k in PSD_COLUMNS})
+            return pd.DataFrame({k: pd.Series(dtype=str if k in ("case_id", "defect_set") else float)
+                                 for k in PSD_COLUMNS})
         return pd.concat(frames, ignore_index=True)[list(PSD_COLUMNS)]
 
 
