@@ -37,12 +37,10 @@ def _defect_report(scn, res, targets, chosen, out: Path) -> None:
         except InfeasibleTargetError as err:
             raise InputError(f"{scn.path}: defect set {chosen.name!r}: infeasible target: {err}") from err
     state = install(state, chosen, scn.statics.max_iterations, scn.statics.tolerance_N)
-    dz = height_change(res.state, state)
-    table = dz.assign(z_defective_m=0.0)
-    table.insert(1, "z_intact_m", 0.0)
     cw, _ = contact_wire_nodes(res.state)
-    table["z_intact_m"], table["z_defective_m"] = res.state.X_m[cw, 2], state.X_m[cw, 2]
-    table = table[["x_m", "z_intact_m", "z_defective_m", "dz_m"]]
+    dz = height_change(res.state, state)
+    table = dz.assign(z_intact_m=res.state.X_m[cw, 2], z_defective_m=state.X_m[cw, 2])[
+        ["x_m", "z_intact_m", "z_defective_m", "dz_m"]]
     write_parquet_atomic(table, out / "defect_height_change.parquet")
     lo, hi = int(table["dz_m"].idxmin()), int(table["dz_m"].idxmax())
     taut = state.dropper_tension_N[~state.dropper_released]

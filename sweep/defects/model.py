@@ -123,8 +123,9 @@ def check(design: CatenaryDesign, d: Defect) -> None:
     for k in need:
         if k not in given:
             raise DefectError(k, None, f"a value: a {d.kind} takes {', '.join(need)}")
-    for k in sorted(given - set(need)):
-        raise DefectError(k, getattr(d, k), f"no such key for a {d.kind} (it takes {', '.join(need)})")
+    extra = sorted(given - set(need))
+    if extra:
+        raise DefectError(extra[0], getattr(d, extra[0]), f"no such key for a {d.kind} (it takes {', '.join(need)})")
     if d.span is not None:
         dropper_index(design, d.span, d.dropper)
     lo, hi = 0.0, design.length_m
