@@ -107,6 +107,7 @@ def test_infeasible_target_names_the_dropper():
         solve_tcud(mesh)
     msg = str(err.value)
     assert msg.startswith("dropper 1 ") and "chainage 15.000 m" in msg and "tension -" in msg
+    assert "dropper 2 of span 1 counted from 1" in msg  # as a defect names it
 
 
 def test_released_dropper_gives_a_slack_dropper():

@@ -164,7 +164,10 @@ def solve_tcud(
         if not_allowed:
             d = not_allowed[int(np.argmin(T[not_allowed]))]
             raise InfeasibleTargetError(
-                f"dropper {d} (span {int(mesh.dropper_span[d])}, chainage {mesh.dropper_x_m[d]:.3f} m) "
+                f"dropper {d} (its id along the section, counted from 0 as statics.release_droppers takes it; "
+                f"dropper {d - int(np.sum(mesh.dropper_span < mesh.dropper_span[d])) + 1} of span "
+                f"{int(mesh.dropper_span[d]) + 1} counted from 1 as a defect names it; chainage "
+                f"{mesh.dropper_x_m[d]:.3f} m) "
                 f"would be compressed: computed tension {T[d]:.2f} N; {len(not_allowed)} dropper(s) "
                 f"in compression in all. Its target height cannot be held by a dropper; list it "
                 f"under statics.release_droppers to release it, or check the irregularity offsets."
