@@ -108,8 +108,8 @@ def _make_kernel(B: int, twice: str = ""):
 
     @ti.func
     def solve(work: ti.template(), src: ti.i32, dst: ti.template(), mask: ti.template(), o: ti.template(),
-               perm: ti.template(), L_ptr: ti.template(), L_idx: ti.template(), L_val: ti.template(),
-               U_ptr: ti.template(), U_idx: ti.template(), U_val: ti.template(), U_diag: ti.template()):
+              perm: ti.template(), L_ptr: ti.template(), L_idx: ti.template(), L_val: ti.template(),
+              U_ptr: ti.template(), U_idx: ti.template(), U_val: ti.template(), U_diag: ti.template()):
         """work[dst[b]] = S_b^-1 work[src] for the lanes b in ``mask`` (S = P^T L U P, see
         LinearCatenary.factor_arrays); the pattern is walked once for all lanes."""
         wo, n = o.wo, o.n
@@ -195,7 +195,7 @@ def _make_kernel(B: int, twice: str = ""):
 
     @ti.func
     def rhs(work: ti.template(), cf: ti.template(), o: ti.template(), mass: ti.template(), K_ptr: ti.template(),
-             K_idx: ti.template(), K_val: ti.template()):
+            K_idx: ti.template(), K_val: ti.template()):
         """Newmark right-hand side h = M (a0 u + a2 v + a3 a + alpha y) + beta Kd y with
         y = a1 u + a4 v + a5 a (row Y), and the predictor u + dt v + dt^2/2 a (row UP)."""
         wo = o.wo
@@ -219,7 +219,7 @@ def _make_kernel(B: int, twice: str = ""):
 
     @ti.func
     def pantograph_rhs(c: ti.i32, b: ti.i32, cf: ti.template(), pant: ti.template(),
-                        pstate: ti.template()) -> ti.f64:
+                       pstate: ti.template()) -> ti.f64:
         """wb = Sp^-1 [Mp (a0 w + a2 wd + a3 wdd) + Cp (a1 w + a4 wd + a5 wdd) + e0 f_s] of
         lane b (stored in pstate); returns wb_0."""
         hp = ti.Vector.zero(ti.f64, NP)
@@ -243,8 +243,8 @@ def _make_kernel(B: int, twice: str = ""):
 
     @ti.func
     def remainder(work: ti.template(), out: ti.i32, src: ti.i32, mask: ti.template(), e_lo: ti.template(),
-                   e_hi: ti.template(), o: ti.template(), c_dof: ti.template(), c_d0: ti.template(),
-                   c_e0: ti.template(), c_par: ti.template()):
+                  e_hi: ti.template(), o: ti.template(), c_dof: ti.template(), c_d0: ti.template(),
+                  c_e0: ti.template(), c_par: ti.template()):
         """work[out] = the cables' second-order force
         (`sweep.dynamics.linear_model.cable_remainder`) at work[src] of the elements
         e_lo:e_hi of each lane in ``mask``; the lanes walk their own windows side by side
@@ -286,7 +286,7 @@ def _make_kernel(B: int, twice: str = ""):
 
     @ti.func
     def contact(work: ti.template(), o: ti.template(), b: ti.i32, di: ti.i32, dj: ti.i32, Ni: ti.f64,
-                 Nj: ti.f64, z_free: ti.f64, Ks: ti.f64, cc: ti.f64) -> ti.f64:
+                Nj: ti.f64, z_free: ti.f64, Ks: ti.f64, cc: ti.f64) -> ti.f64:
         """Exact penalty force of the linear step at ub (the head's gap without contact z_free)."""
         gap_b = z_free - (Ni * _at(work, UB, o, di, b) + Nj * _at(work, UB, o, dj, b))
         fc = 0.0
@@ -303,12 +303,12 @@ def _make_kernel(B: int, twice: str = ""):
 
     @ti.func
     def slack(work: ti.template(), part: ti.template(), conv: ti.template(), fc: ti.template(), k: ti.i32,
-               c0: ti.i32, cf: ti.template(), ci: ti.template(), o: ti.template(), di: ti.template(),
-               dj: ti.template(), Ni: ti.template(), Nj: ti.template(), z_free: ti.template(),
-               cc: ti.template(), d_dof: ti.template(), d_g: ti.template(), d_f: ti.template(),
-               sigma: ti.template(), tension: ti.template(), slot_d: ti.template(), slot_t: ti.template(),
-               perm: ti.template(), L_ptr: ti.template(), L_idx: ti.template(), L_val: ti.template(),
-               U_ptr: ti.template(), U_idx: ti.template(), U_val: ti.template(), U_diag: ti.template()):
+              c0: ti.i32, cf: ti.template(), ci: ti.template(), o: ti.template(), di: ti.template(),
+              dj: ti.template(), Ni: ti.template(), Nj: ti.template(), z_free: ti.template(),
+              cc: ti.template(), d_dof: ti.template(), d_g: ti.template(), d_f: ti.template(),
+              sigma: ti.template(), tension: ti.template(), slot_d: ti.template(), slot_t: ti.template(),
+              perm: ti.template(), L_ptr: ti.template(), L_idx: ti.template(), L_val: ti.template(),
+              U_ptr: ti.template(), U_idx: ti.template(), U_val: ti.template(), U_diag: ti.template()):
         """Slack-dropper iteration of the lanes in ``part`` at u = ub + fc S^-1 N: tensions
         and residuals; a lane has converged (``conv``) when every |r_d| <= tol (NaN is not).
         The tensions are kept: every dropper's update uses them (Jacobi, as the twin), not
@@ -411,10 +411,10 @@ def _make_kernel(B: int, twice: str = ""):
 
     @ti.func
     def geometric(work: ti.template(), chk: ti.template(), done: ti.template(), solves: ti.i32,
-                   fc: ti.template(), Ni: ti.template(), Nj: ti.template(), e_lo: ti.template(),
-                   e_hi: ti.template(), cf: ti.template(), ci: ti.template(), o: ti.template(),
-                   S_diag: ti.template(), c_dof: ti.template(), c_d0: ti.template(), c_e0: ti.template(),
-                   c_par: ti.template()):
+                  fc: ti.template(), Ni: ti.template(), Nj: ti.template(), e_lo: ti.template(),
+                  e_hi: ti.template(), cf: ti.template(), ci: ti.template(), o: ti.template(),
+                  S_diag: ti.template(), c_dof: ti.template(), c_d0: ti.template(), c_e0: ti.template(),
+                  c_par: ti.template()):
         """For the lanes in ``chk``: u = ub + fc S^-1 N (row UC), the remainder there (row
         RN2); done when a re-solve would move u by <= tol_g: estimated DOF by DOF as
         |rnew - rn|_i / S_ii where S is mass-dominated, else measured between two solves;
@@ -451,10 +451,10 @@ def _make_kernel(B: int, twice: str = ""):
 
     @ti.func
     def update(work: ti.template(), ok: ti.template(), code: ti.template(), fail: ti.template(), k: ti.i32,
-                c0: ti.i32, fc: ti.template(), solves: ti.template(), di: ti.template(), dj: ti.template(),
-                Ni: ti.template(), Nj: ti.template(), cf: ti.template(), o: ti.template(), pant: ti.template(),
-                pstate: ti.template(), sigma: ti.template(), sa_dof: ti.template(), out_f: ti.template(),
-                out_i: ti.template(), sa_max: ti.template()):
+               c0: ti.i32, fc: ti.template(), solves: ti.template(), di: ti.template(), dj: ti.template(),
+               Ni: ti.template(), Nj: ti.template(), cf: ti.template(), o: ti.template(), pant: ti.template(),
+               pstate: ti.template(), sigma: ti.template(), sa_dof: ti.template(), out_f: ti.template(),
+               out_i: ti.template(), sa_max: ti.template()):
         """u = ub + fc S^-1 N, the Newmark update and the divergence checks in one pass,
         then the pantograph's update and the step's outputs, for the lanes in ``ok``."""
         wo = o.wo

@@ -12,7 +12,7 @@ import pytest
 from test_kernels import spec, states  # noqa: F401  (the module's fixture)
 
 from kernels import newmark_batch, runtime
-from kernels.layout import (A, G_D, H, NP, PS_W, PS_WB, PS_WD, PS_WDD, RN, RN2, U, UB, UP, ZA, ZB, V, pack)
+from kernels.layout import A, G_D, H, PS_W, PS_WB, PS_WD, PS_WDD, RN, RN2, U, UB, UP, ZA, ZB, V, pack
 from sweep.dynamics import linearised as tw
 from sweep.dynamics.linearised import Head, TwinState, prepare_all
 from sweep.pantograph import dsa380_like

@@ -177,7 +177,7 @@ def prepare(spec: CaseSpec, cat: LinearCatenary) -> PreparedCase:
 
 # --- the twin, in the kernel's stages ------------------------------------------------------
 # Each function below is the stage of the same name in `kernels.newmark_batch` (there a
-# ti.func over the lanes of a group); tests/test_kernels.py compares them stage by stage.
+# ti.func over the lanes of a group); tests/test_kernel_stages.py compares them stage by stage.
 
 
 @dataclass
