@@ -13,7 +13,7 @@ from test_kernels import FIELDS, REF_RMS_OF_SIGMA, TWIN_DISPLACEMENT_BOUND_M, TW
 
 from sweep.catenary.mesh import build_mesh
 from sweep.cli.app import run
-from sweep.defects.install import contact_wire_nodes, height_change, install
+from sweep.defects.install import height_change, install
 from sweep.defects.model import Defect, DefectSet, dropper_index
 from sweep.dynamics import DynamicsSettings
 from sweep.dynamics.batch import CaseSpec, run_cases
@@ -26,8 +26,8 @@ from sweep.statics.assembly import tangents
 from sweep.statics.tcud import solve_tcud
 from sweep.stats.contact import lowpass_force
 
-# Broken dropper against the taut-string estimate (observed 2026-12-15: 0.5 % mid-span,
-# 0.2 % next to a support; the neighbouring key points move 0.44 % of the drop).
+# Broken dropper against the taut-string estimate (observed 2026-12-15: 0.30 % mid-span,
+# 0.28 % next to a steady arm; the neighbouring key points move 0.44 % and 0.38 % of the drop).
 STRING_ESTIMATE_REL = 0.02
 NEIGHBOUR_MOVE_REL = 0.01
 # Point mass against its weight over the linear static stiffness (observed 0.06 %).
@@ -86,7 +86,7 @@ def test_point_mass_lowers_the_wire_by_its_weight_over_the_static_stiffness(inta
     design, st = intact
     x0, m = 70.1, 5.0
     loaded = install(st, DefectSet("p", (Defect("point_mass", x_m=x0, mass_kg=m),)))
-    cw, cx = contact_wire_nodes(st)
+    cw, cx = st.contact_wire_nodes()
     e = int(np.searchsorted(cx, x0) - 1)
     Nj = (x0 - cx[e]) / (cx[e + 1] - cx[e])
     drop = -((1 - Nj) * (_z(loaded, cw[e]) - _z(st, cw[e])) + Nj * (_z(loaded, cw[e + 1]) - _z(st, cw[e + 1])))

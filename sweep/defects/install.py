@@ -23,13 +23,6 @@ from sweep.statics.forward import solve_static
 from sweep.statics.tcud import StaticState
 
 
-def contact_wire_nodes(state: StaticState) -> tuple[np.ndarray, np.ndarray]:
-    """Contact-wire nodes in chainage order and their chainages at ``state``."""
-    cw = np.flatnonzero(state.mesh.wire == CONTACT)
-    cw = cw[np.argsort(state.X_m[cw, 0], kind="stable")]
-    return cw, state.X_m[cw, 0]
-
-
 def install(state: StaticState, defects: DefectSet, max_iterations: int = 50,
             tolerance_N: float = 1e-7) -> StaticState:
     """``state`` (TCUD of the design) with the installation defects of ``defects`` built in;
@@ -44,7 +37,7 @@ def install(state: StaticState, defects: DefectSet, max_iterations: int = 50,
     released = state.dropper_released.copy()
     pm, load = mesh.point_mass_kg.copy(), mesh.point_load_N.copy()
     rho, weight, EA = mesh.cable_mass_kg_m.copy(), mesh.cable_weight_N_m.copy(), mesh.cable_EA_N.copy()
-    cw, cw_x = contact_wire_nodes(state)
+    cw, cw_x = state.contact_wire_nodes()
     for d in items:
         if d.kind in ("dropper_broken", "dropper_length_error_m"):
             i = dropper_index(design, d.span, d.dropper)
@@ -75,5 +68,5 @@ def install(state: StaticState, defects: DefectSet, max_iterations: int = 50,
 
 def height_change(intact: StaticState, defective: StaticState) -> pd.DataFrame:
     """Contact-wire height change along the section (``x_m``, ``dz_m``; up positive)."""
-    cw, x = contact_wire_nodes(intact)
+    cw, x = intact.contact_wire_nodes()
     return pd.DataFrame({"x_m": x, "dz_m": defective.X_m[cw, 2] - intact.X_m[cw, 2]})

@@ -40,7 +40,6 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from sweep.catenary.mesh import CONTACT
 from sweep.dynamics.newmark import NewmarkScheme
 from sweep.dynamics.common import dynamic_free_mask, lumped_mass_kg
 from sweep.dynamics.types import DynamicsSettings
@@ -236,8 +235,7 @@ def build_linear_catenary(state: StaticState, settings: DynamicsSettings,
     mass_part = mass * (co.a0 + co.a1 * a)
     jacobi = bool(np.min(mass_part[zdof] / S.diagonal()[zdof]) >= JACOBI_MASS_SHARE) if len(zdof) else False
 
-    cw = np.flatnonzero(mesh.wire == CONTACT)
-    cw = cw[np.argsort(X[cw, 0])]
+    cw, _ = state.contact_wire_nodes()
     d0 = chords(mesh.cable_nodes, X)
     L0 = np.linalg.norm(d0, axis=1)
     k_bar = mesh.cable_EA_N / state.l0_cable_m

@@ -51,7 +51,6 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from sweep.catenary.mesh import CONTACT
 from sweep.dynamics.common import dynamic_free_mask, lumped_mass_kg, passage_grid
 from sweep.dynamics.contact import ContactPoint, locate, penalty_force_N
 from sweep.dynamics.newmark import NewmarkScheme, newmark_step
@@ -100,9 +99,8 @@ class CoupledSystem:
         self.dof_of = dof_of
 
         # Contact wire, in chainage order.
-        cw = np.flatnonzero(mesh.wire == CONTACT)
-        cw = cw[np.argsort(self.X[cw, 0])]
-        self.cw_nodes, self.cw_x = cw, self.X[cw, 0].copy()
+        cw, self.cw_x = state.contact_wire_nodes()
+        self.cw_nodes = cw
         self.sa_nodes = mesh.steady_arm_nodes
         self.sa_dof = dof_of[3 * self.sa_nodes + 2]
 

@@ -22,7 +22,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from sweep.catenary.mesh import CatenaryMesh
+from sweep.catenary.mesh import CONTACT, CatenaryMesh
 from sweep.errors import ConvergenceError, InfeasibleTargetError
 from sweep.statics.assembly import ElementForces, element_forces, internal_force, tangents
 
@@ -71,6 +71,12 @@ class StaticState:
     def target_z_m(self) -> np.ndarray:
         """(m_d,) prescribed contact-wire heights at the droppers."""
         return self.mesh.x0_m[self.mesh.dropper_nodes[:, 1], 2]
+
+    def contact_wire_nodes(self) -> tuple[np.ndarray, np.ndarray]:
+        """Contact-wire nodes in chainage order and their chainages at this state."""
+        cw = np.flatnonzero(self.mesh.wire == CONTACT)
+        cw = cw[np.argsort(self.X_m[cw, 0])]
+        return cw, self.X_m[cw, 0].copy()
 
     def max_target_error_m(self) -> float:
         """Largest distance of a contact-wire key point from its target height (zero by
