@@ -19,25 +19,22 @@ def _defect_report(scn, res, targets, chosen, out: Path) -> None:
     """The contact-wire height change of a defect set, written and summarised."""
     import numpy as np
 
-    from sweep.defects.install import contact_wire_nodes, height_change, install
+    from sweep.defects.install import height_change, install
+    from sweep.dynamics.cases import StaticsOptions, keypoint_profile, method_inputs, solve_static_state
     from sweep.io import write_parquet_atomic, write_text_atomic
-    from sweep.statics.shape import find_shape
 
     state = res.state
-    if chosen.height_faults:
-        from sweep.defects.model import FaultProfile
-
-        faulted = targets.assign(offset_m=targets["offset_m"].to_numpy(float)
-                                 + FaultProfile(chosen.height_faults)(targets["x_m"].to_numpy(float)))
+    opts = StaticsOptions(scn.statics.max_iterations, scn.statics.tolerance_N, tuple(scn.statics.release_droppers))
+    if chosen.height_faults:  # as the sweep builds a tcud state: the faults added to the key-point targets
+        geometry, _ = method_inputs("tcud", keypoint_profile(targets), None, chosen.height_faults,
+                                    scn.catenary.keypoints()["x_m"])
         try:
-            state = find_shape(scn.catenary, faulted, contact_element_m=scn.mesh.contact_element_m,
-                               messenger_element_m=scn.mesh.messenger_element_m,
-                               max_iterations=scn.statics.max_iterations, tolerance_N=scn.statics.tolerance_N,
-                               release_droppers=tuple(scn.statics.release_droppers)).state
+            state = solve_static_state(scn.catenary, scn.mesh.contact_element_m, scn.mesh.messenger_element_m,
+                                       geometry, opts)
         except InfeasibleTargetError as err:
             raise InputError(f"{scn.path}: defect set {chosen.name!r}: infeasible target: {err}") from err
-    state = install(state, chosen, scn.statics.max_iterations, scn.statics.tolerance_N)
-    cw, _ = contact_wire_nodes(res.state)
+    state = install(state, chosen, opts.max_iterations, opts.tolerance_N)
+    cw, _ = res.state.contact_wire_nodes()
     dz = height_change(res.state, state)
     table = dz.assign(z_intact_m=res.state.X_m[cw, 2], z_defective_m=state.X_m[cw, 2])[
         ["x_m", "z_intact_m", "z_defective_m", "dz_m"]]
