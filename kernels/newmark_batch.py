@@ -31,6 +31,7 @@ augmented assignment to a global array as an atomic add (a compare-and-swap loop
 on the CPU), and every group's thread owns its entries anyway.
 """
 
+import functools
 import inspect
 import time
 
@@ -83,566 +84,569 @@ class Offsets:
     ws: ti.i32  # stride of the rows of `work`
 
 
-# Stages that give the same result run twice (they only read the state and overwrite their
-# output rows): `kernel`'s ``twice`` makes a kernel that runs one of them twice, so that the
-# difference of wall times is that stage's cost (benchmarks/step_profile.py).
+# Every stage below takes the lane width B as a compile-time (template) argument, so that
+# the lane loops unroll; `_run` is compiled once per width. Stages that give the same
+# result run twice (they only read the state and overwrite their output rows): `kernel`'s
+# ``twice`` runs one of them twice, so that the difference of wall times is that stage's
+# cost (benchmarks/step_profile.py).
 REPEATABLE_STAGES = ("rhs", "remainder", "solve")
 
 
-def _make_kernel(B: int, twice: str = ""):
-    """The kernel for lane width ``B`` (the lane loops are unrolled: one compile per B);
-    ``twice``: one of `REPEATABLE_STAGES` run twice (profiling only), "" none."""
-    if twice and twice not in REPEATABLE_STAGES:
-        raise ValueError(f"twice: one of {REPEATABLE_STAGES} or '', got {twice!r}")
-    n_rhs, n_rem, n_solve = (2 if twice == s else 1 for s in REPEATABLE_STAGES)
-    lanes_i = ti.types.vector(B, ti.i32)
-    lanes_f = ti.types.vector(B, ti.f64)
+@ti.func
+def _lanes(B: ti.template(), v: ti.i32):
+    """A lane vector of ``v``."""
+    return ti.Vector([v for _ in ti.static(range(B))])
 
-    @ti.func
-    def _any(m: ti.template()) -> ti.i32:
-        r = 0
+
+@ti.func
+def _any(B: ti.template(), m: ti.template()) -> ti.i32:
+    r = 0
+    for b in ti.static(range(B)):
+        if m[b] != 0:
+            r = 1
+    return r
+
+@ti.func
+def _row_minus(B: ti.template(), work: ti.template(), o: ti.template(), i: ti.i32, ptr: ti.template(),
+               idx: ti.template(), io: ti.i32, val: ti.template(), vo: ti.i32):
+    """Row i of a triangular sweep on the scratch row T, for all lanes:
+    ``t_i - sum_p val_p t_idx_p`` over the row's stored entries (the pattern once)."""
+    s = ti.Vector([work[T * o.ws + (o.wo + i) * B + b] for b in ti.static(range(B))])
+    for p in range(ptr[o.po + i], ptr[o.po + i + 1]):
+        j = idx[io + p]
         for b in ti.static(range(B)):
-            if m[b] != 0:
-                r = 1
-        return r
+            s[b] -= val[(vo + p) * B + b] * work[T * o.ws + (o.wo + j) * B + b]
+    return s
 
-    @ti.func
-    def solve(work: ti.template(), src: ti.i32, dst: ti.template(), mask: ti.template(), o: ti.template(),
-              perm: ti.template(), L_ptr: ti.template(), L_idx: ti.template(), L_val: ti.template(),
-              U_ptr: ti.template(), U_idx: ti.template(), U_val: ti.template(), U_diag: ti.template()):
-        """work[dst[b]] = S_b^-1 work[src] for the lanes b in ``mask`` (S = P^T L U P, see
-        LinearCatenary.factor_arrays); the pattern is walked once for all lanes."""
-        wo, n = o.wo, o.n
-        for i in range(n):
-            pi = perm[o.do + i]
-            for b in range(B):
-                work[(T) * o.ws + (wo + pi) * B + b] = work[(src) * o.ws + (wo + i) * B + b]
-        for i in range(n):
-            s = lanes_f([work[(T) * o.ws + (wo + i) * B + b] for b in ti.static(range(B))])
-            for p in range(L_ptr[o.po + i], L_ptr[o.po + i + 1]):
-                j = L_idx[o.lo + p]
-                for b in ti.static(range(B)):
-                    s[b] -= L_val[(o.vl + p) * B + b] * work[(T) * o.ws + (wo + j) * B + b]
-            for b in ti.static(range(B)):
-                work[(T) * o.ws + (wo + i) * B + b] = s[b]
-        for ii in range(n):
-            i = n - 1 - ii
-            s = lanes_f([work[(T) * o.ws + (wo + i) * B + b] for b in ti.static(range(B))])
-            for p in range(U_ptr[o.po + i], U_ptr[o.po + i + 1]):
-                j = U_idx[o.uo + p]
-                for b in ti.static(range(B)):
-                    s[b] -= U_val[(o.vu + p) * B + b] * work[(T) * o.ws + (wo + j) * B + b]
-            for b in ti.static(range(B)):
-                work[(T) * o.ws + (wo + i) * B + b] = s[b] / U_diag[(o.vo + i) * B + b]
-        for i in range(n):
-            pi = perm[o.do + i]
-            for b in range(B):
-                if mask[b] != 0:
-                    work[dst[b] * o.ws + (wo + i) * B + b] = work[(T) * o.ws + (wo + pi) * B + b]
 
-    @ti.func
-    def _at(work: ti.template(), row: ti.i32, o: ti.template(), dof: ti.i32, b: ti.i32) -> ti.f64:
-        v = 0.0
-        if dof >= 0:
-            v = work[row * o.ws + (o.wo + dof) * B + b]
-        return v
-
-    @ti.func
-    def columns(work: ti.template(), act: ti.template(), di: ti.template(), dj: ti.template(), Ni: ti.template(),
-                Nj: ti.template(), cc: ti.template(), c0: ti.i32, o: ti.template(), lstate: ti.template(),
-                pant: ti.template(), perm: ti.template(), L_ptr: ti.template(), L_idx: ti.template(),
-                L_val: ti.template(), U_ptr: ti.template(), U_idx: ti.template(), U_val: ti.template(),
-                U_diag: ti.template()):
-        """S^-1 e_i of the two contact-wire nodes under the head in rows ZA, ZB (cached: a
-        solve per node reached; a node that moves from the second to the first place is
-        copied) and the contact compliance cc = yp_0 + N^T S^-1 N."""
-        need_a = lanes_i(0)
+@ti.func
+def solve(B: ti.template(), work: ti.template(), src: ti.i32, dst: ti.template(), mask: ti.template(),
+          o: ti.template(), perm: ti.template(), L_ptr: ti.template(), L_idx: ti.template(), L_val: ti.template(),
+          U_ptr: ti.template(), U_idx: ti.template(), U_val: ti.template(), U_diag: ti.template()):
+    """work[dst[b]] = S_b^-1 work[src] for the lanes b in ``mask`` (S = P^T L U P, see
+    LinearCatenary.factor_arrays): forward sweep with L, backward with U, in row T."""
+    wo, n = o.wo, o.n
+    for i in range(n):
+        pi = perm[o.do + i]
         for b in range(B):
-            if act[b] != 0:
-                za, zb = lstate[c0 + b, LS_ZA], lstate[c0 + b, LS_ZB]
-                if za != di[b]:
-                    if zb == di[b]:
-                        for i in range(o.n):
-                            work[(ZA) * o.ws + (o.wo + i) * B + b] = work[(ZB) * o.ws + (o.wo + i) * B + b]
-                        lstate[c0 + b, LS_ZB] = -2
-                    else:
-                        need_a[b] = 1
-                    lstate[c0 + b, LS_ZA] = di[b]
-        for step in range(2):  # a run-time loop: one copy of the solve in the code
-            need = lanes_i(0)
-            for b in range(B):
-                if step == 0:
-                    need[b] = need_a[b]
-                elif act[b] != 0 and lstate[c0 + b, LS_ZB] != dj[b]:
-                    need[b] = 1
-                    lstate[c0 + b, LS_ZB] = dj[b]
-            if _any(need) != 0:
-                for i in range(o.n):
-                    for b in ti.static(range(B)):
-                        work[(R) * o.ws + (o.wo + i) * B + b] = 0.0
-                dst = lanes_i(ZA + step)
-                for b in range(B):
-                    dof = di[b]
-                    if step == 1:
-                        dof = dj[b]
-                    if need[b] != 0 and dof >= 0:
-                        work[(R) * o.ws + (o.wo + dof) * B + b] = 1.0
-                solve(work, R, dst, need, o, perm, L_ptr, L_idx, L_val, U_ptr, U_idx, U_val, U_diag)
-        for b in range(B):
-            yp0 = pant[c0 + b, NP + NP * NP]
-            cc[b] = yp0 + Ni[b] * (Ni[b] * _at(work, ZA, o, di[b], b) + Nj[b] * _at(work, ZA, o, dj[b], b)) \
-                + Nj[b] * (Ni[b] * _at(work, ZB, o, di[b], b) + Nj[b] * _at(work, ZB, o, dj[b], b))
-
-    @ti.func
-    def rhs(work: ti.template(), cf: ti.template(), o: ti.template(), mass: ti.template(), K_ptr: ti.template(),
-            K_idx: ti.template(), K_val: ti.template()):
-        """Newmark right-hand side h = M (a0 u + a2 v + a3 a + alpha y) + beta Kd y with
-        y = a1 u + a4 v + a5 a (row Y), and the predictor u + dt v + dt^2/2 a (row UP)."""
-        wo = o.wo
-        for i in range(o.n):
-            for b in ti.static(range(B)):
-                ui, vi, ai = work[(U) * o.ws + (wo + i) * B + b], work[(V) * o.ws + (wo + i) * B + b], work[(A) * o.ws + (wo + i) * B + b]
-                work[(Y) * o.ws + (wo + i) * B + b] = cf[F_A1, b] * ui + cf[F_A4, b] * vi + cf[F_A5, b] * ai
-                dt = cf[F_DT_S, b]
-                work[(UP) * o.ws + (wo + i) * B + b] = ui + dt * vi + (0.5 * dt * dt) * ai
-        for i in range(o.n):
-            ky = lanes_f(0.0)
-            for p in range(K_ptr[o.po + i], K_ptr[o.po + i + 1]):
-                j = K_idx[o.ko + p]
-                for b in ti.static(range(B)):
-                    ky[b] += K_val[(o.vk + p) * B + b] * work[(Y) * o.ws + (wo + j) * B + b]
-            for b in ti.static(range(B)):
-                x = (wo + i) * B + b
-                work[(H) * o.ws + x] = mass[(o.vo + i) * B + b] * (cf[F_A0, b] * work[(U) * o.ws + x] + cf[F_A2, b] * work[(V) * o.ws + x]
-                                                         + cf[F_A3, b] * work[(A) * o.ws + x] + cf[F_ALPHA_1_S, b] * work[(Y) * o.ws + x]) \
-                    + cf[F_BETA_S, b] * ky[b]
-
-    @ti.func
-    def pantograph_rhs(c: ti.i32, b: ti.i32, cf: ti.template(), pant: ti.template(),
-                       pstate: ti.template()) -> ti.f64:
-        """wb = Sp^-1 [Mp (a0 w + a2 wd + a3 wdd) + Cp (a1 w + a4 wd + a5 wdd) + e0 f_s] of
-        lane b (stored in pstate); returns wb_0."""
-        hp = ti.Vector.zero(ti.f64, NP)
-        yv = ti.Vector.zero(ti.f64, NP)
-        for i in ti.static(range(NP)):
-            w, wd, wdd = pstate[c, PS_W + i], pstate[c, PS_WD + i], pstate[c, PS_WDD + i]
-            hp[i] = pant[c, i] * (cf[F_A0, b] * w + cf[F_A2, b] * wd + cf[F_A3, b] * wdd)
-            yv[i] = cf[F_A1, b] * w + cf[F_A4, b] * wd + cf[F_A5, b] * wdd
-        for i in ti.static(range(NP)):
-            s = 0.0
-            for j in ti.static(range(NP)):
-                s += pant[c, NP + NP * i + j] * yv[j]
-            hp[i] = hp[i] + s
-        hp[0] = hp[0] + cf[F_STATIC_FORCE_N, b]
-        for i in ti.static(range(NP)):
-            s = 0.0
-            for j in ti.static(range(NP)):
-                s += pant[c, NP + NP * NP + NP * i + j] * hp[j]
-            pstate[c, PS_WB + i] = s
-        return pstate[c, PS_WB]
-
-    @ti.func
-    def remainder(work: ti.template(), out: ti.i32, src: ti.i32, mask: ti.template(), e_lo: ti.template(),
-                  e_hi: ti.template(), o: ti.template(), c_dof: ti.template(), c_d0: ti.template(),
-                  c_e0: ti.template(), c_par: ti.template()):
-        """work[out] = the cables' second-order force
-        (`sweep.dynamics.linear_model.cable_remainder`) at work[src] of the elements
-        e_lo:e_hi of each lane in ``mask``; the lanes walk their own windows side by side
-        (element e_lo + j of every lane at once)."""
-        wo = o.wo
-        for i in range(o.n):
-            for b in ti.static(range(B)):
-                if mask[b] != 0:
-                    work[(out) * o.ws + (wo + i) * B + b] = 0.0
+            work[T * o.ws + (wo + pi) * B + b] = work[src * o.ws + (wo + i) * B + b]
+    for i in range(n):
+        s = _row_minus(B, work, o, i, L_ptr, L_idx, o.lo, L_val, o.vl)
+        for b in ti.static(range(B)):
+            work[T * o.ws + (wo + i) * B + b] = s[b]
+    for ii in range(n):
+        i = n - 1 - ii
+        s = _row_minus(B, work, o, i, U_ptr, U_idx, o.uo, U_val, o.vu)
+        for b in ti.static(range(B)):
+            work[T * o.ws + (wo + i) * B + b] = s[b] / U_diag[(o.vo + i) * B + b]
+    for i in range(n):
+        pi = perm[o.do + i]
         for b in range(B):
             if mask[b] != 0:
-                for jj in range(e_lo[b], e_hi[b]):
-                    e = o.co + jj
-                    ev3 = (o.vc + jj) * 3
-                    dd = ti.Vector.zero(ti.f64, 3)
-                    d0 = ti.Vector.zero(ti.f64, 3)
-                    e0 = ti.Vector.zero(ti.f64, 3)
-                    for q in ti.static(range(3)):
-                        ui, uj = 0.0, 0.0
-                        gi, gj = c_dof[e, q], c_dof[e, 3 + q]
-                        if gi >= 0:
-                            ui = work[(src) * o.ws + (wo + gi) * B + b]
-                        if gj >= 0:
-                            uj = work[(src) * o.ws + (wo + gj) * B + b]
-                        dd[q] = uj - ui
-                        d0[q] = c_d0[(ev3 + q) * B + b]
-                        e0[q] = c_e0[(ev3 + q) * B + b]
-                    k, l0, t0 = c_par[ev3 * B + b], c_par[(ev3 + 1) * B + b], c_par[(ev3 + 2) * B + b]
-                    d = d0 + dd
-                    L = ti.sqrt(d.dot(d))
-                    ed = e0.dot(dd)
-                    r = (k * (L - l0) / L) * d - t0 * d0 - k * ed * e0 - t0 * (dd - ed * e0)
-                    for q in ti.static(range(3)):
-                        gi, gj = c_dof[e, q], c_dof[e, 3 + q]
-                        if gj >= 0:
-                            work[(out) * o.ws + (wo + gj) * B + b] = work[(out) * o.ws + (wo + gj) * B + b] + r[q]
-                        if gi >= 0:
-                            work[(out) * o.ws + (wo + gi) * B + b] = work[(out) * o.ws + (wo + gi) * B + b] - r[q]
+                work[dst[b] * o.ws + (wo + i) * B + b] = work[T * o.ws + (wo + pi) * B + b]
 
-    @ti.func
-    def contact(work: ti.template(), o: ti.template(), b: ti.i32, di: ti.i32, dj: ti.i32, Ni: ti.f64,
-                Nj: ti.f64, z_free: ti.f64, Ks: ti.f64, cc: ti.f64) -> ti.f64:
-        """Exact penalty force of the linear step at ub (the head's gap without contact z_free)."""
-        gap_b = z_free - (Ni * _at(work, UB, o, di, b) + Nj * _at(work, UB, o, dj, b))
-        fc = 0.0
-        if gap_b > 0.0:
-            fc = Ks * gap_b / (1.0 + Ks * cc)
-        return fc
 
-    @ti.func
-    def _u_at(work: ti.template(), o: ti.template(), b: ti.i32, fc: ti.f64, Ni: ti.f64, Nj: ti.f64,
-              dof: ti.i32) -> ti.f64:
-        """One entry of u = ub + fc (Ni S^-1 e_i + Nj S^-1 e_j), without forming u."""
-        x = (o.wo + dof) * B + b
-        return work[UB * o.ws + x] + fc * (Ni * work[ZA * o.ws + x] + Nj * work[ZB * o.ws + x])
+@ti.func
+def _at(B: ti.template(), work: ti.template(), row: ti.i32, o: ti.template(), dof: ti.i32, b: ti.i32) -> ti.f64:
+    v = 0.0
+    if dof >= 0:
+        v = work[row * o.ws + (o.wo + dof) * B + b]
+    return v
 
-    @ti.func
-    def slack(work: ti.template(), part: ti.template(), conv: ti.template(), fc: ti.template(), k: ti.i32,
-              c0: ti.i32, cf: ti.template(), ci: ti.template(), o: ti.template(), di: ti.template(),
-              dj: ti.template(), Ni: ti.template(), Nj: ti.template(), z_free: ti.template(),
-              cc: ti.template(), d_dof: ti.template(), d_g: ti.template(), d_f: ti.template(),
-              sigma: ti.template(), tension: ti.template(), slot_d: ti.template(), slot_t: ti.template(),
-              perm: ti.template(), L_ptr: ti.template(), L_idx: ti.template(), L_val: ti.template(),
-              U_ptr: ti.template(), U_idx: ti.template(), U_val: ti.template(), U_diag: ti.template()):
-        """Slack-dropper iteration of the lanes in ``part`` at u = ub + fc S^-1 N: tensions
-        and residuals; a lane has converged (``conv``) when every |r_d| <= tol (NaN is not).
-        The tensions are kept: every dropper's update uses them (Jacobi, as the twin), not
-        the tension after the earlier droppers' updates of ub. S^-1 g_d comes from a slot
-        cache per lane (the least recently used slot replaced)."""
-        wo = o.wo
-        it = 0
-        for b in range(B):
-            if part[b] != 0:  # the others keep theirs (a lane done earlier in the step)
-                conv[b] = 0
-        while True:
-            inn = lanes_i(0)
-            for b in ti.static(range(B)):
-                if part[b] != 0 and conv[b] == 0 and it < ci[C_MAX_SLACK, b]:
-                    inn[b] = 1
-            if _any(inn) == 0:
-                break
-            it += 1
-            bad = lanes_i(0)
-            for d in range(o.nd):
-                dg = o.dd + d
-                for b in ti.static(range(B)):
-                    if inn[b] != 0:
-                        gu = 0.0
-                        for q in ti.static(range(6)):
-                            g = d_dof[dg, q]
-                            if g >= 0:
-                                gu += d_g[((o.vd + d) * 6 + q) * B + b] * _u_at(work, o, b, fc[b], Ni[b], Nj[b], g)
-                        x = (o.vd + d) * B + b
-                        f3 = (o.vd + d) * 3
-                        Td = d_f[f3 * B + b] + d_f[(f3 + 1) * B + b] * gu
-                        tension[x] = Td
-                        if not (ti.abs(ti.min(Td, 0.0) - sigma[x]) <= cf[F_SLACK_TOL_N, b]):
-                            bad[b] = 1
-            upd = lanes_i(0)
-            for b in range(B):
-                if inn[b] != 0:
-                    if bad[b] == 0:
-                        conv[b] = 1
-                    elif it < ci[C_MAX_SLACK, b]:
-                        upd[b] = 1
-            if _any(upd) != 0:
-                for d in range(o.nd):
-                    dg = o.dd + d
-                    ds = lanes_f(0.0)
-                    slot = lanes_i(-1)
-                    miss = lanes_i(0)
-                    use = lanes_i(0)
-                    for b in range(B):
-                        if upd[b] != 0:
-                            x = (o.vd + d) * B + b
-                            Td = tension[x]
-                            r = ti.min(Td, 0.0) - sigma[x]
-                            ds[b] = r
-                            if Td < 0.0:
-                                f3 = (o.vd + d) * 3
-                                ds[b] = r / (1.0 - d_f[(f3 + 1) * B + b] * d_f[(f3 + 2) * B + b])
-                            if ds[b] != 0.0:
-                                use[b] = 1
-                                c = c0 + b
-                                for q in range(NSLOT):
-                                    if slot_d[c, q] == d:
-                                        slot[b] = q
-                                if slot[b] < 0:
-                                    oldest = 0
-                                    for q in range(NSLOT):
-                                        if slot_t[c, q] < slot_t[c, oldest]:
-                                            oldest = q
-                                    slot[b] = oldest
-                                    miss[b] = 1
-                                    slot_d[c, oldest] = d
-                                slot_t[c, slot[b]] = k
-                    if _any(miss) != 0:
-                        for i in range(o.n):
-                            for b in ti.static(range(B)):
-                                work[(R) * o.ws + (wo + i) * B + b] = 0.0
-                        for q in ti.static(range(6)):
-                            g = d_dof[dg, q]
-                            if g >= 0:
-                                for b in ti.static(range(B)):
-                                    work[(R) * o.ws + (wo + g) * B + b] = work[(R) * o.ws + (wo + g) * B + b] + \
-                                        d_g[((o.vd + d) * 6 + q) * B + b]
-                        dst = lanes_i(0)
-                        for b in range(B):
-                            dst[b] = SLOT0 + ti.max(slot[b], 0)
-                        solve(work, R, dst, miss, o, perm, L_ptr, L_idx, L_val, U_ptr, U_idx, U_val, U_diag)
-                    if _any(use) != 0:
-                        for i in range(o.n):
-                            for b in ti.static(range(B)):
-                                if use[b] != 0:
-                                    x = (wo + i) * B + b
-                                    work[(UB) * o.ws + x] = work[(UB) * o.ws + x] + ds[b] * work[(SLOT0 + slot[b]) * o.ws + x]
-                        for b in range(B):
-                            if use[b] != 0:
-                                x = (o.vd + d) * B + b
-                                sigma[x] = sigma[x] + ds[b]
-                for b in range(B):
-                    if upd[b] != 0:
-                        fc[b] = contact(work, o, b, di[b], dj[b], Ni[b], Nj[b], z_free[b], cf[F_KS_N_M, b], cc[b])
-
-    @ti.func
-    def geometric(work: ti.template(), chk: ti.template(), done: ti.template(), solves: ti.i32,
-                  fc: ti.template(), Ni: ti.template(), Nj: ti.template(), e_lo: ti.template(),
-                  e_hi: ti.template(), cf: ti.template(), ci: ti.template(), o: ti.template(),
-                  S_diag: ti.template(), c_dof: ti.template(), c_d0: ti.template(), c_e0: ti.template(),
-                  c_par: ti.template()):
-        """For the lanes in ``chk``: u = ub + fc S^-1 N (row UC), the remainder there (row
-        RN2); done when a re-solve would move u by <= tol_g: estimated DOF by DOF as
-        |rnew - rn|_i / S_ii where S is mass-dominated, else measured between two solves;
-        otherwise the new remainder becomes the current one (row RN)."""
-        wo = o.wo
-        for i in range(o.n):
-            for b in ti.static(range(B)):
-                if chk[b] != 0:
-                    x = (wo + i) * B + b
-                    work[(UC) * o.ws + x] = work[(UB) * o.ws + x] + fc[b] * (Ni[b] * work[(ZA) * o.ws + x] + Nj[b] * work[(ZB) * o.ws + x])
-        remainder(work, RN2, UC, chk, e_lo, e_hi, o, c_dof, c_d0, c_e0, c_par)
-        est = lanes_f(0.0)
-        for i in range(o.n):
-            for b in ti.static(range(B)):
-                if chk[b] != 0:
-                    x = (wo + i) * B + b
-                    if ci[C_JAC, b] == 1:
-                        est[b] = ti.max(est[b], ti.abs(work[(RN2) * o.ws + x] - work[(RN) * o.ws + x]) / S_diag[(o.vo + i) * B + b])
-                    else:  # stiffness-dominated S: the change between two actual solves
-                        est[b] = ti.max(est[b], ti.abs(work[(UC) * o.ws + x] - work[(UL) * o.ws + x]))
-                        work[(UL) * o.ws + x] = work[(UC) * o.ws + x]
-        again = lanes_i(0)
-        for b in range(B):
-            if chk[b] != 0:
-                if est[b] <= cf[F_GEOM_TOL_M, b] and (ci[C_JAC, b] == 1 or solves > 1):
-                    done[b] = 1
+@ti.func
+def columns(B: ti.template(), work: ti.template(), act: ti.template(), di: ti.template(), dj: ti.template(),
+            Ni: ti.template(), Nj: ti.template(), cc: ti.template(), c0: ti.i32, o: ti.template(),
+            lstate: ti.template(), pant: ti.template(), perm: ti.template(), L_ptr: ti.template(),
+            L_idx: ti.template(), L_val: ti.template(), U_ptr: ti.template(), U_idx: ti.template(),
+            U_val: ti.template(), U_diag: ti.template()):
+    """S^-1 e_i of the two contact-wire nodes under the head in rows ZA, ZB (cached: a
+    solve per node reached; a node that moves from the second to the first place is
+    copied) and the contact compliance cc = yp_0 + N^T S^-1 N."""
+    need_a = ti.Vector.zero(ti.i32, B)
+    for b in range(B):
+        if act[b] != 0:
+            za, zb = lstate[c0 + b, LS_ZA], lstate[c0 + b, LS_ZB]
+            if za != di[b]:
+                if zb == di[b]:
+                    for i in range(o.n):
+                        work[(ZA) * o.ws + (o.wo + i) * B + b] = work[(ZB) * o.ws + (o.wo + i) * B + b]
+                    lstate[c0 + b, LS_ZB] = -2
                 else:
-                    again[b] = 1
-        if _any(again) != 0:
+                    need_a[b] = 1
+                lstate[c0 + b, LS_ZA] = di[b]
+    for step in range(2):  # a run-time loop: one copy of the solve in the code
+        need = ti.Vector.zero(ti.i32, B)
+        for b in range(B):
+            if step == 0:
+                need[b] = need_a[b]
+            elif act[b] != 0 and lstate[c0 + b, LS_ZB] != dj[b]:
+                need[b] = 1
+                lstate[c0 + b, LS_ZB] = dj[b]
+        if _any(B, need) != 0:
             for i in range(o.n):
                 for b in ti.static(range(B)):
-                    if again[b] != 0:
-                        work[(RN) * o.ws + (wo + i) * B + b] = work[(RN2) * o.ws + (wo + i) * B + b]
+                    work[(R) * o.ws + (o.wo + i) * B + b] = 0.0
+            dst = _lanes(B, ZA + step)
+            for b in range(B):
+                dof = di[b]
+                if step == 1:
+                    dof = dj[b]
+                if need[b] != 0 and dof >= 0:
+                    work[(R) * o.ws + (o.wo + dof) * B + b] = 1.0
+            solve(B, work, R, dst, need, o, perm, L_ptr, L_idx, L_val, U_ptr, U_idx, U_val, U_diag)
+    for b in range(B):
+        yp0 = pant[c0 + b, NP + NP * NP]
+        cc[b] = yp0 + Ni[b] * (Ni[b] * _at(B, work, ZA, o, di[b], b) + Nj[b] * _at(B, work, ZA, o, dj[b], b)) \
+            + Nj[b] * (Ni[b] * _at(B, work, ZB, o, di[b], b) + Nj[b] * _at(B, work, ZB, o, dj[b], b))
 
-    @ti.func
-    def update(work: ti.template(), ok: ti.template(), code: ti.template(), fail: ti.template(), k: ti.i32,
-               c0: ti.i32, fc: ti.template(), solves: ti.template(), di: ti.template(), dj: ti.template(),
-               Ni: ti.template(), Nj: ti.template(), cf: ti.template(), o: ti.template(), pant: ti.template(),
-               pstate: ti.template(), sigma: ti.template(), sa_dof: ti.template(), out_f: ti.template(),
-               out_i: ti.template(), sa_max: ti.template()):
-        """u = ub + fc S^-1 N, the Newmark update and the divergence checks in one pass,
-        then the pantograph's update and the step's outputs, for the lanes in ``ok``."""
-        wo = o.wo
-        non_finite = lanes_i(0)
-        too_large = lanes_i(0)
+@ti.func
+def rhs(B: ti.template(), work: ti.template(), cf: ti.template(), o: ti.template(), mass: ti.template(),
+        K_ptr: ti.template(), K_idx: ti.template(), K_val: ti.template()):
+    """Newmark right-hand side h = M (a0 u + a2 v + a3 a + alpha y) + beta Kd y with
+    y = a1 u + a4 v + a5 a (row Y), and the predictor u + dt v + dt^2/2 a (row UP)."""
+    wo = o.wo
+    for i in range(o.n):
         for b in ti.static(range(B)):
-            if fc[b] != fc[b]:
-                non_finite[b] = 1
+            ui, vi, ai = work[(U) * o.ws + (wo + i) * B + b], work[(V) * o.ws + (wo + i) * B + b], work[(A) * o.ws + (wo + i) * B + b]
+            work[(Y) * o.ws + (wo + i) * B + b] = cf[F_A1, b] * ui + cf[F_A4, b] * vi + cf[F_A5, b] * ai
+            dt = cf[F_DT_S, b]
+            work[(UP) * o.ws + (wo + i) * B + b] = ui + dt * vi + (0.5 * dt * dt) * ai
+    for i in range(o.n):
+        ky = ti.Vector.zero(ti.f64, B)
+        for p in range(K_ptr[o.po + i], K_ptr[o.po + i + 1]):
+            j = K_idx[o.ko + p]
+            for b in ti.static(range(B)):
+                ky[b] += K_val[(o.vk + p) * B + b] * work[(Y) * o.ws + (wo + j) * B + b]
+        for b in ti.static(range(B)):
+            x = (wo + i) * B + b
+            work[(H) * o.ws + x] = mass[(o.vo + i) * B + b] * (cf[F_A0, b] * work[(U) * o.ws + x] + cf[F_A2, b] * work[(V) * o.ws + x]
+                                                     + cf[F_A3, b] * work[(A) * o.ws + x] + cf[F_ALPHA_1_S, b] * work[(Y) * o.ws + x]) \
+                + cf[F_BETA_S, b] * ky[b]
+
+@ti.func
+def pantograph_rhs(c: ti.i32, b: ti.i32, cf: ti.template(), pant: ti.template(), pstate: ti.template()) -> ti.f64:
+    """wb = Sp^-1 [Mp (a0 w + a2 wd + a3 wdd) + Cp (a1 w + a4 wd + a5 wdd) + e0 f_s] of
+    lane b (stored in pstate); returns wb_0."""
+    hp = ti.Vector.zero(ti.f64, NP)
+    yv = ti.Vector.zero(ti.f64, NP)
+    for i in ti.static(range(NP)):
+        w, wd, wdd = pstate[c, PS_W + i], pstate[c, PS_WD + i], pstate[c, PS_WDD + i]
+        hp[i] = pant[c, i] * (cf[F_A0, b] * w + cf[F_A2, b] * wd + cf[F_A3, b] * wdd)
+        yv[i] = cf[F_A1, b] * w + cf[F_A4, b] * wd + cf[F_A5, b] * wdd
+    for i in ti.static(range(NP)):
+        s = 0.0
+        for j in ti.static(range(NP)):
+            s += pant[c, NP + NP * i + j] * yv[j]
+        hp[i] = hp[i] + s
+    hp[0] = hp[0] + cf[F_STATIC_FORCE_N, b]
+    for i in ti.static(range(NP)):
+        s = 0.0
+        for j in ti.static(range(NP)):
+            s += pant[c, NP + NP * NP + NP * i + j] * hp[j]
+        pstate[c, PS_WB + i] = s
+    return pstate[c, PS_WB]
+
+@ti.func
+def remainder(B: ti.template(), work: ti.template(), out: ti.i32, src: ti.i32, mask: ti.template(),
+              e_lo: ti.template(), e_hi: ti.template(), o: ti.template(), c_dof: ti.template(), c_d0: ti.template(),
+              c_e0: ti.template(), c_par: ti.template()):
+    """work[out] = the cables' second-order force
+    (`sweep.dynamics.linear_model.cable_remainder`) at work[src] of the elements
+    e_lo:e_hi of each lane in ``mask``; the lanes walk their own windows side by side
+    (element e_lo + j of every lane at once)."""
+    wo = o.wo
+    for i in range(o.n):
+        for b in ti.static(range(B)):
+            if mask[b] != 0:
+                work[(out) * o.ws + (wo + i) * B + b] = 0.0
+    for b in range(B):
+        if mask[b] != 0:
+            for jj in range(e_lo[b], e_hi[b]):
+                e = o.co + jj
+                ev3 = (o.vc + jj) * 3
+                dd = ti.Vector.zero(ti.f64, 3)
+                d0 = ti.Vector.zero(ti.f64, 3)
+                e0 = ti.Vector.zero(ti.f64, 3)
+                for q in ti.static(range(3)):
+                    ui, uj = 0.0, 0.0
+                    gi, gj = c_dof[e, q], c_dof[e, 3 + q]
+                    if gi >= 0:
+                        ui = work[(src) * o.ws + (wo + gi) * B + b]
+                    if gj >= 0:
+                        uj = work[(src) * o.ws + (wo + gj) * B + b]
+                    dd[q] = uj - ui
+                    d0[q] = c_d0[(ev3 + q) * B + b]
+                    e0[q] = c_e0[(ev3 + q) * B + b]
+                k, l0, t0 = c_par[ev3 * B + b], c_par[(ev3 + 1) * B + b], c_par[(ev3 + 2) * B + b]
+                d = d0 + dd
+                L = ti.sqrt(d.dot(d))
+                ed = e0.dot(dd)
+                r = (k * (L - l0) / L) * d - t0 * d0 - k * ed * e0 - t0 * (dd - ed * e0)
+                for q in ti.static(range(3)):
+                    gi, gj = c_dof[e, q], c_dof[e, 3 + q]
+                    if gj >= 0:
+                        work[(out) * o.ws + (wo + gj) * B + b] = work[(out) * o.ws + (wo + gj) * B + b] + r[q]
+                    if gi >= 0:
+                        work[(out) * o.ws + (wo + gi) * B + b] = work[(out) * o.ws + (wo + gi) * B + b] - r[q]
+
+@ti.func
+def contact(B: ti.template(), work: ti.template(), o: ti.template(), b: ti.i32, di: ti.i32, dj: ti.i32, Ni: ti.f64,
+            Nj: ti.f64, z_free: ti.f64, Ks: ti.f64, cc: ti.f64) -> ti.f64:
+    """Exact penalty force of the linear step at ub (the head's gap without contact z_free)."""
+    gap_b = z_free - (Ni * _at(B, work, UB, o, di, b) + Nj * _at(B, work, UB, o, dj, b))
+    fc = 0.0
+    if gap_b > 0.0:
+        fc = Ks * gap_b / (1.0 + Ks * cc)
+    return fc
+
+@ti.func
+def _u_at(B: ti.template(), work: ti.template(), o: ti.template(), b: ti.i32, fc: ti.f64, Ni: ti.f64, Nj: ti.f64,
+          dof: ti.i32) -> ti.f64:
+    """One entry of u = ub + fc (Ni S^-1 e_i + Nj S^-1 e_j), without forming u."""
+    x = (o.wo + dof) * B + b
+    return work[UB * o.ws + x] + fc * (Ni * work[ZA * o.ws + x] + Nj * work[ZB * o.ws + x])
+
+@ti.func
+def slack(B: ti.template(), work: ti.template(), part: ti.template(), conv: ti.template(), fc: ti.template(),
+          k: ti.i32, c0: ti.i32, cf: ti.template(), ci: ti.template(), o: ti.template(), di: ti.template(),
+          dj: ti.template(), Ni: ti.template(), Nj: ti.template(), z_free: ti.template(), cc: ti.template(),
+          d_dof: ti.template(), d_g: ti.template(), d_f: ti.template(), sigma: ti.template(), tension: ti.template(),
+          slot_d: ti.template(), slot_t: ti.template(), perm: ti.template(), L_ptr: ti.template(),
+          L_idx: ti.template(), L_val: ti.template(), U_ptr: ti.template(), U_idx: ti.template(),
+          U_val: ti.template(), U_diag: ti.template()):
+    """Slack-dropper iteration of the lanes in ``part`` at u = ub + fc S^-1 N: tensions
+    and residuals; a lane has converged (``conv``) when every |r_d| <= tol (NaN is not).
+    The tensions are kept: every dropper's update uses them (Jacobi, as the twin), not
+    the tension after the earlier droppers' updates of ub. S^-1 g_d comes from a slot
+    cache per lane (the least recently used slot replaced)."""
+    wo = o.wo
+    it = 0
+    for b in range(B):
+        if part[b] != 0:  # the others keep theirs (a lane done earlier in the step)
+            conv[b] = 0
+    while True:
+        inn = ti.Vector.zero(ti.i32, B)
+        for b in ti.static(range(B)):
+            if part[b] != 0 and conv[b] == 0 and it < ci[C_MAX_SLACK, b]:
+                inn[b] = 1
+        if _any(B, inn) == 0:
+            break
+        it += 1
+        bad = ti.Vector.zero(ti.i32, B)
+        for d in range(o.nd):
+            dg = o.dd + d
+            for b in ti.static(range(B)):
+                if inn[b] != 0:
+                    gu = 0.0
+                    for q in ti.static(range(6)):
+                        g = d_dof[dg, q]
+                        if g >= 0:
+                            gu += d_g[((o.vd + d) * 6 + q) * B + b] * _u_at(B, work, o, b, fc[b], Ni[b], Nj[b], g)
+                    x = (o.vd + d) * B + b
+                    f3 = (o.vd + d) * 3
+                    Td = d_f[f3 * B + b] + d_f[(f3 + 1) * B + b] * gu
+                    tension[x] = Td
+                    if not (ti.abs(ti.min(Td, 0.0) - sigma[x]) <= cf[F_SLACK_TOL_N, b]):
+                        bad[b] = 1
+        upd = ti.Vector.zero(ti.i32, B)
+        for b in range(B):
+            if inn[b] != 0:
+                if bad[b] == 0:
+                    conv[b] = 1
+                elif it < ci[C_MAX_SLACK, b]:
+                    upd[b] = 1
+        if _any(B, upd) != 0:
+            for d in range(o.nd):
+                dg = o.dd + d
+                ds = ti.Vector.zero(ti.f64, B)
+                slot = _lanes(B, -1)
+                miss = ti.Vector.zero(ti.i32, B)
+                use = ti.Vector.zero(ti.i32, B)
+                for b in range(B):
+                    if upd[b] != 0:
+                        x = (o.vd + d) * B + b
+                        Td = tension[x]
+                        r = ti.min(Td, 0.0) - sigma[x]
+                        ds[b] = r
+                        if Td < 0.0:
+                            f3 = (o.vd + d) * 3
+                            ds[b] = r / (1.0 - d_f[(f3 + 1) * B + b] * d_f[(f3 + 2) * B + b])
+                        if ds[b] != 0.0:
+                            use[b] = 1
+                            c = c0 + b
+                            for q in range(NSLOT):
+                                if slot_d[c, q] == d:
+                                    slot[b] = q
+                            if slot[b] < 0:
+                                oldest = 0
+                                for q in range(NSLOT):
+                                    if slot_t[c, q] < slot_t[c, oldest]:
+                                        oldest = q
+                                slot[b] = oldest
+                                miss[b] = 1
+                                slot_d[c, oldest] = d
+                            slot_t[c, slot[b]] = k
+                if _any(B, miss) != 0:
+                    for i in range(o.n):
+                        for b in ti.static(range(B)):
+                            work[(R) * o.ws + (wo + i) * B + b] = 0.0
+                    for q in ti.static(range(6)):
+                        g = d_dof[dg, q]
+                        if g >= 0:
+                            for b in ti.static(range(B)):
+                                work[(R) * o.ws + (wo + g) * B + b] = work[(R) * o.ws + (wo + g) * B + b] + \
+                                    d_g[((o.vd + d) * 6 + q) * B + b]
+                    dst = ti.Vector.zero(ti.i32, B)
+                    for b in range(B):
+                        dst[b] = SLOT0 + ti.max(slot[b], 0)
+                    solve(B, work, R, dst, miss, o, perm, L_ptr, L_idx, L_val, U_ptr, U_idx, U_val, U_diag)
+                if _any(B, use) != 0:
+                    for i in range(o.n):
+                        for b in ti.static(range(B)):
+                            if use[b] != 0:
+                                x = (wo + i) * B + b
+                                work[(UB) * o.ws + x] = work[(UB) * o.ws + x] + ds[b] * work[(SLOT0 + slot[b]) * o.ws + x]
+                    for b in range(B):
+                        if use[b] != 0:
+                            x = (o.vd + d) * B + b
+                            sigma[x] = sigma[x] + ds[b]
+            for b in range(B):
+                if upd[b] != 0:
+                    fc[b] = contact(B, work, o, b, di[b], dj[b], Ni[b], Nj[b], z_free[b], cf[F_KS_N_M, b], cc[b])
+
+@ti.func
+def geometric(B: ti.template(), work: ti.template(), chk: ti.template(), done: ti.template(), solves: ti.i32,
+              fc: ti.template(), Ni: ti.template(), Nj: ti.template(), e_lo: ti.template(), e_hi: ti.template(),
+              cf: ti.template(), ci: ti.template(), o: ti.template(), S_diag: ti.template(), c_dof: ti.template(),
+              c_d0: ti.template(), c_e0: ti.template(), c_par: ti.template()):
+    """For the lanes in ``chk``: u = ub + fc S^-1 N (row UC), the remainder there (row
+    RN2); done when a re-solve would move u by <= tol_g: estimated DOF by DOF as
+    |rnew - rn|_i / S_ii where S is mass-dominated, else measured between two solves;
+    otherwise the new remainder becomes the current one (row RN)."""
+    wo = o.wo
+    for i in range(o.n):
+        for b in ti.static(range(B)):
+            if chk[b] != 0:
+                x = (wo + i) * B + b
+                work[(UC) * o.ws + x] = work[(UB) * o.ws + x] + fc[b] * (Ni[b] * work[(ZA) * o.ws + x] + Nj[b] * work[(ZB) * o.ws + x])
+    remainder(B, work, RN2, UC, chk, e_lo, e_hi, o, c_dof, c_d0, c_e0, c_par)
+    est = ti.Vector.zero(ti.f64, B)
+    for i in range(o.n):
+        for b in ti.static(range(B)):
+            if chk[b] != 0:
+                x = (wo + i) * B + b
+                if ci[C_JAC, b] == 1:
+                    est[b] = ti.max(est[b], ti.abs(work[(RN2) * o.ws + x] - work[(RN) * o.ws + x]) / S_diag[(o.vo + i) * B + b])
+                else:  # stiffness-dominated S: the change between two actual solves
+                    est[b] = ti.max(est[b], ti.abs(work[(UC) * o.ws + x] - work[(UL) * o.ws + x]))
+                    work[(UL) * o.ws + x] = work[(UC) * o.ws + x]
+    again = ti.Vector.zero(ti.i32, B)
+    for b in range(B):
+        if chk[b] != 0:
+            if est[b] <= cf[F_GEOM_TOL_M, b] and (ci[C_JAC, b] == 1 or solves > 1):
+                done[b] = 1
+            else:
+                again[b] = 1
+    if _any(B, again) != 0:
         for i in range(o.n):
             for b in ti.static(range(B)):
-                if ok[b] != 0:
-                    xi = (wo + i) * B + b
-                    x = work[(UB) * o.ws + xi] + fc[b] * (Ni[b] * work[(ZA) * o.ws + xi] + Nj[b] * work[(ZB) * o.ws + xi])
-                    if x != x or ti.abs(x) > 1.0e308:
-                        non_finite[b] = 1
-                    elif ti.abs(x) > cf[F_MAX_U_M, b]:
-                        too_large[b] = 1
-                    a0, a2, a3, dt, gam = cf[F_A0, b], cf[F_A2, b], cf[F_A3, b], cf[F_DT_S, b], cf[F_GAMMA, b]
-                    a_new = a0 * (x - work[(U) * o.ws + xi]) - a2 * work[(V) * o.ws + xi] - a3 * work[(A) * o.ws + xi]
-                    work[(V) * o.ws + xi] = work[(V) * o.ws + xi] + dt * ((1.0 - gam) * work[(A) * o.ws + xi] + gam * a_new)
-                    work[(A) * o.ws + xi] = a_new
-                    work[(U) * o.ws + xi] = x
-        for b in range(B):
+                if again[b] != 0:
+                    work[(RN) * o.ws + (wo + i) * B + b] = work[(RN2) * o.ws + (wo + i) * B + b]
+
+@ti.func
+def update(B: ti.template(), work: ti.template(), ok: ti.template(), code: ti.template(), fail: ti.template(),
+           k: ti.i32, c0: ti.i32, fc: ti.template(), solves: ti.template(), di: ti.template(), dj: ti.template(),
+           Ni: ti.template(), Nj: ti.template(), cf: ti.template(), o: ti.template(), pant: ti.template(),
+           pstate: ti.template(), sigma: ti.template(), sa_dof: ti.template(), out_f: ti.template(),
+           out_i: ti.template(), sa_max: ti.template()):
+    """u = ub + fc S^-1 N, the Newmark update and the divergence checks in one pass,
+    then the pantograph's update and the step's outputs, for the lanes in ``ok``."""
+    wo = o.wo
+    non_finite = ti.Vector.zero(ti.i32, B)
+    too_large = ti.Vector.zero(ti.i32, B)
+    for b in ti.static(range(B)):
+        if fc[b] != fc[b]:
+            non_finite[b] = 1
+    for i in range(o.n):
+        for b in ti.static(range(B)):
             if ok[b] != 0:
-                c = c0 + b
-                if non_finite[b] == 1:
-                    code[b], fail[b] = NON_FINITE, k
-                elif too_large[b] == 1:
-                    code[b], fail[b] = TOO_LARGE, k
-                else:
-                    a0, a2, a3, dt, gam = cf[F_A0, b], cf[F_A2, b], cf[F_A3, b], cf[F_DT_S, b], cf[F_GAMMA, b]
-                    for i in ti.static(range(NP)):
-                        w, wd, wdd = pstate[c, PS_W + i], pstate[c, PS_WD + i], pstate[c, PS_WDD + i]
-                        w_new = pstate[c, PS_WB + i] - fc[b] * pant[c, NP + NP * NP + NP * i]
-                        wdd_new = a0 * (w_new - w) - a2 * wd - a3 * wdd
-                        pstate[c, PS_WD + i] = wd + dt * ((1.0 - gam) * wdd + gam * wdd_new)
-                        pstate[c, PS_W + i] = w_new
-                        pstate[c, PS_WDD + i] = wdd_new
-                    n_slack = 0
-                    for d in range(o.nd):
-                        if sigma[(o.vd + d) * B + b] < 0.0:
-                            n_slack += 1
-                    x = (o.so + k) * B + b
-                    out_f[0, x] = fc[b]
-                    out_f[1, x] = pstate[c, PS_W]
-                    out_f[2, x] = Ni[b] * _at(work, U, o, di[b], b) + Nj[b] * _at(work, U, o, dj[b], b)
-                    out_i[0, x] = solves[b]
-                    out_i[1, x] = n_slack
-                    for q in range(o.nsa):
-                        y = (o.gsa + q) * B + b
-                        sa_max[y] = ti.max(sa_max[y], _at(work, U, o, sa_dof[o.sao + q], b))
+                xi = (wo + i) * B + b
+                x = work[(UB) * o.ws + xi] + fc[b] * (Ni[b] * work[(ZA) * o.ws + xi] + Nj[b] * work[(ZB) * o.ws + xi])
+                if x != x or ti.abs(x) > 1.0e308:
+                    non_finite[b] = 1
+                elif ti.abs(x) > cf[F_MAX_U_M, b]:
+                    too_large[b] = 1
+                a0, a2, a3, dt, gam = cf[F_A0, b], cf[F_A2, b], cf[F_A3, b], cf[F_DT_S, b], cf[F_GAMMA, b]
+                a_new = a0 * (x - work[(U) * o.ws + xi]) - a2 * work[(V) * o.ws + xi] - a3 * work[(A) * o.ws + xi]
+                work[(V) * o.ws + xi] = work[(V) * o.ws + xi] + dt * ((1.0 - gam) * work[(A) * o.ws + xi] + gam * a_new)
+                work[(A) * o.ws + xi] = a_new
+                work[(U) * o.ws + xi] = x
+    for b in range(B):
+        if ok[b] != 0:
+            c = c0 + b
+            if non_finite[b] == 1:
+                code[b], fail[b] = NON_FINITE, k
+            elif too_large[b] == 1:
+                code[b], fail[b] = TOO_LARGE, k
+            else:
+                a0, a2, a3, dt, gam = cf[F_A0, b], cf[F_A2, b], cf[F_A3, b], cf[F_DT_S, b], cf[F_GAMMA, b]
+                for i in ti.static(range(NP)):
+                    w, wd, wdd = pstate[c, PS_W + i], pstate[c, PS_WD + i], pstate[c, PS_WDD + i]
+                    w_new = pstate[c, PS_WB + i] - fc[b] * pant[c, NP + NP * NP + NP * i]
+                    wdd_new = a0 * (w_new - w) - a2 * wd - a3 * wdd
+                    pstate[c, PS_WD + i] = wd + dt * ((1.0 - gam) * wdd + gam * wdd_new)
+                    pstate[c, PS_W + i] = w_new
+                    pstate[c, PS_WDD + i] = wdd_new
+                n_slack = 0
+                for d in range(o.nd):
+                    if sigma[(o.vd + d) * B + b] < 0.0:
+                        n_slack += 1
+                x = (o.so + k) * B + b
+                out_f[0, x] = fc[b]
+                out_f[1, x] = pstate[c, PS_W]
+                out_f[2, x] = Ni[b] * _at(B, work, U, o, di[b], b) + Nj[b] * _at(B, work, U, o, dj[b], b)
+                out_i[0, x] = solves[b]
+                out_i[1, x] = n_slack
+                for q in range(o.nsa):
+                    y = (o.gsa + q) * B + b
+                    sa_max[y] = ti.max(sa_max[y], _at(B, work, U, o, sa_dof[o.sao + q], b))
 
-    @ti.kernel
-    def _run(k_begin: ti.i32, k_end: ti.i32, n_groups: ti.i32, pat_i: i32_2, grp_i: i32_2, case_i: i32_2,
-             case_f: f64_2, pant: f64_2, perm: i32_1, L_ptr: i32_1, L_idx: i32_1, U_ptr: i32_1, U_idx: i32_1,
-             K_ptr: i32_1, K_idx: i32_1, d_dof: i32_2, c_dof: i32_2, cw_dof: i32_1, sa_dof: i32_1, mass: f64_1,
-             L_val: f64_1, U_val: f64_1, U_diag: f64_1, S_diag: f64_1, K_val: f64_1, d_g: f64_1, d_f: f64_1,
-             c_d0: f64_1, c_e0: f64_1, c_par: f64_1, elem: i32_1, c_lo: i32_1, c_hi: i32_1, Nj_s: f64_1,
-             zref: f64_1, work: f64_1, sigma: f64_1, tension: f64_1, slot_d: i32_2, slot_t: i32_2, out_f: f64_2,
-             out_i: i32_2, sa_max: f64_1, pstate: f64_2, lstate: i32_2):
-        for g in range(n_groups):
-            p = grp_i[g, G_PAT]
-            o = Offsets(n=pat_i[p, P_N], do=pat_i[p, P_DOF], po=pat_i[p, P_PTR], lo=pat_i[p, P_L], uo=pat_i[p, P_U],
-                        ko=pat_i[p, P_K], dd=pat_i[p, P_D], nd=pat_i[p, P_ND], cwo=pat_i[p, P_CW],
-                        sao=pat_i[p, P_SA], nsa=pat_i[p, P_NSA], co=pat_i[p, P_C], vo=grp_i[g, G_DOF],
-                        vl=grp_i[g, G_L], vu=grp_i[g, G_U], vk=grp_i[g, G_K], vd=grp_i[g, G_D], vc=grp_i[g, G_C],
-                        wo=grp_i[g, G_DOF], so=grp_i[g, G_STEP], gsa=grp_i[g, G_SA],
-                        ws=work.shape[0] // N_ROWS)
-            c0 = g * B
-            # Per-lane settings, lanes in the columns.
-            cf = ti.Matrix.zero(ti.f64, F_BETA_S + 1, B)
-            ci = ti.Matrix.zero(ti.i32, C_JAC + 1, B)
-            for b in ti.static(range(B)):
-                for q in ti.static(range(F_BETA_S + 1)):
-                    cf[q, b] = case_f[c0 + b, q]
-                for q in ti.static(range(C_JAC + 1)):
-                    ci[q, b] = case_i[c0 + b, q]
-            code = lanes_i([lstate[c0 + b, LS_CODE] for b in ti.static(range(B))])
-            fail = lanes_i([lstate[c0 + b, LS_STEP] for b in ti.static(range(B))])
-            for k in range(k_begin, ti.min(k_end, grp_i[g, G_STEPS]) + 1):
-                act = lanes_i(0)
-                for b in range(B):
-                    if code[b] == OK and k <= ci[C_STEPS, b]:
-                        act[b] = 1
-                if _any(act) == 0:
-                    break
-                ks = (o.so + k) * B
-                di, dj, e_lo, e_hi = lanes_i(0), lanes_i(0), lanes_i(0), lanes_i(0)
-                Ni, Nj, z_free, cc = lanes_f(0.0), lanes_f(0.0), lanes_f(0.0), lanes_f(0.0)
-                for b in range(B):
-                    e = elem[ks + b]
-                    di[b], dj[b] = cw_dof[o.cwo + e], cw_dof[o.cwo + e + 1]
-                    e_lo[b], e_hi[b] = c_lo[ks + b], c_hi[ks + b]
-                    Nj[b] = Nj_s[ks + b]
-                    Ni[b] = 1.0 - Nj[b]
-                columns(work, act, di, dj, Ni, Nj, cc, c0, o, lstate, pant, perm, L_ptr, L_idx, L_val, U_ptr, U_idx,
-                        U_val, U_diag)
-                for _ in ti.static(range(n_rhs)):
-                    rhs(work, cf, o, mass, K_ptr, K_idx, K_val)
-                geo = lanes_i(0)
-                for b in range(B):
-                    if act[b] != 0:
-                        z_free[b] = cf[F_ZP0_M, b] + pantograph_rhs(c0 + b, b, cf, pant, pstate) - zref[ks + b]
-                        if ci[C_GEOM, b] == 1:
-                            geo[b] = 1
-                if _any(geo) != 0:  # cable remainder at the Newmark predictor
-                    for _ in ti.static(range(n_rem)):
-                        remainder(work, RN, UP, geo, e_lo, e_hi, o, c_dof, c_d0, c_e0, c_par)
-                fc = lanes_f(0.0)
-                conv = lanes_i(0)
-                done = lanes_i(0)
-                solves_b = lanes_i(0)
-                for b in range(B):
-                    done[b] = 1 - act[b]
-                solves = 0
-                while True:
-                    og = lanes_i(0)
-                    for b in ti.static(range(B)):
-                        if done[b] == 0 and solves < ci[C_MAX_SOLVES, b]:
-                            og[b] = 1
-                    if _any(og) == 0:
-                        break
-                    solves += 1
-                    # ub = S^-1 (h + sum sigma_d g_d - remainder)
-                    for i in range(o.n):
-                        for b in ti.static(range(B)):
-                            work[(R) * o.ws + (o.wo + i) * B + b] = work[(H) * o.ws + (o.wo + i) * B + b]
-                    for d in range(o.nd):
-                        for q in ti.static(range(6)):
-                            gq = d_dof[o.dd + d, q]
-                            if gq >= 0:
-                                for b in ti.static(range(B)):
-                                    x = (o.wo + gq) * B + b
-                                    y = (o.vd + d) * B + b
-                                    work[(R) * o.ws + x] = work[(R) * o.ws + x] + sigma[y] * d_g[((o.vd + d) * 6 + q) * B + b]
-                    for i in range(o.n):
-                        for b in ti.static(range(B)):
-                            if geo[b] != 0:
-                                x = (o.wo + i) * B + b
-                                work[(R) * o.ws + x] = work[(R) * o.ws + x] - work[(RN) * o.ws + x]
-                    for _ in ti.static(range(n_solve)):
-                        solve(work, R, lanes_i(UB), og, o, perm, L_ptr, L_idx, L_val, U_ptr, U_idx, U_val, U_diag)
-                    for b in range(B):
-                        if og[b] != 0:
-                            solves_b[b] = solves
-                            fc[b] = contact(work, o, b, di[b], dj[b], Ni[b], Nj[b], z_free[b], cf[F_KS_N_M, b],
-                                             cc[b])
-                    slack(work, og, conv, fc, k, c0, cf, ci, o, di, dj, Ni, Nj, z_free, cc, d_dof, d_g, d_f, sigma,
-                           tension, slot_d, slot_t, perm, L_ptr, L_idx, L_val, U_ptr, U_idx, U_val, U_diag)
-                    chk = lanes_i(0)
-                    for b in range(B):
-                        if og[b] != 0:
-                            if conv[b] == 0 or ci[C_GEOM, b] == 0:
-                                done[b] = 1
-                            else:
-                                chk[b] = 1
-                    if _any(chk) != 0:
-                        geometric(work, chk, done, solves, fc, Ni, Nj, e_lo, e_hi, cf, ci, o, S_diag, c_dof, c_d0,
-                                   c_e0, c_par)
-                ok = lanes_i(0)
-                for b in range(B):
-                    if act[b] != 0:
-                        if conv[b] == 1 and done[b] == 0:
-                            code[b], fail[b] = NOT_CONVERGED_GEOMETRIC, k
-                        if conv[b] == 0:
-                            code[b], fail[b] = NOT_CONVERGED, k
-                        elif code[b] == OK:
-                            ok[b] = 1
-                update(work, ok, code, fail, k, c0, fc, solves_b, di, dj, Ni, Nj, cf, o, pant, pstate, sigma,
-                        sa_dof, out_f, out_i, sa_max)
+
+@ti.kernel
+def _run(B: ti.template(), n_rhs: ti.template(), n_rem: ti.template(), n_solve: ti.template(), k_begin: ti.i32,
+         k_end: ti.i32, n_groups: ti.i32, pat_i: i32_2, grp_i: i32_2, case_i: i32_2, case_f: f64_2, pant: f64_2,
+         perm: i32_1, L_ptr: i32_1, L_idx: i32_1, U_ptr: i32_1, U_idx: i32_1, K_ptr: i32_1, K_idx: i32_1,
+         d_dof: i32_2, c_dof: i32_2, cw_dof: i32_1, sa_dof: i32_1, mass: f64_1, L_val: f64_1, U_val: f64_1,
+         U_diag: f64_1, S_diag: f64_1, K_val: f64_1, d_g: f64_1, d_f: f64_1, c_d0: f64_1, c_e0: f64_1, c_par: f64_1,
+         elem: i32_1, c_lo: i32_1, c_hi: i32_1, Nj_s: f64_1, zref: f64_1, work: f64_1, sigma: f64_1, tension: f64_1,
+         slot_d: i32_2, slot_t: i32_2, out_f: f64_2, out_i: i32_2, sa_max: f64_1, pstate: f64_2, lstate: i32_2):
+    for g in range(n_groups):
+        p = grp_i[g, G_PAT]
+        o = Offsets(n=pat_i[p, P_N], do=pat_i[p, P_DOF], po=pat_i[p, P_PTR], lo=pat_i[p, P_L], uo=pat_i[p, P_U],
+                    ko=pat_i[p, P_K], dd=pat_i[p, P_D], nd=pat_i[p, P_ND], cwo=pat_i[p, P_CW],
+                    sao=pat_i[p, P_SA], nsa=pat_i[p, P_NSA], co=pat_i[p, P_C], vo=grp_i[g, G_DOF],
+                    vl=grp_i[g, G_L], vu=grp_i[g, G_U], vk=grp_i[g, G_K], vd=grp_i[g, G_D], vc=grp_i[g, G_C],
+                    wo=grp_i[g, G_DOF], so=grp_i[g, G_STEP], gsa=grp_i[g, G_SA],
+                    ws=work.shape[0] // N_ROWS)
+        c0 = g * B
+        # Per-lane settings, lanes in the columns.
+        cf = ti.Matrix.zero(ti.f64, F_BETA_S + 1, B)
+        ci = ti.Matrix.zero(ti.i32, C_JAC + 1, B)
+        for b in ti.static(range(B)):
+            for q in ti.static(range(F_BETA_S + 1)):
+                cf[q, b] = case_f[c0 + b, q]
+            for q in ti.static(range(C_JAC + 1)):
+                ci[q, b] = case_i[c0 + b, q]
+        code = ti.Vector([lstate[c0 + b, LS_CODE] for b in ti.static(range(B))])
+        fail = ti.Vector([lstate[c0 + b, LS_STEP] for b in ti.static(range(B))])
+        for k in range(k_begin, ti.min(k_end, grp_i[g, G_STEPS]) + 1):
+            act = ti.Vector.zero(ti.i32, B)
             for b in range(B):
-                lstate[c0 + b, LS_CODE] = code[b]
-                lstate[c0 + b, LS_STEP] = fail[b]
+                if code[b] == OK and k <= ci[C_STEPS, b]:
+                    act[b] = 1
+            if _any(B, act) == 0:
+                break
+            ks = (o.so + k) * B
+            di, dj, e_lo, e_hi = ti.Vector.zero(ti.i32, B), ti.Vector.zero(ti.i32, B), ti.Vector.zero(ti.i32, B), ti.Vector.zero(ti.i32, B)
+            Ni, Nj, z_free, cc = ti.Vector.zero(ti.f64, B), ti.Vector.zero(ti.f64, B), ti.Vector.zero(ti.f64, B), ti.Vector.zero(ti.f64, B)
+            for b in range(B):
+                e = elem[ks + b]
+                di[b], dj[b] = cw_dof[o.cwo + e], cw_dof[o.cwo + e + 1]
+                e_lo[b], e_hi[b] = c_lo[ks + b], c_hi[ks + b]
+                Nj[b] = Nj_s[ks + b]
+                Ni[b] = 1.0 - Nj[b]
+            columns(B, work, act, di, dj, Ni, Nj, cc, c0, o, lstate, pant, perm, L_ptr, L_idx, L_val, U_ptr, U_idx,
+                    U_val, U_diag)
+            for _ in ti.static(range(n_rhs)):
+                rhs(B, work, cf, o, mass, K_ptr, K_idx, K_val)
+            geo = ti.Vector.zero(ti.i32, B)
+            for b in range(B):
+                if act[b] != 0:
+                    z_free[b] = cf[F_ZP0_M, b] + pantograph_rhs(c0 + b, b, cf, pant, pstate) - zref[ks + b]
+                    if ci[C_GEOM, b] == 1:
+                        geo[b] = 1
+            if _any(B, geo) != 0:  # cable remainder at the Newmark predictor
+                for _ in ti.static(range(n_rem)):
+                    remainder(B, work, RN, UP, geo, e_lo, e_hi, o, c_dof, c_d0, c_e0, c_par)
+            fc = ti.Vector.zero(ti.f64, B)
+            conv = ti.Vector.zero(ti.i32, B)
+            done = ti.Vector.zero(ti.i32, B)
+            solves_b = ti.Vector.zero(ti.i32, B)
+            for b in range(B):
+                done[b] = 1 - act[b]
+            solves = 0
+            while True:
+                og = ti.Vector.zero(ti.i32, B)
+                for b in ti.static(range(B)):
+                    if done[b] == 0 and solves < ci[C_MAX_SOLVES, b]:
+                        og[b] = 1
+                if _any(B, og) == 0:
+                    break
+                solves += 1
+                # ub = S^-1 (h + sum sigma_d g_d - remainder)
+                for i in range(o.n):
+                    for b in ti.static(range(B)):
+                        work[(R) * o.ws + (o.wo + i) * B + b] = work[(H) * o.ws + (o.wo + i) * B + b]
+                for d in range(o.nd):
+                    for q in ti.static(range(6)):
+                        gq = d_dof[o.dd + d, q]
+                        if gq >= 0:
+                            for b in ti.static(range(B)):
+                                x = (o.wo + gq) * B + b
+                                y = (o.vd + d) * B + b
+                                work[(R) * o.ws + x] = work[(R) * o.ws + x] + sigma[y] * d_g[((o.vd + d) * 6 + q) * B + b]
+                for i in range(o.n):
+                    for b in ti.static(range(B)):
+                        if geo[b] != 0:
+                            x = (o.wo + i) * B + b
+                            work[(R) * o.ws + x] = work[(R) * o.ws + x] - work[(RN) * o.ws + x]
+                for _ in ti.static(range(n_solve)):
+                    solve(B, work, R, _lanes(B, UB), og, o, perm, L_ptr, L_idx, L_val, U_ptr, U_idx, U_val, U_diag)
+                for b in range(B):
+                    if og[b] != 0:
+                        solves_b[b] = solves
+                        fc[b] = contact(B, work, o, b, di[b], dj[b], Ni[b], Nj[b], z_free[b], cf[F_KS_N_M, b],
+                                         cc[b])
+                slack(B, work, og, conv, fc, k, c0, cf, ci, o, di, dj, Ni, Nj, z_free, cc, d_dof, d_g, d_f, sigma,
+                       tension, slot_d, slot_t, perm, L_ptr, L_idx, L_val, U_ptr, U_idx, U_val, U_diag)
+                chk = ti.Vector.zero(ti.i32, B)
+                for b in range(B):
+                    if og[b] != 0:
+                        if conv[b] == 0 or ci[C_GEOM, b] == 0:
+                            done[b] = 1
+                        else:
+                            chk[b] = 1
+                if _any(B, chk) != 0:
+                    geometric(B, work, chk, done, solves, fc, Ni, Nj, e_lo, e_hi, cf, ci, o, S_diag, c_dof, c_d0,
+                               c_e0, c_par)
+            ok = ti.Vector.zero(ti.i32, B)
+            for b in range(B):
+                if act[b] != 0:
+                    if conv[b] == 1 and done[b] == 0:
+                        code[b], fail[b] = NOT_CONVERGED_GEOMETRIC, k
+                    if conv[b] == 0:
+                        code[b], fail[b] = NOT_CONVERGED, k
+                    elif code[b] == OK:
+                        ok[b] = 1
+            update(B, work, ok, code, fail, k, c0, fc, solves_b, di, dj, Ni, Nj, cf, o, pant, pstate, sigma,
+                    sa_dof, out_f, out_i, sa_max)
+        for b in range(B):
+            lstate[c0 + b, LS_CODE] = code[b]
+            lstate[c0 + b, LS_STEP] = fail[b]
 
-    # The kernel's array parameters are the layout's fields, in order (no list kept by hand).
-    if list(inspect.signature(_run).parameters)[3:] != PackedBatch.field_names():
-        raise RuntimeError("kernels.newmark_batch._run and kernels.layout.PackedBatch disagree on the arrays")
-    return _run
 
-
-_KERNELS: dict[tuple[int, str], object] = {}
+# The kernel's array parameters are the layout's fields, in order (no list kept by hand).
+if list(inspect.signature(_run).parameters)[7:] != PackedBatch.field_names():
+    raise RuntimeError("kernels.newmark_batch._run and kernels.layout.PackedBatch disagree on the arrays")
 
 
 def kernel(lanes: int, twice: str = ""):
-    """The compiled-on-first-use kernel of lane width ``lanes`` (``twice``: `_make_kernel`)."""
-    if (lanes, twice) not in _KERNELS:
-        _KERNELS[lanes, twice] = _make_kernel(lanes, twice)
-    return _KERNELS[lanes, twice]
+    """`_run` for lane width ``lanes`` (compiled on first use, one instance per width: the
+    lane loops are unrolled); ``twice``: one of `REPEATABLE_STAGES` run twice (profiling
+    only), "" none."""
+    if twice and twice not in REPEATABLE_STAGES:
+        raise ValueError(f"twice: one of {REPEATABLE_STAGES} or '', got {twice!r}")
+    return functools.partial(_run, lanes, *(2 if twice == s else 1 for s in REPEATABLE_STAGES))
 
 
 # The time loop runs in chunks of launches of about this wall time, so that the Python side
@@ -657,7 +661,7 @@ def run_packed(arrays: PackedBatch, arch: str = "cpu", chunk_steps: int | None =
     chunks: ``chunk_steps`` steps per launch, or (None) sized to `CHUNK_TARGET_S` from the
     measured rate (on CUDA, None means one launch). Every chunk continues exactly where the
     last one stopped (the loop state lives in the arrays), so the results are bitwise those
-    of one launch. Returns the number of launches. ``twice``: profiling (`_make_kernel`)."""
+    of one launch. Returns the number of launches. ``twice``: profiling (`kernel`)."""
     runtime.init(arch)
     if arrays.n_groups == 0:
         return 0
