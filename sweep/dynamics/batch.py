@@ -30,7 +30,7 @@ def _reference_one(spec: CaseSpec) -> CaseOutput:
     from sweep.dynamics.reference import simulate
 
     return simulate(spec.state, spec.pantograph, spec.speed_kmh, spec.start_x_m, spec.end_x_m, spec.settings,
-                    z_r=spec.z_r)
+                    z_r=spec.z_r, pantograph_offsets_m=spec.pantograph_offsets_m)
 
 
 def run_cases(specs: list[CaseSpec], backend: str = "taichi", arch: str = "cpu",

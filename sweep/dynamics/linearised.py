@@ -131,6 +131,8 @@ def _dropper_tension(cat: LinearCatenary, u: np.ndarray) -> np.ndarray:
 def prepare(spec: CaseSpec, cat: LinearCatenary) -> PreparedCase:
     """Contact tables, pantograph matrices and the static start-up of one case."""
     s = spec.settings
+    if tuple(spec.pantograph_offsets_m) != (0.0,):  # issue 15: the reference backend has them so far
+        raise ValueError("several pantographs on a train run on the reference backend only (not yet numpy/taichi)")
     _, n_steps, x = passage_grid(cat.state, spec.speed_kmh, spec.start_x_m, spec.end_x_m, s.time_step_s)
     p = spec.pantograph
     if p.n_masses > MAX_PANTOGRAPH_MASSES:

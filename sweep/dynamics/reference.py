@@ -54,7 +54,7 @@ import scipy.sparse.linalg as spla
 from sweep.dynamics.common import dynamic_free_mask, lumped_mass_kg, passage_grid
 from sweep.dynamics.contact import ContactPoint, locate, penalty_force_N
 from sweep.dynamics.newmark import NewmarkScheme, newmark_step
-from sweep.dynamics.types import CASE_ERRORS, CaseOutput, DynamicsSettings
+from sweep.dynamics.types import CASE_ERRORS, CaseOutput, DynamicsSettings, HeadHistory, check_offsets
 from sweep.elements import cable, truss
 from sweep.errors import ConvergenceError
 from sweep.pantograph.model import KMH_PER_M_S, Pantograph
@@ -65,17 +65,19 @@ START_UP_TOLERANCE_N = 1e-6  # static start-up residual (round-off floor ~1e-8 N
 
 
 class CoupledSystem:
-    """Catenary + pantograph in the form the Newmark core integrates.
+    """Catenary + pantographs in the form the Newmark core integrates.
 
-    ``q`` (n_f + n_p,): catenary free DOFs (row-major node*3 + axis order), then the
-    pantograph masses (head first). The sparse pattern is fixed (all element couplings,
-    the pantograph block and head-to-every-contact-wire-z couplings), so each Newton matrix
-    is a ``bincount`` into it.
+    ``q`` (n_f + k n_p,): catenary free DOFs (row-major node*3 + axis order), then the
+    masses of each of the k pantographs (head first), the leading one first. Pantograph h
+    runs ``offsets_m[h]`` behind the leading one (same model and uplift, each with its own
+    penalty contact). The sparse pattern is fixed (all element couplings, the pantograph
+    blocks and head-to-every-contact-wire-z couplings), so each Newton matrix is a
+    ``bincount`` into it.
     """
 
     def __init__(self, state: StaticState, pantograph: Pantograph | None, speed_kmh: float, start_x_m: float,
                  settings: DynamicsSettings, z_r: Callable[[float], float] | None = None,
-                 moving_load_N: float = 0.0):
+                 moving_load_N: float = 0.0, offsets_m: tuple[float, ...] = (0.0,)):
         mesh = state.mesh
         self.state, self.mesh, self.settings, self.pantograph = state, mesh, settings, pantograph
         self.speed_m_s = speed_kmh / KMH_PER_M_S
@@ -91,8 +93,12 @@ class CoupledSystem:
         self.n_f = len(self.free_idx)
         # Without a pantograph a constant vertical force ``moving_load_N`` moves along the
         # contact wire (moving-load oracle; 0 = the free catenary).
-        self.n_p = pantograph.n_masses if pantograph is not None else 0
-        self.head = self.n_f
+        self.offsets_m = tuple(float(s) for s in offsets_m) if pantograph is not None else (0.0,)
+        n_heads = len(self.offsets_m)
+        self.n_p = pantograph.n_masses * n_heads if pantograph is not None else 0
+        m_p = self.n_p // n_heads
+        self.heads = [self.n_f + h * m_p for h in range(n_heads)] if pantograph is not None else [self.n_f]
+        self.head = self.heads[0]
         N = self.N = self.n_f + self.n_p
         dof_of = -np.ones(3 * n, dtype=np.int64)
         dof_of[self.free_idx] = np.arange(self.n_f)
@@ -131,8 +137,8 @@ class CoupledSystem:
         keys.append((p[:, None] * N + p[None, :]).ravel())
         cwz = dof_of[3 * cw + 2]
         cwz = cwz[cwz >= 0]
-        if self.n_p:
-            keys += [self.head * N + cwz, cwz * N + self.head]
+        for head in self.heads[: n_heads if self.n_p else 0]:
+            keys += [head * N + cwz, cwz * N + head]
         uniq = np.unique(np.concatenate(keys))
         self._keys = uniq
         rows, cols = uniq // N, uniq % N
@@ -147,8 +153,9 @@ class CoupledSystem:
 
         # Mass (diagonal), constant stiffness (steady-arm springs, pantograph), damping.
         m_node = lumped_mass_kg(state)
-        if pantograph is not None:
-            Mp, Cp, Kp = pantograph.matrices()
+        if pantograph is not None:  # block diagonal over the pantographs
+            Mp1, Cp1, Kp1 = pantograph.matrices()
+            Mp, Cp, Kp = np.tile(Mp1, n_heads), np.kron(np.eye(n_heads), Cp1), np.kron(np.eye(n_heads), Kp1)
         else:
             Mp, Cp, Kp = np.zeros(0), np.zeros((0, 0)), np.zeros((0, 0))
         self.mass = np.concatenate([np.repeat(m_node, 3)[self.free_idx], Mp])
@@ -161,7 +168,7 @@ class CoupledSystem:
         self._pblock, self._Cp = pblock, Cp
 
         self.K_p = Kp
-        self.z_p0 = None  # set by start_up
+        self.z_p0 = None  # (k,) set by start_up
         self.C = None  # set by start_up
         self.C_data = None
         self.cache: dict = {}
@@ -200,22 +207,23 @@ class CoupledSystem:
             data += np.bincount(slot, weights=K6.ravel()[ok], minlength=self.nnz)
         return data
 
-    def contact_point(self, t: float) -> ContactPoint:
-        return locate(self.cw_x, self.cw_nodes, self.start_x_m + self.speed_m_s * t)
+    def contact_point(self, t: float, h: int = 0) -> ContactPoint:
+        """Where head ``h`` touches the wire at time t."""
+        return locate(self.cw_x, self.cw_nodes, self.start_x_m + self.speed_m_s * t - self.offsets_m[h])
 
-    def _contact_dofs(self, cp: ContactPoint) -> np.ndarray:
-        return np.array([self.dof_of[3 * cp.node_i + 2], self.dof_of[3 * cp.node_j + 2], self.head])
+    def _contact_dofs(self, cp: ContactPoint, h: int = 0) -> np.ndarray:
+        return np.array([self.dof_of[3 * cp.node_i + 2], self.dof_of[3 * cp.node_j + 2], self.heads[h]])
 
     def _zr(self, x: float) -> float:
         return 0.0 if self.z_r is None else float(self.z_r(x))
 
-    def contact_gap_m(self, cp: ContactPoint, q: np.ndarray) -> float:
-        """Penetration ``z_p - z_c - z_r`` (m) at the contact point."""
+    def contact_gap_m(self, cp: ContactPoint, q: np.ndarray, h: int = 0) -> float:
+        """Penetration ``z_p - z_c - z_r`` (m) of head ``h`` at its contact point."""
         Ni, Nj = cp.N
-        dofs = self._contact_dofs(cp)
+        dofs = self._contact_dofs(cp, h)
         uz = [q[d] if d >= 0 else 0.0 for d in dofs[:2]]
         z_c = Ni * (self.X[cp.node_i, 2] + uz[0]) + Nj * (self.X[cp.node_j, 2] + uz[1])
-        return (self.z_p0 + q[self.head]) - z_c - self._zr(cp.x_m)
+        return (self.z_p0[h] + q[self.heads[h]]) - z_c - self._zr(cp.x_m)
 
     # --- the Newmark interface ------------------------------------------------------------
     def residual_and_jacobian(self, t, q, qd, qdd, c_mass, c_damping):
@@ -223,30 +231,32 @@ class CoupledSystem:
         self.cache.update(f_guess=ef.cable_f_i, ef=ef)
         w = q[self.n_f:]
         r_p = self.K_p @ w
-        if self.n_p:
-            r_p[0] -= self.f_static_N
+        for head in self.heads[: len(self.offsets_m) if self.n_p else 0]:
+            r_p[head - self.n_f] -= self.f_static_N
         R = np.concatenate([r_cat, r_p]) + self.mass * qdd + self.C @ qd
-        cp = self.contact_point(t)
         Ks = self.settings.contact_stiffness_N_m
-        if self.pantograph is not None:
-            gap = self.contact_gap_m(cp, q)
-            fc = penalty_force_N(gap, Ks)
-            dofs = self._contact_dofs(cp)
-            coef = np.array([-cp.N[0], -cp.N[1], 1.0])
-        else:  # a constant moving force
-            gap, fc = 0.0, self.f_static_N
-            dofs = self._contact_dofs(cp)[:2]
-            coef = np.array([-cp.N[0], -cp.N[1]])
-        ok = dofs >= 0
-        np.add.at(R, dofs[ok], fc * coef[ok])
-        self.cache.update(fc=fc, cp=cp)
+        contacts = []  # (gap, dofs, coefficients) of each head
+        for h in range(len(self.offsets_m)):
+            cp = self.contact_point(t, h)
+            if self.pantograph is not None:
+                gap = self.contact_gap_m(cp, q, h)
+                fc = penalty_force_N(gap, Ks)
+                dofs = self._contact_dofs(cp, h)
+                coef = np.array([-cp.N[0], -cp.N[1], 1.0])
+            else:  # a constant moving force
+                gap, fc = 0.0, self.f_static_N
+                dofs = self._contact_dofs(cp)[:2]
+                coef = np.array([-cp.N[0], -cp.N[1]])
+            ok = dofs >= 0
+            np.add.at(R, dofs[ok], fc * coef[ok])
+            contacts.append((gap, dofs[ok], coef[ok]))
 
         def jacobian():
             data = self.catenary_stiffness_data(ef, U) + self.Kc_data + c_mass * self.M_data + c_damping * self.C_data
-            if gap > 0.0:
-                d, c = dofs[ok], coef[ok]
-                slots = np.searchsorted(self._keys, (d[:, None] * self.N + d[None, :]).ravel())
-                np.add.at(data, slots, Ks * np.outer(c, c).ravel())
+            for gap, d, c in contacts:
+                if gap > 0.0:
+                    slots = np.searchsorted(self._keys, (d[:, None] * self.N + d[None, :]).ravel())
+                    np.add.at(data, slots, Ks * np.outer(c, c).ravel())
             return self.matrix(data).tocsc()
 
         return R, jacobian
@@ -256,12 +266,12 @@ class CoupledSystem:
         """Static state with the pantograph pressing; sets ``z_p0`` and the damping.
 
         Returns the initial ``q``."""
-        cp = self.contact_point(0.0)
-        dofs = self._contact_dofs(cp)[:2]
         load = np.zeros(self.n_f)
-        for d, Nk in zip(dofs, cp.N):
-            if d >= 0:
-                load[d] += Nk * self.f_static_N
+        for h in range(len(self.offsets_m)):
+            cp = self.contact_point(0.0, h)
+            for d, Nk in zip(self._contact_dofs(cp, h)[:2], cp.N):
+                if d >= 0:
+                    load[d] += Nk * self.f_static_N
         q = np.zeros(self.N)
         f_guess = None
         tol = START_UP_TOLERANCE_N
@@ -276,11 +286,12 @@ class CoupledSystem:
             K = self.matrix(self.catenary_stiffness_data(ef, U) + self.Kc_data)[: self.n_f, : self.n_f]
             q[: self.n_f] += spla.spsolve(K.tocsc(), -r)
         self.cache = {"f_guess": f_guess, "ef": ef}
-        # Head reference height: the static force at the start position.
+        # Head reference heights: the static force at each start position.
         if self.pantograph is not None:
-            self.z_p0 = 0.0
-            gap0 = self.contact_gap_m(cp, q)  # = -z_c(x0) - z_r(x0) with z_p0 = 0
-            self.z_p0 = -gap0 + self.f_static_N / self.settings.contact_stiffness_N_m
+            k = len(self.offsets_m)
+            self.z_p0 = np.zeros(k)
+            gap0 = [self.contact_gap_m(self.contact_point(0.0, h), q, h) for h in range(k)]  # -z_c - z_r
+            self.z_p0 = -np.asarray(gap0) + self.f_static_N / self.settings.contact_stiffness_N_m
         # Damping: Rayleigh on the catenary at this state, the pantograph's own dampers.
         s = self.settings
         K0 = self.catenary_stiffness_data(ef, U, droppers=False) + self.Kc_data
@@ -296,7 +307,7 @@ class CoupledSystem:
 def simulate(state: StaticState, pantograph: Pantograph | None, speed_kmh: float, start_x_m: float,
              end_x_m: float, settings: DynamicsSettings = DynamicsSettings(),
              z_r: Callable[[float], float] | None = None, scheme: NewmarkScheme = NewmarkScheme(),
-             moving_load_N: float = 0.0) -> CaseOutput:
+             moving_load_N: float = 0.0, pantograph_offsets_m: tuple[float, ...] = (0.0,)) -> CaseOutput:
     """Run one pantograph passage at constant ``speed_kmh`` from ``start_x_m`` to ``end_x_m``.
 
     Parameters
@@ -307,6 +318,8 @@ def simulate(state: StaticState, pantograph: Pantograph | None, speed_kmh: float
         contact wire instead -- the moving-load oracle; head outputs are then NaN and the
         "contact force" is that constant)
     z_r : rigid irregularity (chainage m -> m) of the previous method; ``None`` = 0
+    pantograph_offsets_m : the train's pantographs, as distances behind the leading one
+        (`CaseSpec`); each runs from ``start_x_m`` to ``end_x_m``
 
     Returns the `CaseOutput` every backend returns (``solves``: linear solves per
     step, 0 at t = 0; the steady arms' uplift from the static state without the pantograph).
@@ -318,29 +331,32 @@ def simulate(state: StaticState, pantograph: Pantograph | None, speed_kmh: float
     """
     sa_x = state.X_m[state.mesh.steady_arm_nodes, 0]
     dt = settings.time_step_s
-    _, n_steps, x_m = passage_grid(state, speed_kmh, start_x_m, end_x_m, dt)
-    sys_ = CoupledSystem(state, pantograph, speed_kmh, start_x_m, settings, z_r, moving_load_N)
+    offsets = check_offsets(state, pantograph_offsets_m, start_x_m)
+    _, n_steps, x_m = passage_grid(state, speed_kmh, start_x_m, end_x_m + offsets[-1], dt)
+    sys_ = CoupledSystem(state, pantograph, speed_kmh, start_x_m, settings, z_r, moving_load_N, offsets)
     q = sys_.start_up()
     qd = np.zeros_like(q)
     qdd = np.zeros_like(q)
 
     n_t = n_steps + 1
-    out = {k: np.zeros(n_t) for k in ("fc", "w", "zc")}
+    k_heads = len(sys_.offsets_m)
+    out = {k: np.zeros((n_t, k_heads)) for k in ("fc", "w", "zc")}
     sa_up = np.zeros((n_t, len(sa_x)))
     iters = np.zeros(n_t, dtype=np.int64)
     slack = np.zeros(n_t, dtype=np.int64)
     t_s = dt * np.arange(n_t)
 
     def record(k, q):
-        cp = sys_.contact_point(t_s[k])
-        if pantograph is not None:
-            gap = sys_.contact_gap_m(cp, q)
-            out["fc"][k] = penalty_force_N(gap, settings.contact_stiffness_N_m)
-            out["w"][k] = q[sys_.head]
-        else:
-            out["fc"][k], out["w"][k] = sys_.f_static_N, np.nan
-        di = sys_._contact_dofs(cp)[:2]
-        out["zc"][k] = sum(N * (q[d] if d >= 0 else 0.0) for N, d in zip(cp.N, di))
+        for h in range(k_heads):
+            cp = sys_.contact_point(t_s[k], h)
+            if pantograph is not None:
+                gap = sys_.contact_gap_m(cp, q, h)
+                out["fc"][k, h] = penalty_force_N(gap, settings.contact_stiffness_N_m)
+                out["w"][k, h] = q[sys_.heads[h]]
+            else:
+                out["fc"][k, h], out["w"][k, h] = sys_.f_static_N, np.nan
+            di = sys_._contact_dofs(cp, h)[:2]
+            out["zc"][k, h] = sum(N * (q[d] if d >= 0 else 0.0) for N, d in zip(cp.N, di))
         sa_up[k] = q[sys_.sa_dof]
         ef = sys_.cache["ef"]
         slack[k] = int(np.count_nonzero(~ef.dropper_active & ~state.dropper_released))
@@ -361,12 +377,14 @@ def simulate(state: StaticState, pantograph: Pantograph | None, speed_kmh: float
         iters[k] = it
         record(k, q)
 
+    trailing = tuple(HeadHistory(sys_.offsets_m[h], x_m - sys_.offsets_m[h], out["fc"][:, h], out["w"][:, h],
+                                 out["zc"][:, h]) for h in range(1, k_heads))
     return CaseOutput(
         t_s=t_s,
         x_m=x_m,
-        contact_force_N=out["fc"],
-        head_displacement_m=out["w"],
-        contact_wire_uplift_m=out["zc"],
+        contact_force_N=out["fc"][:, 0].copy(),
+        head_displacement_m=out["w"][:, 0].copy(),
+        contact_wire_uplift_m=out["zc"][:, 0].copy(),
         steady_arm_x_m=sa_x,
         steady_arm_max_uplift_m=sa_up.max(axis=0),
         solves=iters,
@@ -374,4 +392,5 @@ def simulate(state: StaticState, pantograph: Pantograph | None, speed_kmh: float
         static_contact_force_N=sys_.f_static_N,
         speed_kmh=float(speed_kmh),
         time_step_s=dt,
+        trailing=trailing,
     )

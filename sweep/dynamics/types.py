@@ -6,7 +6,7 @@ it, never the other way round.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
@@ -92,6 +92,9 @@ class CaseSpec:
     state : static state of the catenary (TCUD of the ideal or irregular geometry)
     pantograph : with its uplift already tuned (`sweep.pantograph.tune_uplift`)
     z_r : rigid irregularity chainage -> m of the previous method (``None`` = 0)
+    pantograph_offsets_m : the heads on the train, as distances behind the leading one
+        (sorted, the first 0; all of ``pantograph``); every head runs from ``start_x_m`` to
+        ``end_x_m``, so the leading one runs on to ``end_x_m`` + the largest offset
     """
 
     case_id: str
@@ -102,6 +105,19 @@ class CaseSpec:
     end_x_m: float
     z_r: Callable[[np.ndarray], np.ndarray] | None = None
     settings: DynamicsSettings = field(default_factory=DynamicsSettings)
+    pantograph_offsets_m: tuple[float, ...] = (0.0,)
+
+
+@dataclass(frozen=True)
+class HeadHistory:
+    """The time histories of a trailing pantograph (`CaseOutput` holds the leading one's):
+    ``offset_m`` behind the leading head, its chainage ``x_m`` and the three histories."""
+
+    offset_m: float
+    x_m: np.ndarray
+    contact_force_N: np.ndarray
+    head_displacement_m: np.ndarray
+    contact_wire_uplift_m: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -112,7 +128,9 @@ class CaseOutput:
     position at start-up; contact_wire_uplift_m : wire displacement under the head from the
     static state; steady_arm_max_uplift_m : (n_sa,) largest uplift of every registration
     point over the run (at ``steady_arm_x_m``); solves : linear solves per step;
-    slack_droppers : droppers slack at the converged step.
+    slack_droppers : droppers slack at the converged step. The head's fields are those of
+    the leading pantograph; ``trailing`` holds the others' (`head` gives any one as a
+    `CaseOutput`).
     """
 
     t_s: np.ndarray
@@ -127,10 +145,24 @@ class CaseOutput:
     static_contact_force_N: float
     speed_kmh: float
     time_step_s: float
+    trailing: tuple[HeadHistory, ...] = ()
 
     @property
     def contact_loss(self) -> np.ndarray:
         return self.contact_force_N <= 0.0
+
+    @property
+    def n_pantographs(self) -> int:
+        return 1 + len(self.trailing)
+
+    def head(self, h: int) -> CaseOutput:
+        """Pantograph ``h`` (0: the leading one) as a one-pantograph output: its chainage,
+        force, head and wire histories; the case's other fields."""
+        if h == 0:
+            return replace(self, trailing=())
+        t = self.trailing[h - 1]
+        return replace(self, x_m=t.x_m, contact_force_N=t.contact_force_N, head_displacement_m=t.head_displacement_m,
+                       contact_wire_uplift_m=t.contact_wire_uplift_m, trailing=())
 
 
 @dataclass(frozen=True)
@@ -148,6 +180,23 @@ class CaseResult:
 
 
 MAX_PANTOGRAPH_MASSES = 4
+MAX_PANTOGRAPHS = 4  # heads on one train
+
+
+def check_offsets(state: StaticState, offsets_m, start_x_m: float) -> tuple[float, ...]:
+    """``offsets_m`` as floats, checked: 1 to `MAX_PANTOGRAPHS` distinct values, sorted, the
+    first 0, and the last head's start ``start_x_m - offset`` inside the anchors (the
+    leading head's end is `sweep.dynamics.common.passage_grid`'s check). Raises ValueError."""
+    off = tuple(float(s) for s in offsets_m)
+    if not 1 <= len(off) <= MAX_PANTOGRAPHS:
+        raise ValueError(f"pantograph offsets {off}: 1 to {MAX_PANTOGRAPHS} heads")
+    if off[0] != 0.0 or any(b <= a for a, b in zip(off, off[1:])):
+        raise ValueError(f"pantograph offsets {off}: increasing distances behind the leading head, the first 0")
+    lo = float(state.X_m[state.mesh.anchor_nodes[0], 0])
+    if not start_x_m - off[-1] > lo:
+        raise ValueError(f"the last pantograph ({off[-1]:g} m behind) starts at {start_x_m - off[-1]:.1f} m, outside "
+                         f"the anchor at {lo:.1f} m")
+    return off
 
 # Failure codes shared with the kernels.
 OK, NON_FINITE, TOO_LARGE, NOT_CONVERGED, NOT_CONVERGED_GEOMETRIC = 0, 1, 2, 3, 4
