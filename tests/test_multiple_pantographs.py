@@ -12,6 +12,7 @@ from sweep.dynamics.batch import CaseSpec, run_cases
 from sweep.dynamics.reference import simulate
 from sweep.pantograph import faiveley_cx, tune_uplift
 from sweep.statics.tcud import solve_tcud
+from sweep.stats.contact import lowpass_force
 
 S = DynamicsSettings(time_step_s=2e-3)
 
@@ -55,9 +56,35 @@ def test_bad_offsets_are_refused(state, offsets, words):
         simulate(state, p, 300.0, 60.0, 70.0, S, pantograph_offsets_m=offsets)
 
 
-def test_linearised_backends_refuse_several_pantographs_clearly(state):
+def test_the_kernels_refuse_several_pantographs_clearly(state):
     p = tune_uplift(faiveley_cx(), 300.0)
     spec = CaseSpec("two", state, p, 300.0, 80.0, 90.0, None, S, pantograph_offsets_m=(0.0, 40.0))
-    for backend in ("numpy", "taichi"):
-        r = run_cases([spec], backend=backend)[0]
-        assert r.status == "failed" and "reference backend only" in r.error
+    r = run_cases([spec], backend="taichi")[0]
+    assert r.status == "failed" and "not yet the taichi kernels" in r.error
+    assert run_cases([spec], backend="numpy")[0].ok
+
+
+def test_one_offset_is_the_single_pantograph_twin_bitwise(state):
+    p = tune_uplift(faiveley_cx(), 300.0)
+    a = run_cases([CaseSpec("a", state, p, 300.0, 60.0, 80.0, None, S)], backend="numpy")[0].output
+    b = run_cases([CaseSpec("b", state, p, 300.0, 60.0, 80.0, None, S, pantograph_offsets_m=(0.0,))],
+                  backend="numpy")[0].output
+    np.testing.assert_array_equal(a.contact_force_N, b.contact_force_N)
+
+
+# Twin against the reference with two heads 40 m apart, per head, as the one-head bound
+# (tests/test_kernels.py: filtered RMS <= 1 % of sigma).
+def test_twin_matches_the_reference_for_each_head():
+    st = solve_tcud(build_mesh(small_design(spans=(50.0,) * 5), 0.25))
+    p = tune_uplift(faiveley_cx(), 300.0)
+    spec = CaseSpec("two", st, p, 300.0, 60.0, 130.0, None, DynamicsSettings(), pantograph_offsets_m=(0.0, 40.0))
+    tw, ref = (run_cases([spec], backend=b)[0] for b in ("numpy", "reference"))
+    assert tw.ok and ref.ok, (tw.error, ref.error)
+    for h in range(2):
+        a, b = tw.output.head(h), ref.output.head(h)
+        np.testing.assert_array_equal(a.x_m, b.x_m)
+        m = (a.x_m >= 75.0) & (a.x_m <= 120.0)
+        fa, fb = lowpass_force(a.contact_force_N, 1e-3), lowpass_force(b.contact_force_N, 1e-3)
+        rms = np.sqrt(np.mean((fa - fb)[m] ** 2))
+        print(h, rms, np.std(fb[m]))
+        assert rms <= 0.01 * np.std(fb[m])

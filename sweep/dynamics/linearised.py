@@ -37,7 +37,7 @@ the rigid irregularity ``z_r`` (previous method).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -45,8 +45,23 @@ from sweep.dynamics.common import one_at_a_time, passage_grid
 from sweep.dynamics.linear_model import (LinearCatenary, build_linear_catenary, cable_remainder, remainder_window,
                                         system_key)
 from sweep.dynamics.types import (CASE_ERRORS, FAILURE_TEXT, MAX_PANTOGRAPH_MASSES, NON_FINITE, NOT_CONVERGED,
-                                  NOT_CONVERGED_GEOMETRIC, OK, TOO_LARGE, CaseOutput, CaseResult, CaseSpec, error_text)
+                                  NOT_CONVERGED_GEOMETRIC, OK, TOO_LARGE, CaseOutput, CaseResult, CaseSpec, HeadHistory,
+                                  check_offsets, error_text)
 from sweep.errors import ConvergenceError
+
+
+@dataclass(frozen=True)
+class Track:
+    """One pantograph's path (per step k = 0..n): chainage, contact-wire element, its second
+    shape function, static wire height + z_r under the head, and the head's reference
+    height (`PreparedCase` holds the leading one's in its own fields)."""
+
+    offset_m: float
+    x_m: np.ndarray
+    element: np.ndarray
+    N_j: np.ndarray
+    zref_m: np.ndarray
+    z_p0_m: float
 
 
 @dataclass
@@ -69,10 +84,16 @@ class PreparedCase:
     z_p0_m: float
     u0: np.ndarray
     sigma0: np.ndarray
+    trailing: tuple[Track, ...] = ()  # the other pantographs of the train (issue 15)
 
     @property
     def settings(self):
         return self.spec.settings
+
+    @property
+    def tracks(self) -> tuple[Track, ...]:
+        """Every head's track, the leading one first."""
+        return (Track(0.0, self.x_m, self.element, self.N_j, self.zref_m, self.z_p0_m),) + self.trailing
 
     @property
     def initial_sa_uplift_m(self) -> np.ndarray:
@@ -131,22 +152,30 @@ def _dropper_tension(cat: LinearCatenary, u: np.ndarray) -> np.ndarray:
 def prepare(spec: CaseSpec, cat: LinearCatenary) -> PreparedCase:
     """Contact tables, pantograph matrices and the static start-up of one case."""
     s = spec.settings
-    if tuple(spec.pantograph_offsets_m) != (0.0,):  # issue 15: the reference backend has them so far
-        raise ValueError("several pantographs on a train run on the reference backend only (not yet numpy/taichi)")
-    _, n_steps, x = passage_grid(cat.state, spec.speed_kmh, spec.start_x_m, spec.end_x_m, s.time_step_s)
+    offsets = check_offsets(cat.state, spec.pantograph_offsets_m, spec.start_x_m)
+    _, n_steps, x = passage_grid(cat.state, spec.speed_kmh, spec.start_x_m, spec.end_x_m + offsets[-1],
+                                 s.time_step_s)
     p = spec.pantograph
     if p.n_masses > MAX_PANTOGRAPH_MASSES:
         raise ValueError(f"pantograph {p.name}: at most {MAX_PANTOGRAPH_MASSES} masses in the kernels")
-    e, Nj = _contact_shape(cat, x)
-    zref = (1.0 - Nj) * cat.cw_z_m[e] + Nj * cat.cw_z_m[e + 1]
-    if spec.z_r is not None:
-        zref = zref + np.asarray(spec.z_r(x), float)
+    paths = []  # (x, element, N_j, zref) of every head
+    for off in offsets:
+        xh = x - off if off else x
+        e, Nj = _contact_shape(cat, xh)
+        zref = (1.0 - Nj) * cat.cw_z_m[e] + Nj * cat.cw_z_m[e + 1]
+        if spec.z_r is not None:
+            zref = zref + np.asarray(spec.z_r(xh), float)
+        paths.append((xh, e, Nj, zref))
+    _, e, Nj, zref = paths[0]
 
     f_s = p.static_contact_force_N(spec.speed_kmh)
-    # Static start-up with the pantograph pressing at x0 (slack droppers iterated on K).
+    # Static start-up with the pantographs pressing at their start (slack droppers iterated on K).
     Klu = cat.static_lu()
     di, dj = cat.cw_dof[e[0]], cat.cw_dof[e[0] + 1]
     load = f_s * ((1.0 - Nj[0]) * _node_vector(cat, di) + Nj[0] * _node_vector(cat, dj))
+    for _, eh, Njh, _ in paths[1:]:
+        load = load + f_s * ((1.0 - Njh[0]) * _node_vector(cat, cat.cw_dof[eh[0]])
+                             + Njh[0] * _node_vector(cat, cat.cw_dof[eh[0] + 1]))
     sigma = np.zeros(len(cat.dropper_T0_N))
     c_static: dict[int, float] = {}  # g^T K^-1 g of droppers slack under the static force (rare)
     for _ in range(50):
@@ -168,13 +197,20 @@ def prepare(spec: CaseSpec, cat: LinearCatenary) -> PreparedCase:
             f"pressing {f_s:.1f} N at x = {x[0]:.2f} m ({int(np.sum(T < 0.0))} droppers in compression, largest "
             f"residual {np.max(np.abs(r)):.3g} N): the static state cannot carry this load there")
     z_p0 = zref[0] + _uz(u0, di, dj, 1.0 - Nj[0], Nj[0]) + f_s / s.contact_stiffness_N_m
+    trailing = tuple(
+        Track(off, xh, eh, Njh, zh, zh[0] + _uz(u0, cat.cw_dof[eh[0]], cat.cw_dof[eh[0] + 1], 1.0 - Njh[0], Njh[0])
+              + f_s / s.contact_stiffness_N_m)
+        for off, (xh, eh, Njh, zh) in zip(offsets[1:], paths[1:]))
 
     Mp, Cp, Kp = p.matrices()
     co = cat.coefficients
     Sp = Kp + co.a0 * np.diag(Mp) + co.a1 * Cp
     c_lo, c_hi = remainder_window(cat, x, s.linearised.geometric_window_m)
+    for xh, _, _, _ in paths[1:]:  # the window covers every head
+        lo, hi = remainder_window(cat, xh, s.linearised.geometric_window_m)
+        c_lo, c_hi = np.minimum(c_lo, lo), np.maximum(c_hi, hi)
     return PreparedCase(spec, cat, n_steps, x, e, Nj, zref, c_lo, c_hi, Mp, Cp, np.linalg.inv(Sp), f_s, z_p0,
-                        u0, sigma)
+                        u0, sigma, trailing)
 
 
 # --- the twin, in the kernel's stages ------------------------------------------------------
@@ -198,11 +234,13 @@ class TwinState:
     sigma: np.ndarray
     cache: dict = field(default_factory=dict)
     zd: dict = field(default_factory=dict)
+    trailing: list = field(default_factory=list)  # [w, wd, wdd] of each trailing pantograph
 
     @classmethod
     def start(cls, pc: PreparedCase) -> TwinState:
         n, m = pc.cat.n, len(pc.Mp)
-        return cls(pc.u0.copy(), np.zeros(n), np.zeros(n), np.zeros(m), np.zeros(m), np.zeros(m), pc.sigma0.copy())
+        return cls(pc.u0.copy(), np.zeros(n), np.zeros(n), np.zeros(m), np.zeros(m), np.zeros(m), pc.sigma0.copy(),
+                   trailing=[[np.zeros(m), np.zeros(m), np.zeros(m)] for _ in pc.trailing])
 
 
 @dataclass(frozen=True)
@@ -216,8 +254,10 @@ class Head:
     Nj: float
 
     @classmethod
-    def at(cls, pc: PreparedCase, k: int) -> Head:
-        e, Nj = int(pc.element[k]), float(pc.N_j[k])
+    def at(cls, pc: PreparedCase, k: int, track: Track | None = None) -> Head:
+        """The leading head at step k (or the head of ``track``)."""
+        el, NJ = (pc.element, pc.N_j) if track is None else (track.element, track.N_j)
+        e, Nj = int(el[k]), float(NJ[k])
         return cls(int(pc.cat.cw_dof[e]), int(pc.cat.cw_dof[e + 1]), 1.0 - Nj, Nj)
 
     def dot(self, vec: np.ndarray) -> float:
@@ -225,11 +265,12 @@ class Head:
         return _uz(vec, self.di, self.dj, self.Ni, self.Nj)
 
 
-def columns(pc: PreparedCase, st: TwinState, hd: Head) -> tuple[np.ndarray, np.ndarray, float]:
+def columns(pc: PreparedCase, st: TwinState, hd: Head, keep: tuple = ()) -> tuple[np.ndarray, np.ndarray, float]:
     """``(S^-1 e_i, S^-1 e_j, c)`` of the nodes under the head (cached: one solve per node
-    reached), ``c = yp_0 + N^T S^-1 N`` the contact compliance of the linear step."""
+    reached; ``keep``: the other heads' nodes), ``c = yp_0 + N^T S^-1 N`` the contact
+    compliance of the linear step."""
     for d in list(st.cache):
-        if d not in (hd.di, hd.dj):
+        if d not in (hd.di, hd.dj) and d not in keep:
             del st.cache[d]
     for d in (hd.di, hd.dj):
         if d not in st.cache:
@@ -277,7 +318,6 @@ def slack(pc: PreparedCase, st: TwinState, k: int, hd: Head, wb: np.ndarray, col
     ``st.sigma`` (and ``st.zd``), returns ``(ub, fc, u)``. Raises ConvergenceError."""
     cat, lin = pc.cat, pc.settings.linearised
     za, zb, c = cols
-    kd, cd = cat.dropper_k_N_m, cat.dropper_c_m_N
     fc = contact(pc, k, hd, wb, c, ub)
     for it in range(1, lin.max_slack_iterations + 1):
         u = ub + fc * (hd.Ni * za + hd.Nj * zb)
@@ -287,14 +327,22 @@ def slack(pc: PreparedCase, st: TwinState, k: int, hd: Head, wb: np.ndarray, col
             return ub, fc, u
         if it == lin.max_slack_iterations:
             break
-        ds = np.where(T < 0.0, r / (1.0 - kd * cd), r)  # every ds_d from the same T: Jacobi
-        for d in np.flatnonzero(ds):  # S^-1 g_d of a changing dropper, cached
-            if d not in st.zd:
-                st.zd[d] = solve(cat, _dropper_vector(cat, d))
-            ub = ub + ds[d] * st.zd[d]
-        st.sigma = st.sigma + ds
+        ub = _slack_update(pc, st, T, r, ub)
         fc = contact(pc, k, hd, wb, c, ub)
     raise ConvergenceError(f"{FAILURE_TEXT[NOT_CONVERGED]} at step {k} (x = {pc.x_m[k]:.3f} m)")
+
+
+def _slack_update(pc: PreparedCase, st: TwinState, T: np.ndarray, r: np.ndarray, ub: np.ndarray) -> np.ndarray:
+    """One slack-dropper update: ``ds_d`` from the same tensions T (Jacobi), ``ub`` moved by
+    ``ds_d S^-1 g_d`` (cached per dropper), sigma += ds."""
+    cat = pc.cat
+    ds = np.where(T < 0.0, r / (1.0 - cat.dropper_k_N_m * cat.dropper_c_m_N), r)
+    for d in np.flatnonzero(ds):
+        if d not in st.zd:
+            st.zd[d] = solve(cat, _dropper_vector(cat, d))
+        ub = ub + ds[d] * st.zd[d]
+    st.sigma = st.sigma + ds
+    return ub
 
 
 def geometric(pc: PreparedCase, solves: int, rn: np.ndarray, rn_new: np.ndarray, u: np.ndarray,
@@ -321,9 +369,13 @@ def update(pc: PreparedCase, st: TwinState, k: int, u_new: np.ndarray, w_new: np
     a_new = co.a0 * (u_new - st.u) - co.a2 * st.v - co.a3 * st.a
     st.v = st.v + co.dt * ((1.0 - co.gamma) * st.a + co.gamma * a_new)
     st.u, st.a = u_new, a_new
-    wdd_new = co.a0 * (w_new - st.w) - co.a2 * st.wd - co.a3 * st.wdd
-    st.wd = st.wd + co.dt * ((1.0 - co.gamma) * st.wdd + co.gamma * wdd_new)
-    st.w, st.wdd = w_new, wdd_new
+    st.w, st.wd, st.wdd = _newmark(co, st.w, st.wd, st.wdd, w_new)
+
+
+def _newmark(co, w, wd, wdd, w_new):
+    """``(w, wd, wdd)`` of a pantograph after the step to ``w_new``."""
+    wdd_new = co.a0 * (w_new - w) - co.a2 * wd - co.a3 * wdd
+    return w_new, wd + co.dt * ((1.0 - co.gamma) * wdd + co.gamma * wdd_new), wdd_new
 
 
 def step(pc: PreparedCase, st: TwinState, k: int) -> tuple[float, int]:
@@ -354,8 +406,10 @@ def step(pc: PreparedCase, st: TwinState, k: int) -> tuple[float, int]:
 
 
 def run_prepared_numpy(pc: PreparedCase) -> CaseOutput:
-    """The numpy twin of the kernel (module docstring), `step` by step. Raises
-    ConvergenceError."""
+    """The numpy twin of the kernel (module docstring), `step` by step (`step_heads` with
+    several pantographs). Raises ConvergenceError."""
+    if pc.trailing:
+        return _run_heads(pc)
     cat = pc.cat
     n_t = pc.n_steps + 1
     fc_out, w_out, zc_out = np.zeros(n_t), np.zeros(n_t), np.zeros(n_t)
@@ -369,6 +423,104 @@ def run_prepared_numpy(pc: PreparedCase) -> CaseOutput:
         slack_out[k] = int(np.count_nonzero(st.sigma < 0))
         sa_max = np.maximum(sa_max, sa_uplift(cat, st.u))
     return output_of(pc, fc_out, w_out, zc_out, sa_max, its, slack_out)
+
+
+# --- several pantographs (issue 15; the twin only so far) -----------------------------------
+
+
+def contact_heads(pc: PreparedCase, k: int, heads: list[Head], wbs: list[np.ndarray], C: np.ndarray,
+                  ub: np.ndarray) -> np.ndarray:
+    """Exact penalty forces of all heads at ``ub``: f = K_s max(0, g_b - C f) solved
+    together (``C``: the heads' compliance matrix), by active sets (k <= 4)."""
+    Ks = pc.settings.contact_stiffness_N_m
+    g = np.array([tr.z_p0_m + wb[0] - tr.zref_m[k] - hd.dot(ub) for tr, hd, wb in zip(pc.tracks, heads, wbs)])
+    active = g > 0.0
+    f = np.zeros(len(g))
+    for _ in range(2 * len(g) + 2):
+        f[:] = 0.0
+        idx = np.flatnonzero(active)
+        if len(idx):
+            f[idx] = np.linalg.solve(np.eye(len(idx)) + Ks * C[np.ix_(idx, idx)], Ks * g[idx])
+        if np.any(f < 0.0):  # a head pushed off: out of the set
+            active[np.argmin(f)] = False
+            continue
+        gap = g - C @ f
+        enter = ~active & (gap > 0.0)
+        if not enter.any():
+            return f
+        active |= enter
+    raise ConvergenceError(f"contact active set of {len(g)} heads did not settle at step {k}")
+
+
+def step_heads(pc: PreparedCase, st: TwinState, k: int) -> tuple[np.ndarray, int]:
+    """`step` with several pantographs: each head its own columns, pantograph right-hand
+    side and contact, the contacts solved together; returns ``(forces, solves)``."""
+    cat, lin, co = pc.cat, pc.settings.linearised, pc.cat.coefficients
+    heads = [Head.at(pc, k, tr) for tr in pc.tracks]
+    keep = tuple(d for hd in heads for d in (hd.di, hd.dj))
+    cols = [columns(pc, st, hd, keep) for hd in heads]
+    shape = [hd.Ni * za + hd.Nj * zb for hd, (za, zb, _) in zip(heads, cols)]  # S^-1 N_h
+    C = np.array([[(pc.Sp_inv[0, 0] if a == b else 0.0) + heads[a].dot(shape[b]) for b in range(len(heads))]
+                  for a in range(len(heads))])
+    h, predictor = rhs(pc, st.u, st.v, st.a)
+    pants = [(st.w, st.wd, st.wdd)] + [tuple(p) for p in st.trailing]
+    wbs = [pantograph_rhs(pc, *w) for w in pants]
+    rn = remainder(pc, predictor, k) if lin.geometric_nonlinearity else None
+    u_last = None
+
+    def at(ub):
+        f = contact_heads(pc, k, heads, wbs, C, ub)
+        return f, ub + sum(fh * sh for fh, sh in zip(f, shape))
+
+    for solves in range(1, lin.max_solves + 1):
+        b = h + _scatter_droppers(cat, st.sigma)
+        ub = solve(cat, b - rn if rn is not None else b)
+        f, u = at(ub)
+        for it in range(1, lin.max_slack_iterations + 1):
+            T = _dropper_tension(cat, u)
+            r = np.minimum(T, 0.0) - st.sigma
+            if np.max(np.abs(r), initial=0.0) <= lin.slack_tolerance_N:
+                break
+            if it == lin.max_slack_iterations:
+                raise ConvergenceError(f"{FAILURE_TEXT[NOT_CONVERGED]} at step {k} (x = {pc.x_m[k]:.3f} m)")
+            ub = _slack_update(pc, st, T, r, ub)
+            f, u = at(ub)
+        if rn is None:
+            break
+        rn_new = remainder(pc, u, k)
+        if geometric(pc, solves, rn, rn_new, u, u_last):
+            break
+        if solves == lin.max_solves:
+            raise ConvergenceError(f"{FAILURE_TEXT[NOT_CONVERGED_GEOMETRIC]} at step {k} (x = {pc.x_m[k]:.3f} m)")
+        u_last, rn = u, rn_new
+    update(pc, st, k, u, wbs[0] - f[0] * pc.Sp_inv[:, 0], float(np.max(np.abs(f))))
+    for p, wb, fh in zip(st.trailing, wbs[1:], f[1:]):
+        p[0], p[1], p[2] = _newmark(co, p[0], p[1], p[2], wb - fh * pc.Sp_inv[:, 0])
+    return f, solves
+
+
+def _run_heads(pc: PreparedCase) -> CaseOutput:
+    cat = pc.cat
+    n_t, n_h = pc.n_steps + 1, len(pc.tracks)
+    fc, w, zc = np.zeros((n_t, n_h)), np.zeros((n_t, n_h)), np.zeros((n_t, n_h))
+    its, slack_out = np.zeros(n_t, np.int64), np.zeros(n_t, np.int64)
+    for h, tr in enumerate(pc.tracks):
+        hd = Head.at(pc, 0, tr)
+        zc[0, h] = hd.dot(pc.u0)
+        fc[0, h] = pc.settings.contact_stiffness_N_m * (tr.z_p0_m - tr.zref_m[0] - zc[0, h])
+    slack_out[0] = int(np.count_nonzero(pc.sigma0 < 0))
+    sa_max = sa_uplift(cat, pc.u0)
+    st = TwinState.start(pc)
+    for k in range(1, n_t):
+        fc[k], its[k] = step_heads(pc, st, k)
+        w[k] = [st.w[0]] + [p[0][0] for p in st.trailing]
+        zc[k] = [Head.at(pc, k, tr).dot(st.u) for tr in pc.tracks]
+        slack_out[k] = int(np.count_nonzero(st.sigma < 0))
+        sa_max = np.maximum(sa_max, sa_uplift(cat, st.u))
+    out = output_of(pc, fc[:, 0].copy(), w[:, 0].copy(), zc[:, 0].copy(), sa_max, its, slack_out)
+    trailing = tuple(HeadHistory(tr.offset_m, tr.x_m, fc[:, h], w[:, h], zc[:, h])
+                     for h, tr in enumerate(pc.tracks) if h > 0)
+    return replace(out, trailing=trailing)
 
 
 def initial_record(pc: PreparedCase):
@@ -440,6 +592,9 @@ def run_prepared_taichi(prepared: list[PreparedCase], arch: str = "cpu", chunk_s
 def run_taichi(specs: list[CaseSpec], arch: str = "cpu", max_batch: int = 64) -> list[CaseResult]:
     prepared = prepare_all(specs)
     results: list[CaseResult | None] = [None] * len(specs)
+    prepared = [pc if isinstance(pc, str) or not pc.trailing
+                else "ValueError: several pantographs on a train: numpy and reference backends only (not yet the "
+                     "taichi kernels)" for pc in prepared]
     todo = [i for i, pc in enumerate(prepared) if not isinstance(pc, str)]
     for i, pc in enumerate(prepared):
         if isinstance(pc, str):

@@ -236,6 +236,7 @@ class CoupledSystem:
         R = np.concatenate([r_cat, r_p]) + self.mass * qdd + self.C @ qd
         Ks = self.settings.contact_stiffness_N_m
         contacts = []  # (gap, dofs, coefficients) of each head
+        forces, points = [], []
         for h in range(len(self.offsets_m)):
             cp = self.contact_point(t, h)
             if self.pantograph is not None:
@@ -250,6 +251,9 @@ class CoupledSystem:
             ok = dofs >= 0
             np.add.at(R, dofs[ok], fc * coef[ok])
             contacts.append((gap, dofs[ok], coef[ok]))
+            forces.append(fc)
+            points.append(cp)
+        self.cache.update(fc=forces[0], cp=points[0], forces=forces)
 
         def jacobian():
             data = self.catenary_stiffness_data(ef, U) + self.Kc_data + c_mass * self.M_data + c_damping * self.C_data
