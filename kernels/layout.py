@@ -27,7 +27,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from sweep.dynamics.types import MAX_PANTOGRAPH_MASSES
+from sweep.dynamics.types import MAX_PANTOGRAPH_MASSES, MAX_PANTOGRAPHS
 
 # Lanes per group: 1 by default, because wider groups lost on the realistic mix.
 # benchmarks/throughput.py --batches 1 --lane-widths 1,4,8 --json (2026-12-15, this 2-core
@@ -47,6 +47,17 @@ LANE_WIDTH = 1
 U, V, A, H, R, UB, ZA, ZB, T, RN, UC, RN2, UL, UP, Y = range(15)
 SLOT0, NSLOT = 15, 8  # rows 15..22: S^-1 g_d of recently slack droppers
 N_ROWS = SLOT0 + NSLOT
+# Several pantographs (a batch of `PackedBatch.heads` heads per case): head h's two
+# S^-1 e rows are ZA_ROWS[h] and ZA_ROWS[h] + 1 (head 0: ZA, ZB; the others after the
+# slots), its cache columns in lstate LS_ZA_COLS[h] and + 1; `n_rows` rows in all.
+ZA_ROWS = (ZA,) + tuple(N_ROWS + 2 * h for h in range(MAX_PANTOGRAPHS - 1))
+
+
+def n_rows(heads: int) -> int:
+    """Rows of `work` for ``heads`` pantographs per case."""
+    return N_ROWS + 2 * (heads - 1)
+
+
 # Per-pattern integer table columns (pat_i): free DOFs, offsets into the pattern arrays
 # (DOF-level, row pointers, L, U, Rayleigh stiffness, droppers, contact-wire nodes, steady
 # arms, cable elements), counts.
@@ -70,8 +81,14 @@ NP = MAX_PANTOGRAPH_MASSES  # pantograph masses (padded)
 # Per-lane pantograph state (pstate): w, wd, wdd (m, m/s, m/s^2) and the step's wb.
 PS_W, PS_WD, PS_WDD, PS_WB = 0, NP, 2 * NP, 3 * NP
 # Per-lane loop state (lstate): the contact-wire DOFs whose S^-1 e sit in rows ZA, ZB
-# (-2: none), the status code and the failing step.
+# (-2: none), the status code and the failing step; then the other heads' pairs of DOFs.
 LS_ZA, LS_ZB, LS_CODE, LS_STEP = range(4)
+LS_ZA_COLS = (LS_ZA,) + tuple(LS_STEP + 1 + 2 * h for h in range(MAX_PANTOGRAPHS - 1))
+# Per-head values: the other heads' reference heights follow case_f's columns (head 0's is
+# F_ZP0_M); pstate holds a block of PS_BLOCK per head; the per-step tables elem, Nj_s and
+# zref hold entry ((step_offset + k) * heads + h) * B + b; out_f rows 3 h .. 3 h + 2.
+F_ZP0_TRAILING = F_BETA_S + 1
+PS_BLOCK = 4 * NP
 
 
 @dataclass(frozen=True)
@@ -126,10 +143,11 @@ class PackedBatch:
     lstate: np.ndarray
     lanes: int = 0
     lane: tuple = ()
+    heads: int = 1
 
     @classmethod
     def field_names(cls) -> list[str]:
-        return [f.name for f in fields(cls) if f.name not in ("lanes", "lane")]
+        return [f.name for f in fields(cls) if f.name not in ("lanes", "lane", "heads")]
 
     def kernel_args(self) -> list[np.ndarray]:
         return [getattr(self, n) for n in self.field_names()]
@@ -155,7 +173,7 @@ class PackedBatch:
         """Work vector ``r`` (`U`, `V`, ..., `Y`, a slot) of case ``case``: a (n,) view."""
         g, b = self.lane_of(case)
         o, n = self.grp_i[g, G_DOF], self.pat_i[self.grp_i[g, G_PAT], P_N]
-        return self.work.reshape(N_ROWS, -1)[r].reshape(-1, self.lanes)[o: o + n, b]
+        return self.work.reshape(n_rows(self.heads), -1)[r].reshape(-1, self.lanes)[o: o + n, b]
 
     def per_lane(self, name: str, case: int, offset_col: int, n: int) -> np.ndarray:
         """(n,) entries of a lane-innermost array (``sa_max``, ``sigma``) of case ``case``."""
@@ -206,9 +224,14 @@ def _lanes_block(values: list[np.ndarray], lanes: int) -> np.ndarray:
 
 
 def pack(prepared, lanes: int = LANE_WIDTH) -> PackedBatch:
-    """Lane-group arrays of a batch of `PreparedCase` (`group_cases`)."""
+    """Lane-group arrays of a batch of `PreparedCase` (`group_cases`), every case with
+    the same number of pantographs (`PackedBatch.heads`)."""
     if lanes < 1:
         raise ValueError(f"lane width must be >= 1, got {lanes}")
+    n_heads = {len(pc.tracks) for pc in prepared} or {1}
+    if len(n_heads) > 1:
+        raise ValueError(f"one batch, one number of pantographs per case: got {sorted(n_heads)}")
+    heads = n_heads.pop()
     groups = group_cases(prepared, lanes)
     # Patterns: stored once each.
     pat_of: dict[str, int] = {}
@@ -255,7 +278,7 @@ def pack(prepared, lanes: int = LANE_WIDTH) -> PackedBatch:
     n_lanes = len(groups) * lanes
     grp_i = np.zeros((len(groups), G_STEPS + 1), np.int32)
     case_i = np.zeros((n_lanes, C_JAC + 1), np.int32)
-    case_f = np.zeros((n_lanes, F_BETA_S + 1))
+    case_f = np.zeros((n_lanes, F_ZP0_TRAILING + heads - 1))
     case_f[:, F_A0:F_BETA_S + 1] = 1.0  # padding lanes: finite coefficients
     pant = np.zeros((n_lanes, NP + 2 * NP * NP))
     lane = [0] * len(prepared)
@@ -279,7 +302,7 @@ def pack(prepared, lanes: int = LANE_WIDTH) -> PackedBatch:
         go["sa"] += len(cat0.sa_dof)
 
         def steps(a, pc):  # per-step arrays padded to the group's n_t (the last entry repeated)
-            return np.concatenate([a, np.repeat(a[-1:], n_t - len(a))])
+            return np.concatenate([a, np.repeat(a[-1:], n_t - len(a), axis=0)])
 
         block: dict[str, list[np.ndarray]] = {k: [] for k in vals}
         for b, c in enumerate(grp):
@@ -293,7 +316,12 @@ def pack(prepared, lanes: int = LANE_WIDTH) -> PackedBatch:
                            int(cat.jacobi_estimate))
             case_f[row] = (co.a0, co.a1, co.a2, co.a3, co.a4, co.a5, co.dt, co.gamma, st.contact_stiffness_N_m,
                            lin.slack_tolerance_N, st.max_displacement_m, pc.f_static_N, pc.z_p0_m,
-                           lin.geometric_tolerance_m, cat.alpha_1_s, cat.beta_s)
+                           lin.geometric_tolerance_m, cat.alpha_1_s, cat.beta_s) + tuple(
+                               tr.z_p0_m for tr in pc.trailing)
+            tracks = pc.tracks  # per-step tables (n_t, heads): head innermost
+
+            def per_head(name):
+                return np.stack([getattr(tr, name) for tr in tracks], axis=1)
             m = len(pc.Mp)
             Cp = np.zeros((NP, NP))
             Si = np.zeros((NP, NP))
@@ -306,8 +334,9 @@ def pack(prepared, lanes: int = LANE_WIDTH) -> PackedBatch:
                          ("d_g", cat.dropper_g),
                          ("d_f", np.stack([cat.dropper_T0_N, cat.dropper_k_N_m, cat.dropper_c_m_N], 1)),
                          ("c_d0", cat.cable_d0_m), ("c_e0", cat.cable_e0), ("c_par", cat.cable_par),
-                         ("elem", steps(pc.element, pc)), ("c_lo", steps(pc.c_lo, pc)), ("c_hi", steps(pc.c_hi, pc)),
-                         ("Nj_s", steps(pc.N_j, pc)), ("zref", steps(pc.zref_m, pc)), ("u0", pc.u0),
+                         ("elem", steps(per_head("element"), pc)), ("c_lo", steps(pc.c_lo, pc)),
+                         ("c_hi", steps(pc.c_hi, pc)), ("Nj_s", steps(per_head("N_j"), pc)),
+                         ("zref", steps(per_head("zref_m"), pc)), ("u0", pc.u0),
                          ("sigma0", pc.sigma0), ("sa0", pc.initial_sa_uplift_m)):
                 block[k].append(np.asarray(v, float))
         for k in vals:
@@ -321,12 +350,13 @@ def pack(prepared, lanes: int = LANE_WIDTH) -> PackedBatch:
         return a if a.size else np.zeros(1, dtype)
 
     n_work = max(go["dof"] * lanes, 1)
-    work = np.zeros((N_ROWS, n_work))
+    work = np.zeros((n_rows(heads), n_work))
     if groups:
         work[U] = flat("u0")
     n_steps_all = max(go["step"] * lanes, 1)
-    lstate = np.zeros((max(n_lanes, 1), LS_STEP + 1), np.int32)
-    lstate[:, LS_ZA] = lstate[:, LS_ZB] = -2
+    lstate = np.zeros((max(n_lanes, 1), LS_STEP + 1 + 2 * (heads - 1)), np.int32)
+    for h in range(heads):
+        lstate[:, LS_ZA_COLS[h]] = lstate[:, LS_ZA_COLS[h] + 1] = -2
     out.update(  # work: its rows one after another (one flat array indexes faster than a 2-D one)
         grp_i=grp_i, case_i=case_i, case_f=case_f, pant=pant,
         mass=flat("mass"), L_val=flat("L_val"), U_val=flat("U_val"), U_diag=flat("U_diag"), S_diag=flat("S_diag"),
@@ -335,7 +365,8 @@ def pack(prepared, lanes: int = LANE_WIDTH) -> PackedBatch:
         Nj_s=flat("Nj_s"), zref=flat("zref"), work=work.ravel(),
         sigma=flat("sigma0"), tension=np.zeros(max(go["d"] * lanes, 1)),
         slot_d=np.full((max(n_lanes, 1), NSLOT), -1, np.int32), slot_t=np.full((max(n_lanes, 1), NSLOT), -1, np.int32),
-        out_f=np.zeros((3, n_steps_all)), out_i=np.zeros((2, n_steps_all), np.int32),
-        sa_max=flat("sa0"), pstate=np.zeros((max(n_lanes, 1), 4 * NP)), lstate=lstate,
+        out_f=np.zeros((3 * heads, n_steps_all)), out_i=np.zeros((2, n_steps_all), np.int32),
+        sa_max=flat("sa0"), pstate=np.zeros((max(n_lanes, 1), heads * PS_BLOCK)),
+        lstate=lstate,
     )
-    return PackedBatch(**out, lanes=lanes, lane=tuple(lane))
+    return PackedBatch(**out, lanes=lanes, lane=tuple(lane), heads=heads)

@@ -41,12 +41,12 @@ import taichi as ti
 from kernels import runtime
 from kernels.layout import (A, C_GEOM, C_JAC, C_MAX_SLACK, C_MAX_SOLVES, C_STEPS, F_A0, F_A1, F_A2, F_A3, F_A4,
                             F_A5, F_ALPHA_1_S, F_BETA_S, F_DT_S, F_GAMMA, F_GEOM_TOL_M, F_KS_N_M, F_MAX_U_M, F_SLACK_TOL_N,
-                            F_STATIC_FORCE_N, F_ZP0_M, G_C, G_D, G_DOF, G_K, G_L, G_PAT, G_SA, G_STEP, G_STEPS,
+                            F_STATIC_FORCE_N, F_ZP0_M, F_ZP0_TRAILING, PS_BLOCK, ZA_ROWS, G_C, G_D, G_DOF, G_K, G_L, G_PAT, G_SA, G_STEP, G_STEPS,
                             G_U, H, LS_CODE, LS_STEP, LS_ZA, LS_ZB, NP, NSLOT, P_C, P_CW, P_D,
                             P_DOF, P_K, P_L, P_N, P_ND, P_NSA, P_PTR, P_SA, P_U, PS_W, PS_WB, PS_WD, PS_WDD, R, RN,
                             RN2, SLOT0, N_ROWS, UB, UC, UL, UP, ZA, ZB, PackedBatch, T, U, V, Y,
                             choose_lanes, pack)
-from sweep.dynamics.types import NON_FINITE, NOT_CONVERGED, NOT_CONVERGED_GEOMETRIC, OK, TOO_LARGE
+from sweep.dynamics.types import CONTACT_NOT_SETTLED, NON_FINITE, NOT_CONVERGED, NOT_CONVERGED_GEOMETRIC, OK, TOO_LARGE
 
 i32_1 = ti.types.ndarray(dtype=ti.i32, ndim=1)
 i32_2 = ti.types.ndarray(dtype=ti.i32, ndim=2)
@@ -154,50 +154,78 @@ def _at(B: ti.template(), work: ti.template(), row: ti.i32, o: ti.template(), do
     return v
 
 @ti.func
-def columns(B: ti.template(), work: ti.template(), act: ti.template(), di: ti.template(), dj: ti.template(),
-            Ni: ti.template(), Nj: ti.template(), cc: ti.template(), c0: ti.i32, o: ti.template(),
+def _za_row(h: ti.i32) -> ti.i32:
+    """Row of head h's S^-1 e_i (the next row holds its S^-1 e_j): `kernels.layout.ZA_ROWS`."""
+    r = ZA
+    if h > 0:
+        r = N_ROWS + 2 * (h - 1)
+    return r
+
+
+@ti.func
+def _za_col(h: ti.i32) -> ti.i32:
+    """lstate column of the DOF cached in head h's first row: `kernels.layout.LS_ZA_COLS`."""
+    r = LS_ZA
+    if h > 0:
+        r = LS_STEP + 1 + 2 * (h - 1)
+    return r
+
+
+@ti.func
+def columns(B: ti.template(), NH: ti.template(), work: ti.template(), act: ti.template(), di: ti.template(),
+            dj: ti.template(), Ni: ti.template(), Nj: ti.template(), cc: ti.template(), c0: ti.i32, o: ti.template(),
             lstate: ti.template(), pant: ti.template(), perm: ti.template(), L_ptr: ti.template(),
             L_idx: ti.template(), L_val: ti.template(), U_ptr: ti.template(), U_idx: ti.template(),
             U_val: ti.template(), U_diag: ti.template()):
-    """S^-1 e_i of the two contact-wire nodes under the head in rows ZA, ZB (cached: a
-    solve per node reached; a node that moves from the second to the first place is
-    copied) and the contact compliance cc = yp_0 + N^T S^-1 N."""
-    need_a = ti.Vector.zero(ti.i32, B)
-    for b in range(B):
-        if act[b] != 0:
-            za, zb = lstate[c0 + b, LS_ZA], lstate[c0 + b, LS_ZB]
-            if za != di[b]:
-                if zb == di[b]:
-                    for i in range(o.n):
-                        work[(ZA) * o.ws + (o.wo + i) * B + b] = work[(ZB) * o.ws + (o.wo + i) * B + b]
-                    lstate[c0 + b, LS_ZB] = -2
-                else:
-                    need_a[b] = 1
-                lstate[c0 + b, LS_ZA] = di[b]
-    for step in range(2):  # a run-time loop: one copy of the solve in the code
-        need = ti.Vector.zero(ti.i32, B)
+    """S^-1 e_i of the two contact-wire nodes under each head h in its rows (`_za_row`;
+    cached: a solve per node reached; a node that moves from the second to the first place
+    is copied) and the heads' contact compliance matrix
+    cc[h NH + g] = yp_0 [h = g] + N_h^T S^-1 N_g (one head: yp_0 + N^T S^-1 N)."""
+    for h in range(NH):  # run-time loops: one copy of the solve in the code
+        ra, la = _za_row(h), _za_col(h)
+        need_a = ti.Vector.zero(ti.i32, B)
         for b in range(B):
-            if step == 0:
-                need[b] = need_a[b]
-            elif act[b] != 0 and lstate[c0 + b, LS_ZB] != dj[b]:
-                need[b] = 1
-                lstate[c0 + b, LS_ZB] = dj[b]
-        if _any(B, need) != 0:
-            for i in range(o.n):
-                for b in ti.static(range(B)):
-                    work[(R) * o.ws + (o.wo + i) * B + b] = 0.0
-            dst = _lanes(B, ZA + step)
+            if act[b] != 0:
+                za, zb = lstate[c0 + b, la], lstate[c0 + b, la + 1]
+                if za != di[h, b]:
+                    if zb == di[h, b]:
+                        for i in range(o.n):
+                            work[ra * o.ws + (o.wo + i) * B + b] = work[(ra + 1) * o.ws + (o.wo + i) * B + b]
+                        lstate[c0 + b, la + 1] = -2
+                    else:
+                        need_a[b] = 1
+                    lstate[c0 + b, la] = di[h, b]
+        for step in range(2):
+            need = ti.Vector.zero(ti.i32, B)
             for b in range(B):
-                dof = di[b]
-                if step == 1:
-                    dof = dj[b]
-                if need[b] != 0 and dof >= 0:
-                    work[(R) * o.ws + (o.wo + dof) * B + b] = 1.0
-            solve(B, work, R, dst, need, o, perm, L_ptr, L_idx, L_val, U_ptr, U_idx, U_val, U_diag)
+                if step == 0:
+                    need[b] = need_a[b]
+                elif act[b] != 0 and lstate[c0 + b, la + 1] != dj[h, b]:
+                    need[b] = 1
+                    lstate[c0 + b, la + 1] = dj[h, b]
+            if _any(B, need) != 0:
+                for i in range(o.n):
+                    for b in ti.static(range(B)):
+                        work[(R) * o.ws + (o.wo + i) * B + b] = 0.0
+                dst = _lanes(B, ra + step)
+                for b in range(B):
+                    dof = di[h, b]
+                    if step == 1:
+                        dof = dj[h, b]
+                    if need[b] != 0 and dof >= 0:
+                        work[(R) * o.ws + (o.wo + dof) * B + b] = 1.0
+                solve(B, work, R, dst, need, o, perm, L_ptr, L_idx, L_val, U_ptr, U_idx, U_val, U_diag)
     for b in range(B):
         yp0 = pant[c0 + b, NP + NP * NP]
-        cc[b] = yp0 + Ni[b] * (Ni[b] * _at(B, work, ZA, o, di[b], b) + Nj[b] * _at(B, work, ZA, o, dj[b], b)) \
-            + Nj[b] * (Ni[b] * _at(B, work, ZB, o, di[b], b) + Nj[b] * _at(B, work, ZB, o, dj[b], b))
+        for h in ti.static(range(NH)):
+            for g in ti.static(range(NH)):
+                ra = ti.static(ZA_ROWS[g])
+                na = Ni[h, b] * _at(B, work, ra, o, di[h, b], b) + Nj[h, b] * _at(B, work, ra, o, dj[h, b], b)
+                nb = Ni[h, b] * _at(B, work, ra + 1, o, di[h, b], b) + Nj[h, b] * _at(B, work, ra + 1, o, dj[h, b], b)
+                if ti.static(h == g):
+                    cc[h * NH + g, b] = yp0 + Ni[g, b] * na + Nj[g, b] * nb
+                else:
+                    cc[h * NH + g, b] = Ni[g, b] * na + Nj[g, b] * nb
 
 @ti.func
 def rhs(B: ti.template(), work: ti.template(), cf: ti.template(), o: ti.template(), mass: ti.template(),
@@ -224,13 +252,15 @@ def rhs(B: ti.template(), work: ti.template(), cf: ti.template(), o: ti.template
                 + cf[F_BETA_S, b] * ky[b]
 
 @ti.func
-def pantograph_rhs(c: ti.i32, b: ti.i32, cf: ti.template(), pant: ti.template(), pstate: ti.template()) -> ti.f64:
+def pantograph_rhs(c: ti.i32, b: ti.i32, ps: ti.i32, cf: ti.template(), pant: ti.template(),
+                   pstate: ti.template()) -> ti.f64:
     """wb = Sp^-1 [Mp (a0 w + a2 wd + a3 wdd) + Cp (a1 w + a4 wd + a5 wdd) + e0 f_s] of
-    lane b (stored in pstate); returns wb_0."""
+    lane b's pantograph whose state starts at column ``ps`` of pstate (stored there);
+    returns wb_0."""
     hp = ti.Vector.zero(ti.f64, NP)
     yv = ti.Vector.zero(ti.f64, NP)
     for i in ti.static(range(NP)):
-        w, wd, wdd = pstate[c, PS_W + i], pstate[c, PS_WD + i], pstate[c, PS_WDD + i]
+        w, wd, wdd = pstate[c, ps + PS_W + i], pstate[c, ps + PS_WD + i], pstate[c, ps + PS_WDD + i]
         hp[i] = pant[c, i] * (cf[F_A0, b] * w + cf[F_A2, b] * wd + cf[F_A3, b] * wdd)
         yv[i] = cf[F_A1, b] * w + cf[F_A4, b] * wd + cf[F_A5, b] * wdd
     for i in ti.static(range(NP)):
@@ -243,8 +273,8 @@ def pantograph_rhs(c: ti.i32, b: ti.i32, cf: ti.template(), pant: ti.template(),
         s = 0.0
         for j in ti.static(range(NP)):
             s += pant[c, NP + NP * NP + NP * i + j] * hp[j]
-        pstate[c, PS_WB + i] = s
-    return pstate[c, PS_WB]
+        pstate[c, ps + PS_WB + i] = s
+    return pstate[c, ps + PS_WB]
 
 @ti.func
 def remainder(B: ti.template(), work: ti.template(), out: ti.i32, src: ti.i32, mask: ti.template(),
@@ -299,22 +329,99 @@ def contact(B: ti.template(), work: ti.template(), o: ti.template(), b: ti.i32, 
         fc = Ks * gap_b / (1.0 + Ks * cc)
     return fc
 
-@ti.func
-def _u_at(B: ti.template(), work: ti.template(), o: ti.template(), b: ti.i32, fc: ti.f64, Ni: ti.f64, Nj: ti.f64,
-          dof: ti.i32) -> ti.f64:
-    """One entry of u = ub + fc (Ni S^-1 e_i + Nj S^-1 e_j), without forming u."""
-    x = (o.wo + dof) * B + b
-    return work[UB * o.ws + x] + fc * (Ni * work[ZA * o.ws + x] + Nj * work[ZB * o.ws + x])
 
 @ti.func
-def slack(B: ti.template(), work: ti.template(), part: ti.template(), conv: ti.template(), fc: ti.template(),
-          k: ti.i32, c0: ti.i32, cf: ti.template(), ci: ti.template(), o: ti.template(), di: ti.template(),
+def contact_heads(B: ti.template(), NH: ti.template(), work: ti.template(), o: ti.template(), b: ti.i32,
+                  di: ti.template(), dj: ti.template(), Ni: ti.template(), Nj: ti.template(), z_free: ti.template(),
+                  Ks: ti.f64, cc: ti.template(), fc: ti.template()) -> ti.i32:
+    """`contact` of every head of lane b at ub, solved together: f = K_s max(0, g - C f)
+    (C: the compliance matrix ``cc``) by active sets, as the twin's `contact_heads`;
+    writes fc[h, b], returns 1 when the active set settled (one head: `contact`)."""
+    settled = 1
+    if ti.static(NH == 1):
+        fc[0, b] = contact(B, work, o, b, di[0, b], dj[0, b], Ni[0, b], Nj[0, b], z_free[0, b], Ks, cc[0, b])
+    else:
+        g = ti.Vector.zero(ti.f64, NH)
+        act = ti.Vector.zero(ti.i32, NH)
+        for h in ti.static(range(NH)):
+            g[h] = z_free[h, b] - (Ni[h, b] * _at(B, work, UB, o, di[h, b], b)
+                                   + Nj[h, b] * _at(B, work, UB, o, dj[h, b], b))
+            if g[h] > 0.0:
+                act[h] = 1
+        f = ti.Vector.zero(ti.f64, NH)
+        settled = 0
+        for _ in range(2 * NH + 2):
+            # (I + K_s C_AA) f_A = K_s g_A, the inactive heads' rows the identity (f = 0):
+            # Gaussian elimination without pivoting (I + K_s C is symmetric positive definite).
+            M = ti.Matrix.zero(ti.f64, NH, NH)
+            r = ti.Vector.zero(ti.f64, NH)
+            for h in ti.static(range(NH)):
+                if act[h] != 0:
+                    r[h] = Ks * g[h]
+                    for q in ti.static(range(NH)):
+                        if act[q] != 0:
+                            if ti.static(h == q):
+                                M[h, q] = 1.0 + Ks * cc[h * NH + q, b]
+                            else:
+                                M[h, q] = Ks * cc[h * NH + q, b]
+                else:
+                    M[h, h] = 1.0
+            for p in ti.static(range(NH)):
+                for q in ti.static(range(p + 1, NH)):
+                    m = M[q, p] / M[p, p]
+                    for t in ti.static(range(p + 1, NH)):
+                        M[q, t] = M[q, t] - m * M[p, t]
+                    r[q] = r[q] - m * r[p]
+            for pp in ti.static(range(NH)):
+                p = ti.static(NH - 1 - pp)
+                x = r[p]
+                for q in ti.static(range(p + 1, NH)):
+                    x = x - M[p, q] * f[q]
+                f[p] = x / M[p, p]
+            lo = 0
+            for h in ti.static(range(1, NH)):
+                if f[h] < f[lo]:
+                    lo = h
+            if f[lo] < 0.0:  # a head pushed off: out of the set
+                act[lo] = 0
+            else:
+                enter = 0
+                for h in ti.static(range(NH)):
+                    if act[h] == 0:
+                        gap = g[h]
+                        for q in ti.static(range(NH)):
+                            gap = gap - cc[h * NH + q, b] * f[q]
+                        if gap > 0.0:
+                            act[h] = 1
+                            enter = 1
+                if enter == 0:
+                    settled = 1
+                    break
+        for h in ti.static(range(NH)):
+            fc[h, b] = f[h]
+    return settled
+
+
+@ti.func
+def _u_at(B: ti.template(), NH: ti.template(), work: ti.template(), o: ti.template(), b: ti.i32, fc: ti.template(),
+          Ni: ti.template(), Nj: ti.template(), dof: ti.i32) -> ti.f64:
+    """One entry of u = ub + sum_h fc_h (Ni_h S^-1 e_i + Nj_h S^-1 e_j), without forming u."""
+    x = (o.wo + dof) * B + b
+    u = work[UB * o.ws + x]
+    for h in ti.static(range(NH)):
+        ra = ti.static(ZA_ROWS[h])
+        u = u + fc[h, b] * (Ni[h, b] * work[ra * o.ws + x] + Nj[h, b] * work[(ra + 1) * o.ws + x])
+    return u
+
+@ti.func
+def slack(B: ti.template(), NH: ti.template(), work: ti.template(), part: ti.template(), conv: ti.template(),
+          unsettled: ti.template(), fc: ti.template(), k: ti.i32, c0: ti.i32, cf: ti.template(), ci: ti.template(), o: ti.template(), di: ti.template(),
           dj: ti.template(), Ni: ti.template(), Nj: ti.template(), z_free: ti.template(), cc: ti.template(),
           d_dof: ti.template(), d_g: ti.template(), d_f: ti.template(), sigma: ti.template(), tension: ti.template(),
           slot_d: ti.template(), slot_t: ti.template(), perm: ti.template(), L_ptr: ti.template(),
           L_idx: ti.template(), L_val: ti.template(), U_ptr: ti.template(), U_idx: ti.template(),
           U_val: ti.template(), U_diag: ti.template()):
-    """Slack-dropper iteration of the lanes in ``part`` at u = ub + fc S^-1 N: tensions
+    """Slack-dropper iteration of the lanes in ``part`` at u = ub + sum_h fc_h S^-1 N_h: tensions
     and residuals; a lane has converged (``conv``) when every |r_d| <= tol (NaN is not).
     The tensions are kept: every dropper's update uses them (Jacobi, as the twin), not
     the tension after the earlier droppers' updates of ub. S^-1 g_d comes from a slot
@@ -341,7 +448,7 @@ def slack(B: ti.template(), work: ti.template(), part: ti.template(), conv: ti.t
                     for q in ti.static(range(6)):
                         g = d_dof[dg, q]
                         if g >= 0:
-                            gu += d_g[((o.vd + d) * 6 + q) * B + b] * _u_at(B, work, o, b, fc[b], Ni[b], Nj[b], g)
+                            gu += d_g[((o.vd + d) * 6 + q) * B + b] * _u_at(B, NH, work, o, b, fc, Ni, Nj, g)
                     x = (o.vd + d) * B + b
                     f3 = (o.vd + d) * 3
                     Td = d_f[f3 * B + b] + d_f[(f3 + 1) * B + b] * gu
@@ -412,14 +519,16 @@ def slack(B: ti.template(), work: ti.template(), part: ti.template(), conv: ti.t
                             sigma[x] = sigma[x] + ds[b]
             for b in range(B):
                 if upd[b] != 0:
-                    fc[b] = contact(B, work, o, b, di[b], dj[b], Ni[b], Nj[b], z_free[b], cf[F_KS_N_M, b], cc[b])
+                    if contact_heads(B, NH, work, o, b, di, dj, Ni, Nj, z_free, cf[F_KS_N_M, b], cc, fc) == 0:
+                        unsettled[b] = 1
 
 @ti.func
-def geometric(B: ti.template(), work: ti.template(), chk: ti.template(), done: ti.template(), solves: ti.i32,
+def geometric(B: ti.template(), NH: ti.template(), work: ti.template(), chk: ti.template(), done: ti.template(),
+              solves: ti.i32,
               fc: ti.template(), Ni: ti.template(), Nj: ti.template(), e_lo: ti.template(), e_hi: ti.template(),
               cf: ti.template(), ci: ti.template(), o: ti.template(), S_diag: ti.template(), c_dof: ti.template(),
               c_d0: ti.template(), c_e0: ti.template(), c_par: ti.template()):
-    """For the lanes in ``chk``: u = ub + fc S^-1 N (row UC), the remainder there (row
+    """For the lanes in ``chk``: u = ub + sum_h fc_h S^-1 N_h (row UC), the remainder there (row
     RN2); done when a re-solve would move u by <= tol_g: estimated DOF by DOF as
     |rnew - rn|_i / S_ii where S is mass-dominated, else measured between two solves;
     otherwise the new remainder becomes the current one (row RN)."""
@@ -427,8 +536,7 @@ def geometric(B: ti.template(), work: ti.template(), chk: ti.template(), done: t
     for i in range(o.n):
         for b in ti.static(range(B)):
             if chk[b] != 0:
-                x = (wo + i) * B + b
-                work[(UC) * o.ws + x] = work[(UB) * o.ws + x] + fc[b] * (Ni[b] * work[(ZA) * o.ws + x] + Nj[b] * work[(ZB) * o.ws + x])
+                work[(UC) * o.ws + (wo + i) * B + b] = _u_at(B, NH, work, o, b, fc, Ni, Nj, i)
     remainder(B, work, RN2, UC, chk, e_lo, e_hi, o, c_dof, c_d0, c_e0, c_par)
     est = ti.Vector.zero(ti.f64, B)
     for i in range(o.n):
@@ -454,24 +562,25 @@ def geometric(B: ti.template(), work: ti.template(), chk: ti.template(), done: t
                     work[(RN) * o.ws + (wo + i) * B + b] = work[(RN2) * o.ws + (wo + i) * B + b]
 
 @ti.func
-def update(B: ti.template(), work: ti.template(), ok: ti.template(), code: ti.template(), fail: ti.template(),
+def update(B: ti.template(), NH: ti.template(), work: ti.template(), ok: ti.template(), code: ti.template(), fail: ti.template(),
            k: ti.i32, c0: ti.i32, fc: ti.template(), solves: ti.template(), di: ti.template(), dj: ti.template(),
            Ni: ti.template(), Nj: ti.template(), cf: ti.template(), o: ti.template(), pant: ti.template(),
            pstate: ti.template(), sigma: ti.template(), sa_dof: ti.template(), out_f: ti.template(),
            out_i: ti.template(), sa_max: ti.template()):
-    """u = ub + fc S^-1 N, the Newmark update and the divergence checks in one pass,
-    then the pantograph's update and the step's outputs, for the lanes in ``ok``."""
+    """u = ub + sum_h fc_h S^-1 N_h, the Newmark update and the divergence checks in one
+    pass, then the pantographs' updates and the step's outputs, for the lanes in ``ok``."""
     wo = o.wo
     non_finite = ti.Vector.zero(ti.i32, B)
     too_large = ti.Vector.zero(ti.i32, B)
     for b in ti.static(range(B)):
-        if fc[b] != fc[b]:
-            non_finite[b] = 1
+        for h in ti.static(range(NH)):
+            if fc[h, b] != fc[h, b]:
+                non_finite[b] = 1
     for i in range(o.n):
         for b in ti.static(range(B)):
             if ok[b] != 0:
                 xi = (wo + i) * B + b
-                x = work[(UB) * o.ws + xi] + fc[b] * (Ni[b] * work[(ZA) * o.ws + xi] + Nj[b] * work[(ZB) * o.ws + xi])
+                x = _u_at(B, NH, work, o, b, fc, Ni, Nj, i)
                 if x != x or ti.abs(x) > 1.0e308:
                     non_finite[b] = 1
                 elif ti.abs(x) > cf[F_MAX_U_M, b]:
@@ -490,21 +599,25 @@ def update(B: ti.template(), work: ti.template(), ok: ti.template(), code: ti.te
                 code[b], fail[b] = TOO_LARGE, k
             else:
                 a0, a2, a3, dt, gam = cf[F_A0, b], cf[F_A2, b], cf[F_A3, b], cf[F_DT_S, b], cf[F_GAMMA, b]
-                for i in ti.static(range(NP)):
-                    w, wd, wdd = pstate[c, PS_W + i], pstate[c, PS_WD + i], pstate[c, PS_WDD + i]
-                    w_new = pstate[c, PS_WB + i] - fc[b] * pant[c, NP + NP * NP + NP * i]
-                    wdd_new = a0 * (w_new - w) - a2 * wd - a3 * wdd
-                    pstate[c, PS_WD + i] = wd + dt * ((1.0 - gam) * wdd + gam * wdd_new)
-                    pstate[c, PS_W + i] = w_new
-                    pstate[c, PS_WDD + i] = wdd_new
+                for h in ti.static(range(NH)):
+                    ps = ti.static(h * PS_BLOCK)
+                    for i in ti.static(range(NP)):
+                        w, wd, wdd = pstate[c, ps + PS_W + i], pstate[c, ps + PS_WD + i], pstate[c, ps + PS_WDD + i]
+                        w_new = pstate[c, ps + PS_WB + i] - fc[h, b] * pant[c, NP + NP * NP + NP * i]
+                        wdd_new = a0 * (w_new - w) - a2 * wd - a3 * wdd
+                        pstate[c, ps + PS_WD + i] = wd + dt * ((1.0 - gam) * wdd + gam * wdd_new)
+                        pstate[c, ps + PS_W + i] = w_new
+                        pstate[c, ps + PS_WDD + i] = wdd_new
                 n_slack = 0
                 for d in range(o.nd):
                     if sigma[(o.vd + d) * B + b] < 0.0:
                         n_slack += 1
                 x = (o.so + k) * B + b
-                out_f[0, x] = fc[b]
-                out_f[1, x] = pstate[c, PS_W]
-                out_f[2, x] = Ni[b] * _at(B, work, U, o, di[b], b) + Nj[b] * _at(B, work, U, o, dj[b], b)
+                for h in ti.static(range(NH)):
+                    out_f[3 * h, x] = fc[h, b]
+                    out_f[3 * h + 1, x] = pstate[c, h * PS_BLOCK + PS_W]
+                    out_f[3 * h + 2, x] = Ni[h, b] * _at(B, work, U, o, di[h, b], b) + Nj[h, b] * _at(B, work, U, o,
+                                                                                                  dj[h, b], b)
                 out_i[0, x] = solves[b]
                 out_i[1, x] = n_slack
                 for q in range(o.nsa):
@@ -513,7 +626,7 @@ def update(B: ti.template(), work: ti.template(), ok: ti.template(), code: ti.te
 
 
 @ti.kernel
-def _run(B: ti.template(), n_rhs: ti.template(), n_rem: ti.template(), n_solve: ti.template(), k_begin: ti.i32,
+def _run(B: ti.template(), NH: ti.template(), n_rhs: ti.template(), n_rem: ti.template(), n_solve: ti.template(), k_begin: ti.i32,
          k_end: ti.i32, n_groups: ti.i32, pat_i: i32_2, grp_i: i32_2, case_i: i32_2, case_f: f64_2, pant: f64_2,
          perm: i32_1, L_ptr: i32_1, L_idx: i32_1, U_ptr: i32_1, U_idx: i32_1, K_ptr: i32_1, K_idx: i32_1,
          d_dof: i32_2, c_dof: i32_2, cw_dof: i32_1, sa_dof: i32_1, mass: f64_1, L_val: f64_1, U_val: f64_1,
@@ -527,7 +640,7 @@ def _run(B: ti.template(), n_rhs: ti.template(), n_rem: ti.template(), n_solve: 
                     sao=pat_i[p, P_SA], nsa=pat_i[p, P_NSA], co=pat_i[p, P_C], vo=grp_i[g, G_DOF],
                     vl=grp_i[g, G_L], vu=grp_i[g, G_U], vk=grp_i[g, G_K], vd=grp_i[g, G_D], vc=grp_i[g, G_C],
                     wo=grp_i[g, G_DOF], so=grp_i[g, G_STEP], gsa=grp_i[g, G_SA],
-                    ws=work.shape[0] // N_ROWS)
+                    ws=work.shape[0] // (N_ROWS + 2 * (NH - 1)))
         c0 = g * B
         # Per-lane settings, lanes in the columns.
         cf = ti.Matrix.zero(ti.f64, F_BETA_S + 1, B)
@@ -547,28 +660,40 @@ def _run(B: ti.template(), n_rhs: ti.template(), n_rem: ti.template(), n_solve: 
             if _any(B, act) == 0:
                 break
             ks = (o.so + k) * B
-            di, dj, e_lo, e_hi = ti.Vector.zero(ti.i32, B), ti.Vector.zero(ti.i32, B), ti.Vector.zero(ti.i32, B), ti.Vector.zero(ti.i32, B)
-            Ni, Nj, z_free, cc = ti.Vector.zero(ti.f64, B), ti.Vector.zero(ti.f64, B), ti.Vector.zero(ti.f64, B), ti.Vector.zero(ti.f64, B)
+            e_lo, e_hi = ti.Vector.zero(ti.i32, B), ti.Vector.zero(ti.i32, B)
+            # Per head h and lane b: contact-wire DOFs and shape functions under the head, its
+            # gap without contact; the heads' compliance matrix cc[h NH + g] and forces.
+            di, dj = ti.Matrix.zero(ti.i32, NH, B), ti.Matrix.zero(ti.i32, NH, B)
+            Ni, Nj, z_free = ti.Matrix.zero(ti.f64, NH, B), ti.Matrix.zero(ti.f64, NH, B), ti.Matrix.zero(ti.f64, NH, B)
+            cc = ti.Matrix.zero(ti.f64, NH * NH, B)
             for b in range(B):
-                e = elem[ks + b]
-                di[b], dj[b] = cw_dof[o.cwo + e], cw_dof[o.cwo + e + 1]
                 e_lo[b], e_hi[b] = c_lo[ks + b], c_hi[ks + b]
-                Nj[b] = Nj_s[ks + b]
-                Ni[b] = 1.0 - Nj[b]
-            columns(B, work, act, di, dj, Ni, Nj, cc, c0, o, lstate, pant, perm, L_ptr, L_idx, L_val, U_ptr, U_idx,
-                    U_val, U_diag)
+                for h in ti.static(range(NH)):
+                    kh = ((o.so + k) * NH + h) * B + b
+                    e = elem[kh]
+                    di[h, b], dj[h, b] = cw_dof[o.cwo + e], cw_dof[o.cwo + e + 1]
+                    Nj[h, b] = Nj_s[kh]
+                    Ni[h, b] = 1.0 - Nj[h, b]
+            columns(B, NH, work, act, di, dj, Ni, Nj, cc, c0, o, lstate, pant, perm, L_ptr, L_idx, L_val, U_ptr,
+                    U_idx, U_val, U_diag)
             for _ in ti.static(range(n_rhs)):
                 rhs(B, work, cf, o, mass, K_ptr, K_idx, K_val)
             geo = ti.Vector.zero(ti.i32, B)
             for b in range(B):
                 if act[b] != 0:
-                    z_free[b] = cf[F_ZP0_M, b] + pantograph_rhs(c0 + b, b, cf, pant, pstate) - zref[ks + b]
+                    for h in ti.static(range(NH)):
+                        zp0 = cf[F_ZP0_M, b]
+                        if ti.static(h > 0):
+                            zp0 = case_f[c0 + b, F_ZP0_TRAILING + h - 1]
+                        z_free[h, b] = zp0 + pantograph_rhs(c0 + b, b, h * PS_BLOCK, cf, pant, pstate) \
+                            - zref[((o.so + k) * NH + h) * B + b]
                     if ci[C_GEOM, b] == 1:
                         geo[b] = 1
             if _any(B, geo) != 0:  # cable remainder at the Newmark predictor
                 for _ in ti.static(range(n_rem)):
                     remainder(B, work, RN, UP, geo, e_lo, e_hi, o, c_dof, c_d0, c_e0, c_par)
-            fc = ti.Vector.zero(ti.f64, B)
+            fc = ti.Matrix.zero(ti.f64, NH, B)
+            unsettled = ti.Vector.zero(ti.i32, B)  # a lane whose heads' active set did not settle
             conv = ti.Vector.zero(ti.i32, B)
             done = ti.Vector.zero(ti.i32, B)
             solves_b = ti.Vector.zero(ti.i32, B)
@@ -605,9 +730,9 @@ def _run(B: ti.template(), n_rhs: ti.template(), n_rem: ti.template(), n_solve: 
                 for b in range(B):
                     if og[b] != 0:
                         solves_b[b] = solves
-                        fc[b] = contact(B, work, o, b, di[b], dj[b], Ni[b], Nj[b], z_free[b], cf[F_KS_N_M, b],
-                                         cc[b])
-                slack(B, work, og, conv, fc, k, c0, cf, ci, o, di, dj, Ni, Nj, z_free, cc, d_dof, d_g, d_f, sigma,
+                        if contact_heads(B, NH, work, o, b, di, dj, Ni, Nj, z_free, cf[F_KS_N_M, b], cc, fc) == 0:
+                            unsettled[b] = 1
+                slack(B, NH, work, og, conv, unsettled, fc, k, c0, cf, ci, o, di, dj, Ni, Nj, z_free, cc, d_dof, d_g, d_f, sigma,
                        tension, slot_d, slot_t, perm, L_ptr, L_idx, L_val, U_ptr, U_idx, U_val, U_diag)
                 chk = ti.Vector.zero(ti.i32, B)
                 for b in range(B):
@@ -617,18 +742,20 @@ def _run(B: ti.template(), n_rhs: ti.template(), n_rem: ti.template(), n_solve: 
                         else:
                             chk[b] = 1
                 if _any(B, chk) != 0:
-                    geometric(B, work, chk, done, solves, fc, Ni, Nj, e_lo, e_hi, cf, ci, o, S_diag, c_dof, c_d0,
+                    geometric(B, NH, work, chk, done, solves, fc, Ni, Nj, e_lo, e_hi, cf, ci, o, S_diag, c_dof, c_d0,
                                c_e0, c_par)
             ok = ti.Vector.zero(ti.i32, B)
             for b in range(B):
                 if act[b] != 0:
                     if conv[b] == 1 and done[b] == 0:
                         code[b], fail[b] = NOT_CONVERGED_GEOMETRIC, k
-                    if conv[b] == 0:
+                    if unsettled[b] != 0:
+                        code[b], fail[b] = CONTACT_NOT_SETTLED, k
+                    elif conv[b] == 0:
                         code[b], fail[b] = NOT_CONVERGED, k
                     elif code[b] == OK:
                         ok[b] = 1
-            update(B, work, ok, code, fail, k, c0, fc, solves_b, di, dj, Ni, Nj, cf, o, pant, pstate, sigma,
+            update(B, NH, work, ok, code, fail, k, c0, fc, solves_b, di, dj, Ni, Nj, cf, o, pant, pstate, sigma,
                     sa_dof, out_f, out_i, sa_max)
         for b in range(B):
             lstate[c0 + b, LS_CODE] = code[b]
@@ -636,17 +763,17 @@ def _run(B: ti.template(), n_rhs: ti.template(), n_rem: ti.template(), n_solve: 
 
 
 # The kernel's array parameters are the layout's fields, in order (no list kept by hand).
-if list(inspect.signature(_run).parameters)[7:] != PackedBatch.field_names():
+if list(inspect.signature(_run).parameters)[8:] != PackedBatch.field_names():
     raise RuntimeError("kernels.newmark_batch._run and kernels.layout.PackedBatch disagree on the arrays")
 
 
-def kernel(lanes: int, twice: str = ""):
-    """`_run` for lane width ``lanes`` (compiled on first use, one instance per width: the
-    lane loops are unrolled); ``twice``: one of `REPEATABLE_STAGES` run twice (profiling
-    only), "" none."""
+def kernel(lanes: int, twice: str = "", heads: int = 1):
+    """`_run` for lane width ``lanes`` and ``heads`` pantographs per case (compiled on
+    first use, one instance per pair: the lane and head loops are unrolled); ``twice``: one
+    of `REPEATABLE_STAGES` run twice (profiling only), "" none."""
     if twice and twice not in REPEATABLE_STAGES:
         raise ValueError(f"twice: one of {REPEATABLE_STAGES} or '', got {twice!r}")
-    return functools.partial(_run, lanes, *(2 if twice == s else 1 for s in REPEATABLE_STAGES))
+    return functools.partial(_run, lanes, heads, *(2 if twice == s else 1 for s in REPEATABLE_STAGES))
 
 
 # The time loop runs in chunks of launches of about this wall time, so that the Python side
@@ -665,7 +792,7 @@ def run_packed(arrays: PackedBatch, arch: str = "cpu", chunk_steps: int | None =
     runtime.init(arch)
     if arrays.n_groups == 0:
         return 0
-    run = kernel(arrays.lanes, twice)
+    run = kernel(arrays.lanes, twice, arrays.heads)
     n_max = int(arrays["grp_i"][:, G_STEPS].max())
     if arch == "cuda" and chunk_steps is None:
         # numpy arguments are copied to the device and back at every launch: one launch
@@ -692,9 +819,23 @@ def run_batch(prepared, arch: str = "cpu", chunk_steps: int | None = None,
     """Run a batch of `sweep.dynamics.linearised.PreparedCase`; per case ``(status code,
     failing step, histories)``, histories None for a failed case, else a dict of the
     (n_t,) arrays ``contact_force_N``, ``head_displacement_m``, ``contact_wire_uplift_m``,
-    ``solves``, ``slack_droppers`` (step 0 left for the caller: the start-up) and the
-    (n_sa,) ``steady_arm_max_uplift_m``. ``lanes``: the lane width (None:
-    `kernels.layout.choose_lanes`)."""
+    ``solves``, ``slack_droppers`` (step 0 left for the caller: the start-up), the (n_sa,)
+    ``steady_arm_max_uplift_m`` and ``heads``: per pantograph (the leading one first) the
+    three (n_t,) head histories. ``lanes``: the lane width (None:
+    `kernels.layout.choose_lanes`). Cases with different numbers of pantographs run in
+    separate launches (the head loops are unrolled)."""
+    by_heads: dict[int, list[int]] = {}
+    for c, pc in enumerate(prepared):
+        by_heads.setdefault(len(pc.tracks), []).append(c)
+    res: list[tuple | None] = [None] * len(prepared)
+    for idx in by_heads.values():
+        part = [prepared[c] for c in idx]
+        for c, r in zip(idx, _run_batch(part, arch, chunk_steps, lanes)):
+            res[c] = r
+    return res
+
+
+def _run_batch(prepared, arch, chunk_steps, lanes) -> list[tuple]:
     arrays = pack(prepared, lanes or choose_lanes(prepared))
     run_packed(arrays, arch, chunk_steps)
     res = []
@@ -705,9 +846,11 @@ def run_batch(prepared, arch: str = "cpu", chunk_steps: int | None = None,
             res.append((code, step, None))
             continue
         n_t = pc.n_steps + 1
-        fc, w, zc = (arrays.history("out_f", r, c, n_t).copy() for r in range(3))
+        heads = [tuple(arrays.history("out_f", 3 * h + r, c, n_t).copy() for r in range(3))
+                 for h in range(arrays.heads)]
         its, slack = (arrays.history("out_i", r, c, n_t).astype(np.int64) for r in range(2))
         sa = arrays.per_lane("sa_max", c, G_SA, len(pc.cat.sa_dof)).copy()
+        fc, w, zc = heads[0]
         res.append((OK, 0, {"contact_force_N": fc, "head_displacement_m": w, "contact_wire_uplift_m": zc,
-                            "solves": its, "slack_droppers": slack, "steady_arm_max_uplift_m": sa}))
+                            "solves": its, "slack_droppers": slack, "steady_arm_max_uplift_m": sa, "heads": heads}))
     return res

@@ -44,7 +44,7 @@ import numpy as np
 from sweep.dynamics.common import one_at_a_time, passage_grid
 from sweep.dynamics.linear_model import (LinearCatenary, build_linear_catenary, cable_remainder, remainder_window,
                                         system_key)
-from sweep.dynamics.types import (CASE_ERRORS, FAILURE_TEXT, MAX_PANTOGRAPH_MASSES, NON_FINITE, NOT_CONVERGED,
+from sweep.dynamics.types import (CASE_ERRORS, CONTACT_NOT_SETTLED, FAILURE_TEXT, MAX_PANTOGRAPH_MASSES, NON_FINITE, NOT_CONVERGED,
                                   NOT_CONVERGED_GEOMETRIC, OK, TOO_LARGE, CaseOutput, CaseResult, CaseSpec, HeadHistory,
                                   check_offsets, error_text)
 from sweep.errors import ConvergenceError
@@ -149,6 +149,29 @@ def _dropper_tension(cat: LinearCatenary, u: np.ndarray) -> np.ndarray:
     return cat.dropper_T0_N + cat.dropper_k_N_m * np.einsum("mi,mi->m", cat.dropper_g, du)
 
 
+def _static_slack_step(cat: LinearCatenary, Klu, zs: dict, T: np.ndarray, r: np.ndarray,
+                       sigma: np.ndarray) -> np.ndarray:
+    """A Newton step of the start-up's slack-dropper forces (residual r = min(T, 0) - sigma):
+    a taut dropper's force goes to 0, the slack ones' solve together
+    ``ds_d - k_d sum_e (g_d . K^-1 g_e) ds_e = r_d``, with the coupling through every dropper
+    that moves. One slack dropper alone: ``ds = r / (1 - k g.K^-1 g)``. (A Jacobi step, each
+    dropper alone, crawls when several loads compress neighbouring droppers.)"""
+    move = np.flatnonzero((T < 0.0) | (sigma != 0.0))
+    for d in move:
+        if d not in zs:
+            zs[d] = Klu.solve(_dropper_vector(cat, d))
+    ds = np.where(T < 0.0, 0.0, r)
+    sl = move[T[move] < 0.0]
+    if len(sl):
+        taut = move[T[move] >= 0.0]
+        k = cat.dropper_k_N_m[sl]
+        G = np.array([[float(_dropper_vector(cat, d) @ zs[e]) for e in sl] for d in sl])
+        rhs = r[sl] + k * np.array([sum(float(_dropper_vector(cat, d) @ zs[e]) * ds[e] for e in taut) for d in sl])
+        ds[sl] = rhs[0] / (1.0 - k[0] * G[0, 0]) if len(sl) == 1 and not len(taut) else np.linalg.solve(
+            np.eye(len(sl)) - k[:, None] * G, rhs)
+    return ds
+
+
 def prepare(spec: CaseSpec, cat: LinearCatenary) -> PreparedCase:
     """Contact tables, pantograph matrices and the static start-up of one case."""
     s = spec.settings
@@ -177,20 +200,14 @@ def prepare(spec: CaseSpec, cat: LinearCatenary) -> PreparedCase:
         load = load + f_s * ((1.0 - Njh[0]) * _node_vector(cat, cat.cw_dof[eh[0]])
                              + Njh[0] * _node_vector(cat, cat.cw_dof[eh[0] + 1]))
     sigma = np.zeros(len(cat.dropper_T0_N))
-    c_static: dict[int, float] = {}  # g^T K^-1 g of droppers slack under the static force (rare)
+    zs: dict[int, np.ndarray] = {}  # K^-1 g_d of the droppers that went slack under the static load (rare)
     for _ in range(50):
         u0 = Klu.solve(load + _scatter_droppers(cat, sigma))
         T = _dropper_tension(cat, u0)
         r = np.minimum(T, 0.0) - sigma
         if np.max(np.abs(r), initial=0.0) <= s.linearised.slack_tolerance_N:
             break
-        for d in np.flatnonzero(T < 0.0):
-            if d not in c_static:
-                g = _dropper_vector(cat, d)
-                c_static[d] = float(g @ Klu.solve(g))
-        scale = np.array([max(1.0 - cat.dropper_k_N_m[d] * c_static[d], 1e-3) if T[d] < 0.0 else 1.0
-                          for d in range(len(sigma))])
-        sigma = sigma + r / scale
+        sigma = sigma + _static_slack_step(cat, Klu, zs, T, r, sigma)
     else:
         raise ConvergenceError(
             f"start-up: the static slack-dropper iteration did not converge in 50 iterations with the pantograph "
@@ -425,31 +442,80 @@ def run_prepared_numpy(pc: PreparedCase) -> CaseOutput:
     return output_of(pc, fc_out, w_out, zc_out, sa_max, its, slack_out)
 
 
-# --- several pantographs (issue 15; the twin only so far) -----------------------------------
+# --- several pantographs (issue 15) ----------------------------------------------------------
 
 
 def contact_heads(pc: PreparedCase, k: int, heads: list[Head], wbs: list[np.ndarray], C: np.ndarray,
                   ub: np.ndarray) -> np.ndarray:
     """Exact penalty forces of all heads at ``ub``: f = K_s max(0, g_b - C f) solved
-    together (``C``: the heads' compliance matrix), by active sets (k <= 4)."""
+    together (``C``: the heads' compliance matrix), by active sets (k <= 4). Operation for
+    operation the kernel's `contact_heads`: Gaussian elimination without pivoting on
+    (I + K_s C_AA) f_A = K_s g_A (symmetric positive definite), the inactive heads' rows the
+    identity. Raises ConvergenceError when the set does not settle."""
     Ks = pc.settings.contact_stiffness_N_m
-    g = np.array([tr.z_p0_m + wb[0] - tr.zref_m[k] - hd.dot(ub) for tr, hd, wb in zip(pc.tracks, heads, wbs)])
-    active = g > 0.0
-    f = np.zeros(len(g))
-    for _ in range(2 * len(g) + 2):
-        f[:] = 0.0
-        idx = np.flatnonzero(active)
-        if len(idx):
-            f[idx] = np.linalg.solve(np.eye(len(idx)) + Ks * C[np.ix_(idx, idx)], Ks * g[idx])
-        if np.any(f < 0.0):  # a head pushed off: out of the set
-            active[np.argmin(f)] = False
+    g = [float(tr.z_p0_m + wb[0] - tr.zref_m[k] - hd.dot(ub)) for tr, hd, wb in zip(pc.tracks, heads, wbs)]
+    nh = len(g)
+    act = [gh > 0.0 for gh in g]
+    for _ in range(2 * nh + 2):
+        M = [[0.0] * nh for _ in range(nh)]
+        r = [0.0] * nh
+        for h in range(nh):
+            if act[h]:
+                r[h] = Ks * g[h]
+                for q in range(nh):
+                    if act[q]:
+                        M[h][q] = 1.0 + Ks * C[h, q] if h == q else Ks * C[h, q]
+            else:
+                M[h][h] = 1.0
+        for p in range(nh):
+            for q in range(p + 1, nh):
+                m = M[q][p] / M[p][p]
+                for t in range(p + 1, nh):
+                    M[q][t] = M[q][t] - m * M[p][t]
+                r[q] = r[q] - m * r[p]
+        f = [0.0] * nh
+        for p in reversed(range(nh)):
+            x = r[p]
+            for q in range(p + 1, nh):
+                x = x - M[p][q] * f[q]
+            f[p] = x / M[p][p]
+        lo = min(range(nh), key=lambda h: (f[h], h))
+        if f[lo] < 0.0:  # a head pushed off: out of the set
+            act[lo] = False
             continue
-        gap = g - C @ f
-        enter = ~active & (gap > 0.0)
-        if not enter.any():
-            return f
-        active |= enter
-    raise ConvergenceError(f"contact active set of {len(g)} heads did not settle at step {k}")
+        enter = False
+        for h in range(nh):
+            if not act[h]:
+                gap = g[h]
+                for q in range(nh):
+                    gap = gap - C[h, q] * f[q]
+                if gap > 0.0:
+                    act[h] = enter = True
+        if not enter:
+            return np.array(f)
+    raise ConvergenceError(f"{FAILURE_TEXT[CONTACT_NOT_SETTLED]} at step {k} (x = {pc.x_m[k]:.3f} m)")
+
+
+def _u_heads(ub: np.ndarray, f: np.ndarray, heads: list[Head], cols: list) -> np.ndarray:
+    """u = ub + sum_h f_h (Ni_h S^-1 e_i + Nj_h S^-1 e_j), head by head (the kernel's order)."""
+    u = ub
+    for fh, hd, (za, zb, _) in zip(f, heads, cols):
+        u = u + fh * (hd.Ni * za + hd.Nj * zb)
+    return u
+
+
+def compliance(pc: PreparedCase, heads: list[Head], cols: list) -> np.ndarray:
+    """(k, k) compliance of the heads, C[h, g] = yp_0 [h = g] + N_h^T S^-1 N_g, written as
+    the kernel's `columns` writes it (the diagonal is `columns`'s c)."""
+    n = len(heads)
+    C = np.zeros((n, n))
+    for h in range(n):
+        for g in range(n):
+            za, zb, _ = cols[g]
+            na, nb = heads[h].dot(za), heads[h].dot(zb)
+            C[h, g] = (pc.Sp_inv[0, 0] + heads[g].Ni * na + heads[g].Nj * nb if h == g
+                       else heads[g].Ni * na + heads[g].Nj * nb)
+    return C
 
 
 def step_heads(pc: PreparedCase, st: TwinState, k: int) -> tuple[np.ndarray, int]:
@@ -459,9 +525,7 @@ def step_heads(pc: PreparedCase, st: TwinState, k: int) -> tuple[np.ndarray, int
     heads = [Head.at(pc, k, tr) for tr in pc.tracks]
     keep = tuple(d for hd in heads for d in (hd.di, hd.dj))
     cols = [columns(pc, st, hd, keep) for hd in heads]
-    shape = [hd.Ni * za + hd.Nj * zb for hd, (za, zb, _) in zip(heads, cols)]  # S^-1 N_h
-    C = np.array([[(pc.Sp_inv[0, 0] if a == b else 0.0) + heads[a].dot(shape[b]) for b in range(len(heads))]
-                  for a in range(len(heads))])
+    C = compliance(pc, heads, cols)
     h, predictor = rhs(pc, st.u, st.v, st.a)
     pants = [(st.w, st.wd, st.wdd)] + [tuple(p) for p in st.trailing]
     wbs = [pantograph_rhs(pc, *w) for w in pants]
@@ -470,7 +534,7 @@ def step_heads(pc: PreparedCase, st: TwinState, k: int) -> tuple[np.ndarray, int
 
     def at(ub):
         f = contact_heads(pc, k, heads, wbs, C, ub)
-        return f, ub + sum(fh * sh for fh, sh in zip(f, shape))
+        return f, _u_heads(ub, f, heads, cols)
 
     for solves in range(1, lin.max_solves + 1):
         b = h + _scatter_droppers(cat, st.sigma)
@@ -504,11 +568,8 @@ def _run_heads(pc: PreparedCase) -> CaseOutput:
     n_t, n_h = pc.n_steps + 1, len(pc.tracks)
     fc, w, zc = np.zeros((n_t, n_h)), np.zeros((n_t, n_h)), np.zeros((n_t, n_h))
     its, slack_out = np.zeros(n_t, np.int64), np.zeros(n_t, np.int64)
-    for h, tr in enumerate(pc.tracks):
-        hd = Head.at(pc, 0, tr)
-        zc[0, h] = hd.dot(pc.u0)
-        fc[0, h] = pc.settings.contact_stiffness_N_m * (tr.z_p0_m - tr.zref_m[0] - zc[0, h])
-    slack_out[0] = int(np.count_nonzero(pc.sigma0 < 0))
+    f0, w0, z0, slack_out[0] = initial_record(pc, every_head=True)
+    fc[0], w[0], zc[0] = f0, w0, z0
     sa_max = sa_uplift(cat, pc.u0)
     st = TwinState.start(pc)
     for k in range(1, n_t):
@@ -518,18 +579,26 @@ def _run_heads(pc: PreparedCase) -> CaseOutput:
         slack_out[k] = int(np.count_nonzero(st.sigma < 0))
         sa_max = np.maximum(sa_max, sa_uplift(cat, st.u))
     out = output_of(pc, fc[:, 0].copy(), w[:, 0].copy(), zc[:, 0].copy(), sa_max, its, slack_out)
-    trailing = tuple(HeadHistory(tr.offset_m, tr.x_m, fc[:, h], w[:, h], zc[:, h])
-                     for h, tr in enumerate(pc.tracks) if h > 0)
-    return replace(out, trailing=trailing)
+    return with_trailing(pc, out, [(fc[:, h], w[:, h], zc[:, h]) for h in range(1, n_h)])
 
 
-def initial_record(pc: PreparedCase):
+def with_trailing(pc: PreparedCase, out: CaseOutput, histories) -> CaseOutput:
+    """``out`` with the trailing pantographs' ``(force, head, wire uplift)`` histories."""
+    return replace(out, trailing=tuple(HeadHistory(tr.offset_m, tr.x_m, *h) for tr, h in zip(pc.trailing, histories)))
+
+
+def initial_record(pc: PreparedCase, every_head: bool = False):
     """Outputs at t = 0 (the static start-up): force, head, wire uplift, slack droppers (the
-    steady arms' are `sa_uplift` of ``u0``)."""
-    cat, e, Nj = pc.cat, int(pc.element[0]), pc.N_j[0]
-    uz = _uz(pc.u0, cat.cw_dof[e], cat.cw_dof[e + 1], 1.0 - Nj, Nj)
-    fc = pc.settings.contact_stiffness_N_m * (pc.z_p0_m - pc.zref_m[0] - uz)
-    return fc, 0.0, uz, int(np.count_nonzero(pc.sigma0 < 0))
+    steady arms' are `sa_uplift` of ``u0``); ``every_head``: the first three as lists, one
+    entry per pantograph."""
+    fc, w, uz = [], [], []
+    for tr in pc.tracks:
+        hd = Head.at(pc, 0, tr)
+        uz.append(hd.dot(pc.u0))
+        fc.append(pc.settings.contact_stiffness_N_m * (tr.z_p0_m - tr.zref_m[0] - uz[-1]))
+        w.append(0.0)
+    slack = int(np.count_nonzero(pc.sigma0 < 0))
+    return (fc, w, uz, slack) if every_head else (fc[0], w[0], uz[0], slack)
 
 
 def output_of(pc: PreparedCase, fc, w, zc, sa_max, its, slack) -> CaseOutput:
@@ -582,19 +651,19 @@ def run_prepared_taichi(prepared: list[PreparedCase], arch: str = "cpu", chunk_s
         if h is None:
             out.append((code, step, None))
             continue
-        fc, w, zc = h["contact_force_N"], h["head_displacement_m"], h["contact_wire_uplift_m"]
         slack = h["slack_droppers"]
-        fc[0], w[0], zc[0], slack[0] = initial_record(pc)
-        out.append((code, step, output_of(pc, fc, w, zc, h["steady_arm_max_uplift_m"], h["solves"], slack)))
+        f0, w0, z0, slack[0] = initial_record(pc, every_head=True)
+        for (fc, w, zc), a, b, c in zip(h["heads"], f0, w0, z0):
+            fc[0], w[0], zc[0] = a, b, c
+        fc, w, zc = h["heads"][0]
+        o = output_of(pc, fc, w, zc, h["steady_arm_max_uplift_m"], h["solves"], slack)
+        out.append((code, step, with_trailing(pc, o, h["heads"][1:]) if pc.trailing else o))
     return out
 
 
 def run_taichi(specs: list[CaseSpec], arch: str = "cpu", max_batch: int = 64) -> list[CaseResult]:
     prepared = prepare_all(specs)
     results: list[CaseResult | None] = [None] * len(specs)
-    prepared = [pc if isinstance(pc, str) or not pc.trailing
-                else "ValueError: several pantographs on a train: numpy and reference backends only (not yet the "
-                     "taichi kernels)" for pc in prepared]
     todo = [i for i, pc in enumerate(prepared) if not isinstance(pc, str)]
     for i, pc in enumerate(prepared):
         if isinstance(pc, str):

@@ -199,10 +199,11 @@ def check_offsets(state: StaticState, offsets_m, start_x_m: float) -> tuple[floa
     return off
 
 # Failure codes shared with the kernels.
-OK, NON_FINITE, TOO_LARGE, NOT_CONVERGED, NOT_CONVERGED_GEOMETRIC = 0, 1, 2, 3, 4
+OK, NON_FINITE, TOO_LARGE, NOT_CONVERGED, NOT_CONVERGED_GEOMETRIC, CONTACT_NOT_SETTLED = 0, 1, 2, 3, 4, 5
 FAILURE_TEXT = {
     NON_FINITE: "non-finite value",
     TOO_LARGE: "catenary displacement exceeds max_displacement_m",
     NOT_CONVERGED: "slack-dropper iteration did not converge",
     NOT_CONVERGED_GEOMETRIC: "geometric (cable remainder) iteration did not converge",
+    CONTACT_NOT_SETTLED: "the pantographs' contact active set did not settle",
 }
