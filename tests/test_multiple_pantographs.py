@@ -6,13 +6,19 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
+import pandas as pd
 import pytest
-from helpers import small_design
+from helpers import small_design, tiny_scenario
 
 from sweep.catenary.mesh import build_mesh
-from sweep.dynamics import DynamicsSettings
+from sweep.dynamics import DynamicsSettings, LinearisedSettings
 from sweep.dynamics.batch import CaseSpec, run_cases
+from sweep.cli.app import run
 from sweep.dynamics.reference import simulate
+from sweep.errors import ScenarioError
+from sweep.report.build import build_report
+from sweep.run.plan import build_plan
+from sweep.scenario.loader import load_scenario
 from sweep.pantograph import faiveley_cx, tune_uplift
 from sweep.statics.tcud import solve_tcud
 from sweep.stats.contact import lowpass_force
@@ -182,3 +188,174 @@ def test_the_trailing_head_meets_the_rigid_irregularity_at_its_own_chainage(thre
     for h in range(2):
         np.testing.assert_array_equal(a.head(h).contact_force_N[:k], b.head(h).contact_force_N[:k])
     assert not np.array_equal(a.head(1).contact_force_N[k:], b.head(1).contact_force_N[k:])
+
+
+# --- causality ----------------------------------------------------------------------------
+#
+# A disturbance at the trailing head reaches the leading one s metres ahead no sooner than
+# a wave that runs forward at c = sqrt(T/rho) relative to the wire while the train runs at
+# v: after s / (c - v). That holds for transverse waves alone. The full model has two faster
+# paths (docs/multiple_pantographs.md): longitudinal waves (the wires' x DOFs are free, the
+# anchors fixed, sqrt(EA/rho) ~ 3.4 km/s; a 5 mm bump under the trailing head moves the
+# leading force by 1.2 N before the transverse arrival, 17 N after) and the geometric
+# iteration's convergence test, which is one test over the whole catenary (with x held,
+# 7.7 N before the arrival at the default tolerance, 0.0025 N at 1e-10 m). So the test runs
+# the transverse model: x DOFs held (a test-only mask) and linear cables.
+
+CAUSAL_RUN_M = (130.0, 330.0)  # on 9 spans of 50 m: the trailing head (100 m behind) starts at 30 m
+SPACING_M = 100.0
+# Observed here (2026-12-15): 0.0017 N before the arrival, 5.5 N after (the difference
+# passes 1e-3 N 0.12 s before the estimated arrival of the front, 0.1 N 0.8 s after it).
+BEFORE_ARRIVAL_BOUND_N = 0.05
+AFTER_ARRIVAL_MIN_N = 1.0
+
+
+@pytest.fixture
+def transverse(monkeypatch):
+    """The linearised model with every x DOF held: transverse waves only."""
+    from sweep.dynamics import linear_model
+
+    mask = linear_model.dynamic_free_mask
+
+    def held_x(state):
+        free = mask(state)
+        free[:, 0] = False
+        return free
+
+    monkeypatch.setattr(linear_model, "dynamic_free_mask", held_x)
+    design = small_design(spans=(50.0,) * 9)
+    return design, solve_tcud(build_mesh(design, 0.5))
+
+
+def test_the_leading_head_feels_the_trailing_one_no_sooner_than_the_waves_allow(transverse):
+    """Two heads 100 m apart on the same static state; in one run a 5 mm bump in z_r
+    (rigid), 20 m after the trailing head's start, which only the trailing head meets (at
+    t_b). The leading head's force equals the run without the bump up to
+    t_b + s / (c - v) and departs from it after."""
+    design, state = transverse
+    v_kmh = 300.0
+    p = tune_uplift(faiveley_cx(), v_kmh)
+    S = DynamicsSettings(time_step_s=2e-3, linearised=LinearisedSettings(geometric_nonlinearity=False))
+    x = np.arange(0.0, 450.05, 0.1)
+    x_bump = CAUSAL_RUN_M[0] - SPACING_M + 20.0
+    bump = UniformProfile(0.0, 0.1, np.where((x > x_bump) & (x < x_bump + 2.0), 0.005, 0.0))
+    a, b = (run_cases([CaseSpec(n, state, p, v_kmh, *CAUSAL_RUN_M, z, S, pantograph_offsets_m=(0.0, SPACING_M))],
+                      backend="taichi")[0] for n, z in (("plain", None), ("bump", bump)))
+    assert a.ok and b.ok, (a.error, b.error)
+    v = v_kmh / 3.6
+    t_bump = 20.0 / v
+    t_arrival = t_bump + SPACING_M / (design.contact.wave_speed_m_s - v)
+    t = a.output.t_s
+    d = np.abs(a.output.contact_force_N - b.output.contact_force_N)
+    trailing = np.abs(a.output.head(1).contact_force_N - b.output.head(1).contact_force_N)
+    assert trailing[t < t_bump].max() == 0.0 and trailing.max() > 10.0  # the bump is the trailing head's
+    assert d[t < t_arrival].max() <= BEFORE_ARRIVAL_BOUND_N, d[t < t_arrival].max()
+    assert d[t >= t_arrival].max() >= AFTER_ARRIVAL_MIN_N, d[t >= t_arrival].max()
+
+
+def test_before_the_waves_arrive_two_heads_differ_from_one_by_the_static_influence():
+    """The issue's comparison, in the full model (x DOFs free, the cables' second-order
+    force on): the leading head of two, 100 m apart, against a single head. Up to
+    s / (c - v) the leading force differs from the single one by no more than K_s times the
+    trailing head's static influence on the wire along the leading head's path (which the
+    test measures: the two start-ups' difference under the leading head); after that it
+    differs by more. Observed (2026-12-15): influence 0.199 mm, so 9.9 N; 4.8 N before, 11.0 N after."""
+    from sweep.dynamics.linearised import Head, prepare_all
+
+    design = small_design(spans=(50.0,) * 9)
+    state = solve_tcud(build_mesh(design, 0.5))
+    v_kmh = 300.0
+    p = tune_uplift(faiveley_cx(), v_kmh)
+    S = DynamicsSettings(time_step_s=2e-3)
+    two, one = (CaseSpec(n, state, p, v_kmh, *CAUSAL_RUN_M, None, S, pantograph_offsets_m=o)
+                for n, o in (("two", (0.0, SPACING_M)), ("one", (0.0,))))
+    p_two, p_one = prepare_all([two, one])
+    n = p_one.n_steps + 1
+    du = p_two.u0 - p_one.u0
+    influence_m = np.array([abs(Head.at(p_one, k).dot(du)) for k in range(n)])
+    a, b = (r.output for r in run_cases([two, one], backend="taichi"))
+    np.testing.assert_array_equal(a.x_m[:n], b.x_m)
+    t_arrival = SPACING_M / (design.contact.wave_speed_m_s - v_kmh / 3.6)
+    before = b.t_s < t_arrival
+    d = np.abs(a.contact_force_N[:n] - b.contact_force_N)
+    bound_N = S.contact_stiffness_N_m * influence_m[before].max()
+    assert d[before].max() <= bound_N, (d[before].max(), bound_N)
+    assert d[~before].max() > d[before].max()
+
+
+# --- the sweep ------------------------------------------------------------------------------
+
+TRAINS = "pantograph_positions_m = [[0], [0, 20]]"  # tiny_scenario: lead-in 15 m, first anchor 30 m before
+
+
+def test_a_sweep_of_trains_writes_a_row_per_pantograph(tmp_path):
+    """``sweep.pantograph_positions_m``: the one-pantograph train gives the rows, ids, PSDs
+    and time series of a run without the key bit for bit (plus pantograph 0 and offset 0);
+    the two-pantograph train gives a row per pantograph, PSD and time series keyed by
+    pantograph, and trailing_vs_leading pairs; the tables carry the schema version; the
+    report shows the pantographs."""
+    from sweep.io.parquet import read_provenance
+    from sweep.run.store import SCHEMA_VERSION
+
+    swept, plain = tmp_path / "t.toml", tmp_path / "p.toml"
+    swept.write_text(tiny_scenario(speeds=(300,), methods=("ideal", "tcud"), sweep=TRAINS))
+    plain.write_text(tiny_scenario(speeds=(300,), methods=("ideal", "tcud")))
+    for f, out in ((swept, "out"), (plain, "plain")):
+        assert run(["run", str(f), "--out", str(tmp_path / out)]) == 0
+    cases = pd.read_parquet(tmp_path / "out" / "cases.parquet")
+    base = pd.read_parquet(tmp_path / "plain" / "cases.parquet")
+    single = cases[cases["pantograph_positions_m"] == "0"].reset_index(drop=True)
+    assert (single["pantograph"] == 0).all() and (single["pantograph_offset_m"] == 0.0).all()
+    stats = [c for c in base.columns if c not in ("wall_s", "backend")]
+    pd.testing.assert_frame_equal(single[stats], base[stats])
+    pair = cases[cases["pantograph_positions_m"] == "0,20"]
+    assert len(pair) == 4 and list(pair["pantograph"]) == [0, 1, 0, 1]
+    assert list(pair["pantograph_offset_m"]) == [0.0, 20.0, 0.0, 20.0]
+    assert pair["case_id"].nunique() == 2 and not set(pair["case_id"]) & set(single["case_id"])
+    assert (pair["status"] == "ok").all() and (pair["std_N"] > 0).all()
+    for name in ("psd.parquet", "timeseries"):
+        new, old = pd.read_parquet(tmp_path / "out" / name), pd.read_parquet(tmp_path / "plain" / name)
+        mine = new[new["case_id"].isin(set(single["case_id"]))].reset_index(drop=True)
+        assert (mine["pantograph"] == 0).all()
+        value = "psd" if name == "psd.parquet" else "force_N"
+        np.testing.assert_array_equal(mine[value].to_numpy(), old[value].to_numpy())
+        assert set(new[new["case_id"].isin(set(pair["case_id"]))]["pantograph"]) == {0, 1}
+    comp = pd.read_parquet(tmp_path / "out" / "comparison.parquet")
+    tl = comp[(comp["comparison"] == "trailing_vs_leading") & (comp["level"] == "pair")
+              & (comp["quantity"] == "delta_max_N")]
+    assert len(tl) == 2 and (tl["pantograph"] == 1).all()
+    for r in tl.itertuples():
+        rows = pair[pair["case_id"] == r.case_id_a]
+        assert r.case_id_a == r.case_id_b
+        assert r.value == rows["max_N"].iloc[1] - rows["max_N"].iloc[0]
+    assert read_provenance(tmp_path / "out" / "cases.parquet")["schema_version"] == SCHEMA_VERSION
+    rep = build_report(tmp_path / "out")
+    files = {f.file for f in rep.written}
+    assert {"trains_vs_speed.png", "train_force_0.png", "std_vs_speed.png"} <= files
+    assert "Trailing pantographs against the leading one" in rep.html_path.read_text()
+
+
+@pytest.mark.parametrize("pantograph, sweep, key, words", [
+    ("positions_m = [10.0]", "", "pantograph.positions_m", "the leading pantograph at 0 m"),
+    ("positions_m = [0, 20, 10]", "", "pantograph.positions_m", "increasing"),
+    ("positions_m = [0, -5]", "", "pantograph.positions_m[1]", "0"),
+    ("positions_m = [0, 1, 2, 3, 4]", "", "pantograph.positions_m", "4"),
+    ("positions_m = [0, 40]", "", "pantograph.positions_m", "inside the anchors"),
+    ("", "pantograph_positions_m = [[0], [0, 20], [0, 35]]", "sweep.pantograph_positions_m[2]",
+     "inside the anchors"),
+    ("positions_m = [0, 20]", "pantograph_positions_m = [[0]]", "sweep.pantograph_positions_m", "not both"),
+])
+def test_bad_pantograph_positions_name_the_key(tmp_path, pantograph, sweep, key, words):
+    f = tmp_path / "bad.toml"
+    f.write_text(tiny_scenario(speeds=(300,), sweep=sweep, extra=f"[pantograph]\n{pantograph}" if pantograph else ""))
+    with pytest.raises(ScenarioError) as err:
+        build_plan(load_scenario(f))
+    assert err.value.key == key and words in err.value.expected, str(err.value)
+
+
+def test_a_train_outside_the_section_exits_2_with_the_numbers(tmp_path, capsys):
+    f = tmp_path / "bad.toml"
+    f.write_text(tiny_scenario(speeds=(300,), extra="[pantograph]\npositions_m = [0, 40]"))
+    assert run(["run", str(f), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "pantograph.positions_m = [0.0, 40.0]" in err and "would start at -10 m" in err and "Traceback" not in err

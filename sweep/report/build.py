@@ -17,6 +17,8 @@ from sweep.report.html import render_html
 from sweep.report.loading import RunOutput, load_run
 from sweep.report.psd_figure import psd_figure
 from sweep.report.speed_figures import comparison_summary, method_comparison, stat_vs_speed
+from sweep.report.train_figures import (TRAIN_FILES_GLOB, leading, several, train_force, trains,
+                                        trailing_summary, trains_vs_speed)
 
 # Files a report writes (removed first, so none is left over from an earlier report)
 REPORT_FILES = ("boxplots.png", "std_vs_speed.png", "mean_vs_speed.png", "max_vs_speed.png", "psd.png",
@@ -59,10 +61,12 @@ def build_report(run_dir: str | Path, out_dir: str | Path | None = None) -> Repo
     full = load_run(run_dir)
     out = Path(out_dir) if out_dir is not None else full.run_dir / "report"
     out.mkdir(parents=True, exist_ok=True)
-    for old in [*(out / n for n in REPORT_FILES), *out.glob(ALONG_TRACK_GLOB), *out.glob(DEFECT_FILES_GLOB)]:
+    for old in [*(out / n for n in REPORT_FILES), *out.glob(ALONG_TRACK_GLOB), *out.glob(DEFECT_FILES_GLOB),
+                *out.glob(TRAIN_FILES_GLOB)]:
         old.unlink(missing_ok=True)
+    lead = leading(full)  # the method and defect figures: the leading pantograph of the first train
     base = base_set(full)
-    run = restricted(full, base)  # the method figures: one defect set ("none" when swept)
+    run = restricted(lead, base)  # the method figures: one defect set ("none" when swept)
     comp = comparison_summary(run)
     figures = [*force_along_track(run, out), boxplots(run, out),
                *(stat_vs_speed(run, out, c) for c in ("std_N", "mean_N", "max_N")),
@@ -73,9 +77,16 @@ def build_report(run_dir: str | Path, out_dir: str | Path | None = None) -> Repo
     if len(set(full.cases["defect_set"])) > 1:
         for f in figures:
             f.caption = f"{f.caption} Defect set: {base!r}.".strip()
-    dv = defects_vs_speed(full, out)
+    dv = defects_vs_speed(lead, out)
     if dv is not None:
-        figures += [dv, *defect_force(full, out)]
+        figures += [dv, *defect_force(lead, out)]
+    if len(trains(full)) > 1 or several(full):
+        train = trains(full)[0]
+        for f in figures:
+            f.caption = f"{f.caption} Train {train} m, its leading pantograph.".strip()
+    tv = trains_vs_speed(full, out, base)
+    if tv is not None:
+        figures += [tv, *train_force(full, out, base)]
     note = filter_note(run)
     for f in figures:  # every figure but the PSD (of the unfiltered force) shows filtered statistics
         if f.file is not None and f.file != "psd.png" and note:
@@ -87,7 +98,11 @@ def build_report(run_dir: str | Path, out_dir: str | Path | None = None) -> Repo
         (f"Method comparison ({source}): paired differences a - b per speed, mean over the realisations",
          comp if not comp.empty else "No method pair has ok cases at a common speed and realisation."),
     ]
-    ds = defect_summary(full)
+    tl = trailing_summary(full)
+    if tl is not None:
+        tables.append(("Trailing pantographs against the leading one: a (trailing) - b (leading), same case, per "
+                       "speed, mean over the realisations", tl))
+    ds = defect_summary(lead)
     if ds is not None:
         tables.append(("Defect sets against the intact catenary: a (with the set) - b (none), same method, per "
                        "speed, mean over the realisations", ds))

@@ -54,6 +54,7 @@ class RunOutput:
     comparison: pd.DataFrame  # comparison.parquet, else computed from the cases
     timeseries_dir: Path | None
     problems: dict[str, str] = field(default_factory=dict)  # piece -> why it is unusable
+    pantograph: int | None = None  # `read_force` reads this pantograph's series (None: every one)
 
     @property
     def ok(self) -> pd.DataFrame:
@@ -82,15 +83,20 @@ class RunOutput:
         return d
 
     def read_force(self, case_ids: list[str]) -> pd.DataFrame:
-        """Filtered force along the track of ``case_ids`` (columns case_id, x_m,
-        force_filtered_N); empty when there is no usable time-series directory."""
+        """Filtered force along the track of ``case_ids`` (columns case_id, pantograph, x_m,
+        force_filtered_N) of `pantograph` (all when None); empty when there is no usable
+        time-series directory. Series of a run before trains are pantograph 0."""
+        columns = ["case_id", "pantograph", "x_m", "force_filtered_N"]
         if self.timeseries_dir is None or not case_ids:
-            return pd.DataFrame(columns=list(TIMESERIES_COLUMNS))
+            return pd.DataFrame(columns=columns)
         dataset = ds.dataset(self.timeseries_dir, format="parquet", partitioning="hive")
-        table = dataset.to_table(
-            columns=list(TIMESERIES_COLUMNS), filter=ds.field("case_id").isin(case_ids)
-        )
-        return table.to_pandas()
+        where = ds.field("case_id").isin(case_ids)
+        if "pantograph" not in dataset.schema.names:
+            return dataset.to_table(columns=list(TIMESERIES_COLUMNS), filter=where).to_pandas() \
+                .assign(pantograph=0)[columns]
+        if self.pantograph is not None:
+            where = where & (ds.field("pantograph") == self.pantograph)
+        return dataset.to_table(columns=columns, filter=where).to_pandas()
 
 
 def scenario_name(meta: dict[str, Any], run_dir: Path) -> str:
@@ -165,6 +171,8 @@ def load_run(run_dir: str | Path) -> RunOutput:
     cases = cases.copy()
     if "defect_set" not in cases.columns:  # a run before defect sets existed
         cases["defect_set"] = NO_DEFECTS
+    if "pantograph" not in cases.columns:  # before trains (schema version 1): one pantograph
+        cases["pantograph_positions_m"], cases["pantograph"], cases["pantograph_offset_m"] = "0", 0, 0.0
     cases["speed_kmh"] = cases["speed_kmh"].astype(float)
     cases["realisation"] = cases["realisation"].astype(int)
     cases["case_id"] = cases["case_id"].astype(str)
@@ -173,6 +181,8 @@ def load_run(run_dir: str | Path) -> RunOutput:
     psd = _read_optional_table(run_dir / "psd.parquet", PSD_COLUMNS, problems)
     if psd is not None:
         psd = psd.astype({"case_id": str})
+        if "pantograph" not in psd.columns:
+            psd["pantograph"] = 0
     comparison = _read_optional_table(run_dir / "comparison.parquet", COMPARISON_COLUMNS, problems)
     if comparison is None:
         comparison = comparison_table(cases)

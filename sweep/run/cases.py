@@ -1,14 +1,16 @@
 """The cases of a sweep, their stable ids, and the batches they are computed in.
 
-Cases are the cartesian product speeds x realisations x defect sets x methods, ordered by
-speed, then realisation, then defect set, then method (the scenario's orders). A case id
+Cases are the cartesian product speeds x realisations x trains x defect sets x methods,
+ordered by speed, then realisation, then train, then defect set, then method (the
+scenario's orders); a train is its pantographs' positions (`RunPlan.trains`). A case id
 is the first 16 hex digits of the sha256 of a canonical JSON of everything that sets the
 case's result (catenary, mesh, statics, pantograph and mean-force target, dynamics
 settings and backend, analysis window and filter, method, speed, realisation and, for tcud
 and rigid, the irregularity and the content of its input files;
 ``irregularity.rigid_profile`` for rigid only; a defect set other than "none", its name and
-the defects that change something). Output options and the arch are not part of it, and
-the cases of "none" keep the ids they had before defect sets existed.
+the defects that change something; a train of more than one pantograph, its positions).
+Output options and the arch are not part of it, and the cases of "none" with one
+pantograph keep the ids they had before defect sets and trains existed.
 
 Shared computations
     The ideal method does not see the irregularity, so the ideal cases of realisations
@@ -40,6 +42,12 @@ if TYPE_CHECKING:  # the plan (and the scenario machinery) only where batches ar
     from sweep.run.profiles import RealisationProfiles
 
 CASE_ID_HEX = 16
+SINGLE = (0.0,)  # one pantograph
+
+
+def train_label(positions_m: tuple[float, ...]) -> str:
+    """``(0.0, 200.0) -> "0,200"``: a train in tables (column ``pantograph_positions_m``) and titles."""
+    return ",".join(f"{p:g}" for p in positions_m)
 
 
 @dataclass(frozen=True)
@@ -52,6 +60,11 @@ class Case:
     compute_id: str  # the case whose computation this one shares (itself, or ideal of realisation 0)
     geometry_id: str  # the static state it runs on
     defect_set: str = NO_DEFECTS
+    positions_m: tuple[float, ...] = SINGLE  # the train's pantographs, behind the leading one
+
+    @property
+    def train(self) -> str:
+        return train_label(self.positions_m)
 
     @property
     def computed(self) -> bool:
@@ -82,13 +95,15 @@ def geometry_id(settings: dict, irregularity: dict, method: str, realisation: in
 
 
 def case_params(settings: dict, irregularity: dict, method: str, speed_kmh: float, realisation: int,
-                defects: DefectSet = DefectSet(NO_DEFECTS)) -> dict:
+                defects: DefectSet = DefectSet(NO_DEFECTS), positions_m: tuple[float, ...] = SINGLE) -> dict:
     """What sets a case's result (see the module docstring)."""
     p = settings | {"method": method, "speed_kmh": float(speed_kmh), "realisation": int(realisation)}
     if method != "ideal":
         p["irregularity"] = irregularity
     if defects.name != NO_DEFECTS:
         p["defect_set"] = {"name": defects.name, "defects": defects.describe()}
+    if tuple(positions_m) != SINGLE:
+        p["pantograph_positions_m"] = [float(x) for x in positions_m]
     return p
 
 
@@ -97,17 +112,18 @@ def expand_cases(plan: RunPlan) -> list[Case]:
     irr = {m: plan.irregularity_dict(m) for m in plan.methods}
     out = []
     for v in plan.speeds_kmh:
-        ideal_rep: dict[str, str] = {}
+        ideal_rep: dict[tuple, str] = {}
         for k in range(plan.n_realisations):
-            for ds in plan.defect_sets:
-                for m in plan.methods:
-                    cid = sha256_hex(case_params(settings, irr[m], m, v, k, ds))[:CASE_ID_HEX]
-                    if m == "ideal":
-                        compute = ideal_rep.setdefault(ds.name, cid)
-                    else:
-                        compute = cid
-                    out.append(Case(cid, float(v), m, k, plan.seed, compute, geometry_id(settings, irr[m], m, k, ds),
-                                    ds.name))
+            for train in plan.trains:
+                for ds in plan.defect_sets:
+                    for m in plan.methods:
+                        cid = sha256_hex(case_params(settings, irr[m], m, v, k, ds, train))[:CASE_ID_HEX]
+                        if m == "ideal":
+                            compute = ideal_rep.setdefault((ds.name, train), cid)
+                        else:
+                            compute = cid
+                        out.append(Case(cid, float(v), m, k, plan.seed, compute,
+                                        geometry_id(settings, irr[m], m, k, ds), ds.name, train))
     ids = [c.case_id for c in out]
     if len(set(ids)) != len(ids):  # 64 bits: a collision means a bug in case_params
         raise RuntimeError("duplicate case ids")
@@ -124,6 +140,7 @@ class CaseTask:
     speed_kmh: float
     pantograph: Pantograph  # uplift tuned to the speed
     z_r: Profile | None  # rigid: z_r (`RealisationProfiles.rigid`)
+    positions_m: tuple[float, ...] = SINGLE  # the train's pantographs (each with this tuned uplift)
 
 
 @dataclass(frozen=True)
@@ -195,7 +212,8 @@ def make_batches(plan: RunPlan, context: RunContext, cases: list[Case], profiles
         geo, _ = inputs(group[0])  # one geometry per group (its id includes the built-in defects)
         installed = DefectSet(group[0].defect_set, sets[group[0].defect_set].installation)
         for i in range(0, len(group), size):
-            tasks = tuple(CaseTask(c.case_id, c.method, c.speed_kmh, plan.pantograph_at(c.speed_kmh), inputs(c)[1])
+            tasks = tuple(CaseTask(c.case_id, c.method, c.speed_kmh, plan.pantograph_at(c.speed_kmh), inputs(c)[1],
+                                   c.positions_m)
                           for c in group[i: i + size])
             batches.append(Batch(context, gid, geo, tasks, installed))
     return batches

@@ -37,7 +37,7 @@ from sweep.run.executor import (DEFAULT_SCHEDULER_TIMEOUT_S, DaskExecutor, Local
                                 make_executor)
 from sweep.run.plan import RunPlan, build_plan
 from sweep.run.profiles import realisation_profiles
-from sweep.run.store import RunStore, now_utc
+from sweep.run.store import SCHEMA_VERSION, RunStore, now_utc
 from sweep.run.worker import run_batch
 from sweep.scenario import load_scenario
 
@@ -163,6 +163,7 @@ def _run_locked(scn, plan: RunPlan, cases: list[Case], by_id: dict[str, Case], s
         workers=workers, executor=where["executor"], scheduler=where.get("scheduler"), fingerprint=plan.fingerprint,
         settings=plan.settings_dict(), irregularity=plan.irregularity_dict(), speeds_kmh=list(plan.speeds_kmh),
         methods=list(plan.methods), defect_sets=plan.defects_dict(), n_realisations=plan.n_realisations,
+        pantograph_positions_m=[list(t) for t in plan.trains], schema_version=SCHEMA_VERSION,
         invocations=store.info["invocations"],
     )
     write_parquet_atomic(table, store.dir / "cases.parquet", meta)
@@ -170,6 +171,7 @@ def _run_locked(scn, plan: RunPlan, cases: list[Case], by_id: dict[str, Case], s
     write_parquet_atomic(comparison_table(table), store.dir / "comparison.parquet", meta)
     wall = time.perf_counter() - t0
     store.record_invocation(finished_utc=now_utc(), wall_s=round(wall, 3))
-    bad = table[table["status"] != "ok"]
-    return RunSummary(store.dir, len(table), int((table["status"] == "ok").sum()), len(bad), len(todo), n_reused,
-                      wall, list(zip(bad["case_id"], bad["error"])))
+    per_case = table[table["pantograph"] == 0]  # a row per case and pantograph; the status is the case's
+    bad = per_case[per_case["status"] != "ok"]
+    return RunSummary(store.dir, len(per_case), int((per_case["status"] == "ok").sum()), len(bad), len(todo),
+                      n_reused, wall, list(zip(bad["case_id"], bad["error"])))

@@ -11,6 +11,9 @@ Simulated stretch
     lead-out does the same at the end (``sosfiltfilt`` runs backwards too). Both ends must
     lie strictly inside the anchors (first and last support). The default window excludes
     two spans at each end (``support[2] .. support[-3]``), so it needs at least 5 spans.
+    With several pantographs on the train (``pantograph.positions_m`` or
+    ``sweep.pantograph_positions_m``) every one runs that stretch: the lead-in applies to
+    the last one, the lead-out to the first, and both must stay inside the anchors.
 """
 
 from __future__ import annotations
@@ -49,6 +52,7 @@ class RunPlan:
     speeds_kmh: tuple[float, ...]
     methods: tuple[str, ...]
     defect_sets: tuple[DefectSet, ...]  # in the sweep's order; "none": the intact catenary
+    trains: tuple[tuple[float, ...], ...]  # pantograph positions behind the leading one (m), per train
     n_realisations: int
     seed: int  # irregularity seed of stochastic realisations, else NO_SEED
     pantograph: Pantograph  # overrides applied; uplift tuned per speed (`pantograph_at`)
@@ -158,6 +162,7 @@ def build_plan(scn: Scenario) -> RunPlan:
     })
     return RunPlan(
         scenario=scn, speeds_kmh=speeds, methods=tuple(scn.sweep.methods), defect_sets=_defect_sets(scn),
+        trains=_trains(scn, start, end),
         n_realisations=irr.n_realisations if stochastic else 1, seed=irr.seed if stochastic else NO_SEED,
         pantograph=pantograph, mean_force_target=target, settings=settings, backend=d.backend,
         batch_cases=d.batch_cases, window_m=window, start_x_m=start, end_x_m=end, cutoff_hz=a.cutoff_hz,
@@ -256,6 +261,27 @@ def defect_set(scn: Scenario, name: str, key: str = "sweep.defect_sets") -> Defe
 
 def _defect_sets(scn: Scenario) -> tuple[DefectSet, ...]:
     return tuple(defect_set(scn, name) for name in scn.sweep.defect_sets)
+
+
+def _trains(scn: Scenario, start_x_m: float, end_x_m: float) -> tuple[tuple[float, ...], ...]:
+    """The trains of the sweep (`RunPlan.trains`), each checked: its last pantograph starts
+    and its first ends strictly inside the anchors (ScenarioError with the numbers)."""
+    if scn.sweep.pantograph_positions_m is not None:
+        key, trains = "sweep.pantograph_positions_m", [tuple(map(float, t)) for t in scn.sweep.pantograph_positions_m]
+    else:
+        key, trains = "pantograph.positions_m", [tuple(map(float, scn.pantograph.positions_m))]
+    sx = scn.catenary.support_x_m
+    lo, hi = float(sx[0]), float(sx[-1])
+    for i, train in enumerate(trains):
+        back = train[-1]
+        if not (lo < start_x_m - back and end_x_m + back < hi):
+            where = f"{key}[{i}]" if key.startswith("sweep") else key
+            raise ScenarioError(scn.path, where, list(train),
+                                f"pantographs that stay strictly inside the anchors at {lo:g} and {hi:g} m for the "
+                                f"whole run ({start_x_m:g} to {end_x_m:g} m, lead-in and lead-out included): the last "
+                                f"one ({back:g} m behind) would start at {start_x_m - back:g} m and the first end at "
+                                f"{end_x_m + back:g} m, so less than {min(start_x_m - lo, hi - end_x_m):g} m apart")
+    return tuple(trains)
 
 
 def _check_backend(file: Path, backend: str) -> None:

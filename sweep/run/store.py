@@ -48,15 +48,19 @@ DAMAGED = "damaged"  # parts/damaged/: parts that could not be used, kept for in
 TIMESERIES = "timeseries"
 TABLES = ("cases.parquet", "psd.parquet", "comparison.parquet")
 
-# cases.parquet: the columns of issue 5, then diagnostics.
+# The tables' layout version, in their provenance (``schema_version``): 2 added the
+# pantograph columns (a row per case and pantograph).
+SCHEMA_VERSION = 2
+# cases.parquet: the columns of issue 5, the train and pantograph (issue 15), then diagnostics.
 CASE_COLUMNS = (
-    "case_id", "speed_kmh", "method", "defect_set", "realisation", "seed", "status", "error", "target_mean_N",
+    "case_id", "speed_kmh", "method", "defect_set", "pantograph_positions_m", "pantograph", "pantograph_offset_m",
+    "realisation", "seed", "status", "error", "target_mean_N",
     "mean_N", "std_N", "stat_max_N", "stat_min_N", "max_N", "min_N", "q1_N", "median_N", "q3_N",
     "whisker_low_N", "whisker_high_N", "contact_loss_pct", "max_uplift_mm", "wall_s",
     "n_samples", "mean_solves_per_step", "max_slack_droppers", "backend",
 )
-PSD_COLUMNS = ("case_id", "defect_set", "frequency_per_m", "psd")
-TIMESERIES_COLUMNS = ("case_id", "defect_set", "x_m", "t_s", "force_N", "force_filtered_N", "head_z_m")
+PSD_COLUMNS = ("case_id", "defect_set", "pantograph", "frequency_per_m", "psd")
+TIMESERIES_COLUMNS = ("case_id", "defect_set", "pantograph", "x_m", "t_s", "force_N", "force_filtered_N", "head_z_m")
 
 
 def speed_label(speed_kmh: float) -> str:
@@ -195,9 +199,10 @@ class RunStore:
             meta = read_provenance(path) or {}
         except Exception as err:  # noqa: BLE001 - any unreadable file is damaged, whatever pyarrow says
             return f"{path} ({type(err).__name__}: {str(err).splitlines()[0] if str(err) else 'unreadable'})"
-        if list(row.columns) != list(CASE_COLUMNS) or len(row) != 1:
-            return f"{path} (not one row of the cases table)"
-        if str(row["case_id"].iloc[0]) != cid:
+        if list(row.columns) != list(CASE_COLUMNS) or len(row) == 0 or \
+                row["pantograph"].tolist() != list(range(len(row))):
+            return f"{path} (not the rows of one case, a row per pantograph, of the cases table)"
+        if set(row["case_id"].astype(str)) != {cid}:
             return f"{path} (holds case {row['case_id'].iloc[0]!r})"
         if meta.get("fingerprint") != self.fingerprint:
             return f"{path} (written by a run of another scenario)"
@@ -234,32 +239,34 @@ class RunStore:
         return moved
 
     def write_case(self, case: Case, outcome: CaseOutcome, target_mean_N: float) -> None:
-        """The case's time series and PSD, then its row (the marker that it is done)."""
+        """The case's time series and PSD, then its rows, one per pantograph (the marker
+        that it is done)."""
         ok = outcome.status == "ok"
         if ok and outcome.timeseries is not None:
             ts = outcome.timeseries.copy()
             ts.insert(0, "case_id", case.case_id)
             ts.insert(1, "defect_set", case.defect_set)
-            write_parquet_atomic(ts, self.timeseries_path(case))
+            write_parquet_atomic(ts[list(TIMESERIES_COLUMNS)], self.timeseries_path(case))
         if ok and outcome.psd is not None:
-            f, p = outcome.psd
-            write_parquet_atomic(pd.DataFrame({"case_id": case.case_id, "defect_set": case.defect_set,
-                                               "frequency_per_m": f, "psd": p}),
-                                 self._psd_part(case.case_id))
-        row = {
+            psd = pd.concat([pd.DataFrame({"case_id": case.case_id, "defect_set": case.defect_set,
+                                           "pantograph": np.int64(h), "frequency_per_m": f, "psd": p})
+                             for h, (f, p) in enumerate(outcome.psd)], ignore_index=True)
+            write_parquet_atomic(psd, self._psd_part(case.case_id))
+        rows = [{
             "case_id": case.case_id, "speed_kmh": float(case.speed_kmh), "method": case.method,
-            "defect_set": case.defect_set,
+            "defect_set": case.defect_set, "pantograph_positions_m": case.train, "pantograph": h,
+            "pantograph_offset_m": float(case.positions_m[h]),
             "realisation": int(case.realisation), "seed": int(case.seed), "status": outcome.status,
             "error": outcome.error, "target_mean_N": float(target_mean_N),
-            **{k: outcome.stats[k] for k in CASE_COLUMNS if k in outcome.stats},
+            **{k: stats[k] for k in CASE_COLUMNS if k in stats},
             "wall_s": float(outcome.wall_s), "backend": outcome.backend,
-        }
-        df = pd.DataFrame([row])[list(CASE_COLUMNS)]
+        } for h, stats in enumerate(outcome.stats)]
+        df = pd.DataFrame(rows)[list(CASE_COLUMNS)]
         write_parquet_atomic(_typed_cases(df), self._case_part(case.case_id), self._part_meta())
 
     def _part_meta(self) -> dict:
         """What a row part records of its run (`check_parts` compares it)."""
-        return {"fingerprint": self.fingerprint}
+        return {"fingerprint": self.fingerprint, "schema_version": SCHEMA_VERSION}
 
     def copy_case(self, src: Case, dst: Case) -> None:
         """``dst`` shares ``src``'s computation (ideal of another realisation): same results."""
@@ -284,7 +291,8 @@ class RunStore:
     def read_psd(self, cases: list[Case]) -> pd.DataFrame:
         frames = [pd.read_parquet(p) for c in cases if (p := self._psd_part(c.case_id)).exists()]
         if not frames:
-            return pd.DataFrame({k: pd.Series(dtype=str if k in ("case_id", "defect_set") else float)
+            return pd.DataFrame({k: pd.Series(dtype=str if k in ("case_id", "defect_set")
+                                              else np.int64 if k == "pantograph" else float)
                                  for k in PSD_COLUMNS})
         return pd.concat(frames, ignore_index=True)[list(PSD_COLUMNS)]
 
@@ -293,9 +301,9 @@ def _typed_cases(df: pd.DataFrame) -> pd.DataFrame:
     """Fixed dtypes, so one-row parts and the whole table share a schema."""
     df = df.copy()
     for k in CASE_COLUMNS:
-        if k in ("case_id", "method", "defect_set", "status", "error", "backend"):
+        if k in ("case_id", "method", "defect_set", "pantograph_positions_m", "status", "error", "backend"):
             df[k] = df[k].astype(str)
-        elif k in ("realisation", "seed", "n_samples", "max_slack_droppers"):
+        elif k in ("pantograph", "realisation", "seed", "n_samples", "max_slack_droppers"):
             df[k] = df[k].astype(np.int64)
         else:
             df[k] = df[k].astype(float)

@@ -37,9 +37,11 @@ _states: OrderedDict[str, StaticState] = OrderedDict()
 class CaseOutcome:
     """What the parent records of one computed case.
 
-    stats : `STAT_COLUMNS` + max_uplift_mm + diagnostics (NaN for a failed case)
-    psd : (frequency_per_m, psd_N2_m) or None
-    timeseries : columns x_m, t_s, force_N, force_filtered_N, head_z_m, or None
+    stats : per pantograph of the train (the leading one first): `STAT_COLUMNS` +
+        max_uplift_mm + diagnostics (NaN for a failed case)
+    psd : per pantograph (frequency_per_m, psd_N2_m), or None
+    timeseries : columns pantograph, x_m, t_s, force_N, force_filtered_N, head_z_m (the
+        pantographs one after another), or None
     """
 
     case_id: str
@@ -47,13 +49,13 @@ class CaseOutcome:
     error: str
     wall_s: float
     backend: str
-    stats: dict
-    psd: tuple[np.ndarray, np.ndarray] | None = None
+    stats: list[dict]
+    psd: list[tuple[np.ndarray, np.ndarray]] | None = None
     timeseries: pd.DataFrame | None = None
 
 
-def failed(case_id: str, error: str, backend: str, wall_s: float = 0.0) -> CaseOutcome:
-    return CaseOutcome(case_id, "failed", error, wall_s, backend, empty_stats())
+def failed(case_id: str, error: str, backend: str, wall_s: float = 0.0, n_pantographs: int = 1) -> CaseOutcome:
+    return CaseOutcome(case_id, "failed", error, wall_s, backend, [empty_stats() for _ in range(n_pantographs)])
 
 
 def empty_stats() -> dict:
@@ -95,39 +97,45 @@ def run_batch(batch: Batch) -> list[CaseOutcome]:
     except Exception as err:  # noqa: BLE001 - a geometry that cannot be solved fails its cases only
         what = "TCUD" if not batch.defects.installation else f"TCUD and defect set {batch.defects.name!r}"
         msg = f"static state ({what}): {dyn_batch.error_text(err)}"
-        return [failed(t.case_id, msg, ctx.backend, time.perf_counter() - t0) for t in batch.tasks]
+        return [failed(t.case_id, msg, ctx.backend, time.perf_counter() - t0, len(t.positions_m))
+                for t in batch.tasks]
     specs = [
         dyn_batch.CaseSpec(t.case_id, state, t.pantograph, t.speed_kmh, ctx.start_x_m, ctx.end_x_m, t.z_r,
-                           ctx.settings)
+                           ctx.settings, pantograph_offsets_m=t.positions_m)
         for t in batch.tasks
     ]
     try:
         results = dyn_batch.run_cases(specs, backend=ctx.backend, arch=ctx.arch, max_batch=max(1, len(specs)))
     except Exception as err:  # noqa: BLE001 - a backend error fails this batch, the run goes on
         msg = f"backend {ctx.backend}: {dyn_batch.error_text(err)}{_where(err)}"
-        return [failed(t.case_id, msg, ctx.backend) for t in batch.tasks]
+        return [failed(t.case_id, msg, ctx.backend, n_pantographs=len(t.positions_m)) for t in batch.tasks]
     return [evaluate(ctx, task, r) for task, r in zip(batch.tasks, results)]
 
 
 def evaluate(ctx: RunContext, task: CaseTask, result) -> CaseOutcome:
-    """Statistics, PSD and time series of one `CaseResult`."""
+    """Statistics, PSD and time series of one `CaseResult`, pantograph by pantograph (each
+    over the same chainage window)."""
+    n = len(task.positions_m)
     if not result.ok:
-        return failed(task.case_id, result.error, result.backend, result.wall_s)
-    o = result.output
+        return failed(task.case_id, result.error, result.backend, result.wall_s, n)
     try:
-        dt = o.time_step_s
         # the force filtered once: statistics and time series
         lowpass = force_filter(ctx.cutoff_hz, ctx.filter_order, ctx.filter_mode)
-        stats, filtered = case_statistics(o, ctx.window_m, lowpass)
-        freq, psd = force_psd(o.contact_force_N, o.x_m, dt, task.speed_kmh / KMH_PER_M_S, ctx.window_m,
-                              ctx.psd_segment_m)
-        ts = None
-        if ctx.timeseries:
-            step = ctx.timeseries_decimation
-            ts = pd.DataFrame({
-                "x_m": o.x_m[::step], "t_s": o.t_s[::step], "force_N": o.contact_force_N[::step],
-                "force_filtered_N": filtered[::step], "head_z_m": o.head_displacement_m[::step],
-            })
+        stats, psds, series = [], [], []
+        for h in range(n):
+            o = result.output.head(h)
+            s, filtered = case_statistics(o, ctx.window_m, lowpass)
+            stats.append(s)
+            psds.append(force_psd(o.contact_force_N, o.x_m, o.time_step_s, task.speed_kmh / KMH_PER_M_S,
+                                  ctx.window_m, ctx.psd_segment_m))
+            if ctx.timeseries:
+                step = ctx.timeseries_decimation
+                series.append(pd.DataFrame({
+                    "pantograph": np.full(len(o.x_m[::step]), h, np.int64), "x_m": o.x_m[::step],
+                    "t_s": o.t_s[::step], "force_N": o.contact_force_N[::step],
+                    "force_filtered_N": filtered[::step], "head_z_m": o.head_displacement_m[::step],
+                }))
     except (ValueError, FloatingPointError) as err:
-        return failed(task.case_id, f"statistics: {dyn_batch.error_text(err)}", result.backend, result.wall_s)
-    return CaseOutcome(task.case_id, "ok", "", result.wall_s, result.backend, stats, (freq, psd), ts)
+        return failed(task.case_id, f"statistics: {dyn_batch.error_text(err)}", result.backend, result.wall_s, n)
+    ts = pd.concat(series, ignore_index=True) if series else None
+    return CaseOutcome(task.case_id, "ok", "", result.wall_s, result.backend, stats, psds, ts)

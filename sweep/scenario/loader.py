@@ -490,6 +490,10 @@ def _check_statics(raw: ScenarioFile, catenary: CatenaryDesign, file: str | Path
 
 
 def _check_sweep(raw: ScenarioFile, file: str | Path) -> None:
+    if raw.sweep.pantograph_positions_m is not None and "positions_m" in raw.pantograph.model_fields_set:
+        raise ScenarioError(file, "sweep.pantograph_positions_m", raw.sweep.pantograph_positions_m,
+                            "either pantograph.positions_m (one train) or sweep.pantograph_positions_m (several), "
+                            "not both")
     if raw.sweep.speeds_kmh is not None and raw.sweep.speed_range is not None:
         raise ScenarioError(file, "sweep.speed_range", _plain(raw.sweep.speed_range),
                             "either sweep.speeds_kmh or sweep.speed_range, not both")

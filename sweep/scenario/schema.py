@@ -19,7 +19,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field, ValidationInfo, field_validator
 
-from sweep.dynamics.types import DynamicsSettings
+from sweep.dynamics.types import MAX_PANTOGRAPHS, DynamicsSettings
 from sweep.irregularity.config import IrregularityConfig
 from sweep.scenario.base import StrictModel
 
@@ -137,6 +137,18 @@ class StaticsSection(StrictModel):
     )
 
 
+PantographPositions = Annotated[list[NonNegativeFloat], Field(min_length=1, max_length=MAX_PANTOGRAPHS)]
+
+
+def check_positions(v: list[float]) -> list[float]:
+    """A train's pantograph positions: the leading one at 0, the others behind it, increasing."""
+    if v[0] != 0.0:
+        raise ValueError(f"the leading pantograph at 0 m (the positions are distances behind it), got {v[0]:g}")
+    if any(b <= a for a, b in zip(v, v[1:])):
+        raise ValueError("increasing distances behind the leading pantograph, each once")
+    return v
+
+
 class PantographSection(StrictModel):
     """``[pantograph]``: a preset, optional per-mass overrides (head first, one value per
     mass) and the mean contact-force target its uplift is tuned to at every speed."""
@@ -152,6 +164,15 @@ class PantographSection(StrictModel):
         None, description="aerodynamic coefficient k_p in N s^2/m^2 of each mass (force k_p v^2)")
     mean_force_target: Literal["en50367_ac", "tsi_ac"] | PositiveFloat = Field(
         "en50367_ac", description="mean contact-force curve, or a constant mean force in N")
+    positions_m: PantographPositions = Field(
+        default_factory=lambda: [0.0],
+        description=f"the train's pantographs (all of this preset) as distances in m behind the leading one: "
+                    f"the first 0, increasing, at most {MAX_PANTOGRAPHS}")
+
+    @field_validator("positions_m")
+    @classmethod
+    def _positions(cls, v: list[float]) -> list[float]:
+        return check_positions(v)
 
 
 class SpeedRangeSection(StrictModel):
@@ -182,6 +203,20 @@ class SweepSection(StrictModel):
     defect_sets: Annotated[list[str], Field(min_length=1)] = Field(
         default_factory=lambda: ["none"], description='defect sets to run ("none": the intact catenary, or names '
                                                      "of [defects.NAME] tables)")
+    pantograph_positions_m: Annotated[list[PantographPositions], Field(min_length=1)] | None = Field(
+        None, description="trains to run, each a list of pantograph positions in m behind the leading one (as "
+                          "pantograph.positions_m, which it replaces)")
+
+    @field_validator("pantograph_positions_m")
+    @classmethod
+    def _trains(cls, v: list[list[float]] | None) -> list[list[float]] | None:
+        if v is None:
+            return v
+        for p in v:
+            check_positions(p)
+        if len({tuple(p) for p in v}) != len(v):
+            raise ValueError("each train once")
+        return v
 
     @field_validator("speeds_kmh")
     @classmethod
