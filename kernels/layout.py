@@ -14,6 +14,11 @@ that the lanes' arithmetic on one entry is one SIMD operation on the CPU (the la
 unrolled at compile time) and coalesced on a GPU. Pattern arrays (``perm``, the factors'
 ``*_ptr``/``*_idx``, the DOF tables) are stored once per pattern.
 
+A batch holds cases with one number of pantographs (`PackedBatch.heads`): the per-step
+tables of the heads (element, shape function, reference height) sit head-innermost, the
+other heads' S^-1 e rows after the slot rows (`ZA_ROWS`), their pantograph states one block
+each (`PS_BLOCK`), their forces, head and wire histories in rows 3 h .. 3 h + 2 of out_f.
+
 A case's arithmetic does not depend on its lane-mates: a lane's values are its own, its
 loops run in its own order, and a lane that has finished (steps done, converged, failed,
 or a padding lane) is carried along without its state changing; so a case gives bitwise

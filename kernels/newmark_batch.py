@@ -19,6 +19,12 @@ second-order force), `solve`, `contact`, `slack` (the slack-dropper iteration), 
 (the remainder's convergence check) and `update` (Newmark update, divergence checks,
 outputs); tests/test_kernel_stages.py compares them stage by stage.
 
+Several pantographs: a batch's cases all carry ``NH`` heads (`PackedBatch.heads`, a
+template argument like the lane width, so one head compiles to the one-head code). Each
+head has its own S^-1 e rows, pantograph state, reference height and outputs; the contact
+forces of a lane's heads are solved together at every iteration (`contact_heads`, k x k
+by active sets), and u = ub + sum_h f_h S^-1 N_h wherever u is needed.
+
 Per-lane control flow: the lanes of a group differ in speed (element under the head, step
 count), slack droppers, iteration counts and failure. The iteration counters of a step are
 shared (every lane starts a step's iterations together); per-lane masks say which lanes

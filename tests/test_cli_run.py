@@ -43,7 +43,8 @@ def full_run(tmp_path_factory):
 
 
 CASE_COLUMNS = [
-    "case_id", "speed_kmh", "method", "defect_set", "realisation", "seed", "status", "error", "target_mean_N", "mean_N", "std_N",
+    "case_id", "speed_kmh", "method", "defect_set", "pantograph_positions_m", "pantograph", "pantograph_offset_m",
+    "realisation", "seed", "status", "error", "target_mean_N", "mean_N", "std_N",
     "stat_max_N", "stat_min_N", "max_N", "min_N", "q1_N", "median_N", "q3_N", "whisker_low_N", "whisker_high_N",
     "contact_loss_pct", "max_uplift_mm", "wall_s",
 ]
@@ -63,6 +64,7 @@ def test_tables_schema_and_provenance(full_run):
     assert set(cases["speed_kmh"]) == {float(v) for v in SPEEDS}
     assert (cases["realisation"] == 0).all() and (cases["seed"] == -1).all()
     assert (cases["defect_set"] == "none").all()
+    assert (cases["pantograph_positions_m"] == "0").all() and (cases["pantograph"] == 0).all()
     np.testing.assert_allclose(cases["target_mean_N"], 0.00097 * cases["speed_kmh"] ** 2 + 70)
     # The tuned static force is the target; the dynamic mean stays near it.
     assert ((cases["mean_N"] - cases["target_mean_N"]).abs() < 0.15 * cases["target_mean_N"]).all()
@@ -76,7 +78,7 @@ def test_tables_schema_and_provenance(full_run):
     assert at300.loc["rigid", "std_N"] != at300.loc["ideal", "std_N"]
 
     ts = pd.read_parquet(out / "timeseries")
-    assert {"case_id", "defect_set", "x_m", "t_s", "force_N", "force_filtered_N", "head_z_m", "method",
+    assert {"case_id", "defect_set", "pantograph", "x_m", "t_s", "force_N", "force_filtered_N", "head_z_m", "method",
             "speed_kmh"} == set(ts.columns)
     assert set(ts["case_id"]) == set(cases["case_id"])
     one = ts[ts["case_id"] == cases["case_id"][0]].sort_values("t_s")

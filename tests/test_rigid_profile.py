@@ -75,8 +75,8 @@ def test_linear_record_gives_both_rigid_variants_alike(tmp_path):
     xs = np.linspace(plan_f.start_x_m, plan_f.end_x_m, 2001)
     np.testing.assert_allclose(prof.filtered(xs), 2e-3 + 1e-5 * xs, rtol=0, atol=1e-15)
     np.testing.assert_allclose(prof.keypoints(xs), prof.filtered(xs), rtol=0, atol=1e-15)
-    a = run_plan(plan_f)["rigid"].stats
-    b = run_plan(plan_k)["rigid"].stats
+    a = run_plan(plan_f)["rigid"].stats[0]
+    b = run_plan(plan_k)["rigid"].stats[0]
     for q in ("mean_N", "std_N", "max_N", "min_N"):
         assert a[q] == pytest.approx(b[q], abs=1e-7)
 
@@ -109,9 +109,9 @@ def test_content_between_key_points_moves_rigid_only(tmp_path):
     assert np.max(np.abs(prof.filtered.z_m[inside])) > 1e-3  # the content the key points miss
 
     res = run_plan(plan)
-    ideal, tcud, rigid = (res[m].stats for m in ("ideal", "tcud", "rigid"))
+    ideal, tcud, rigid = (res[m].stats[0] for m in ("ideal", "tcud", "rigid"))
     for q in ("mean_N", "std_N", "max_N", "min_N"):
         assert tcud[q] == pytest.approx(ideal[q], abs=1e-6)
     assert abs(rigid["std_N"] - ideal["std_N"]) > 1.0
-    keypoints_rigid = run_plan(plan_for(tmp_path, tmp_path / "between.parquet", "keypoints"))["rigid"].stats
+    keypoints_rigid = run_plan(plan_for(tmp_path, tmp_path / "between.parquet", "keypoints"))["rigid"].stats[0]
     assert keypoints_rigid["std_N"] == pytest.approx(ideal["std_N"], abs=1e-6)
