@@ -16,7 +16,7 @@ unrolled at compile time) and coalesced on a GPU. Pattern arrays (``perm``, the 
 
 A batch holds cases with one number of pantographs (`PackedBatch.heads`): the per-step
 tables of the heads (element, shape function, reference height) sit head-innermost, the
-other heads' S^-1 e rows after the slot rows (`ZA_ROWS`), their pantograph states one block
+other heads' S^-1 e rows before the slot rows (`ZA_ROWS`; NSLOT slots per head), their pantograph states one block
 each (`PS_BLOCK`), their forces, head and wire histories in rows 3 h .. 3 h + 2 of out_f.
 
 A case's arithmetic does not depend on its lane-mates: a lane's values are its own, its
@@ -50,17 +50,31 @@ LANE_WIDTH = 1
 # nodes; the solve's scratch; cable remainders (current, re-evaluated); u at the check; last
 # solve's u; predictor; y.
 U, V, A, H, R, UB, ZA, ZB, T, RN, UC, RN2, UL, UP, Y = range(15)
-SLOT0, NSLOT = 15, 8  # rows 15..22: S^-1 g_d of recently slack droppers
+# Then, with one pantograph, rows 15..22: S^-1 g_d of recently slack droppers (a cache of
+# NSLOT slots, least recently used replaced).
+SLOT0, NSLOT = 15, 8
 N_ROWS = SLOT0 + NSLOT
 # Several pantographs (a batch of `PackedBatch.heads` heads per case): head h's two
-# S^-1 e rows are ZA_ROWS[h] and ZA_ROWS[h] + 1 (head 0: ZA, ZB; the others after the
-# slots), its cache columns in lstate LS_ZA_COLS[h] and + 1; `n_rows` rows in all.
-ZA_ROWS = (ZA,) + tuple(N_ROWS + 2 * h for h in range(MAX_PANTOGRAPHS - 1))
+# S^-1 e rows are ZA_ROWS[h] and ZA_ROWS[h] + 1 (head 0: ZA, ZB; the others from row 15),
+# its cache columns in lstate LS_ZA_COLS[h] and + 1; the slots follow (`slot_row0`), NSLOT
+# per head: every head makes its own droppers slack, and a cache smaller than the slack
+# droppers costs a solve per miss (two heads with 8 slots ran 2.4x slower per step than
+# one, with 16 about 1.4x: benchmarks/multiple_pantographs.py's cost table).
+ZA_ROWS = (ZA,) + tuple(SLOT0 + 2 * h for h in range(MAX_PANTOGRAPHS - 1))
+
+
+def slot_row0(heads: int) -> int:
+    """First slot row for ``heads`` pantographs per case."""
+    return SLOT0 + 2 * (heads - 1)
+
+
+def n_slots(heads: int) -> int:
+    return NSLOT * heads
 
 
 def n_rows(heads: int) -> int:
     """Rows of `work` for ``heads`` pantographs per case."""
-    return N_ROWS + 2 * (heads - 1)
+    return slot_row0(heads) + n_slots(heads)
 
 
 # Per-pattern integer table columns (pat_i): free DOFs, offsets into the pattern arrays
@@ -369,7 +383,8 @@ def pack(prepared, lanes: int = LANE_WIDTH) -> PackedBatch:
         c_par=flat("c_par"), elem=flat("elem", np.int32), c_lo=flat("c_lo", np.int32), c_hi=flat("c_hi", np.int32),
         Nj_s=flat("Nj_s"), zref=flat("zref"), work=work.ravel(),
         sigma=flat("sigma0"), tension=np.zeros(max(go["d"] * lanes, 1)),
-        slot_d=np.full((max(n_lanes, 1), NSLOT), -1, np.int32), slot_t=np.full((max(n_lanes, 1), NSLOT), -1, np.int32),
+        slot_d=np.full((max(n_lanes, 1), n_slots(heads)), -1, np.int32),
+        slot_t=np.full((max(n_lanes, 1), n_slots(heads)), -1, np.int32),
         out_f=np.zeros((3 * heads, n_steps_all)), out_i=np.zeros((2, n_steps_all), np.int32),
         sa_max=flat("sa0"), pstate=np.zeros((max(n_lanes, 1), heads * PS_BLOCK)),
         lstate=lstate,

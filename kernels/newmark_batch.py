@@ -50,7 +50,7 @@ from kernels.layout import (A, C_GEOM, C_JAC, C_MAX_SLACK, C_MAX_SOLVES, C_STEPS
                             F_STATIC_FORCE_N, F_ZP0_M, F_ZP0_TRAILING, PS_BLOCK, ZA_ROWS, G_C, G_D, G_DOF, G_K, G_L, G_PAT, G_SA, G_STEP, G_STEPS,
                             G_U, H, LS_CODE, LS_STEP, LS_ZA, LS_ZB, NP, NSLOT, P_C, P_CW, P_D,
                             P_DOF, P_K, P_L, P_N, P_ND, P_NSA, P_PTR, P_SA, P_U, PS_W, PS_WB, PS_WD, PS_WDD, R, RN,
-                            RN2, SLOT0, N_ROWS, UB, UC, UL, UP, ZA, ZB, PackedBatch, T, U, V, Y,
+                            RN2, SLOT0, UB, UC, UL, UP, ZA, ZB, PackedBatch, T, U, V, Y,
                             choose_lanes, pack)
 from sweep.dynamics.types import CONTACT_NOT_SETTLED, NON_FINITE, NOT_CONVERGED, NOT_CONVERGED_GEOMETRIC, OK, TOO_LARGE
 
@@ -164,7 +164,7 @@ def _za_row(h: ti.i32) -> ti.i32:
     """Row of head h's S^-1 e_i (the next row holds its S^-1 e_j): `kernels.layout.ZA_ROWS`."""
     r = ZA
     if h > 0:
-        r = N_ROWS + 2 * (h - 1)
+        r = SLOT0 + 2 * (h - 1)
     return r
 
 
@@ -487,12 +487,12 @@ def slack(B: ti.template(), NH: ti.template(), work: ti.template(), part: ti.tem
                         if ds[b] != 0.0:
                             use[b] = 1
                             c = c0 + b
-                            for q in range(NSLOT):
+                            for q in range(NSLOT * NH):
                                 if slot_d[c, q] == d:
                                     slot[b] = q
                             if slot[b] < 0:
                                 oldest = 0
-                                for q in range(NSLOT):
+                                for q in range(NSLOT * NH):
                                     if slot_t[c, q] < slot_t[c, oldest]:
                                         oldest = q
                                 slot[b] = oldest
@@ -511,14 +511,14 @@ def slack(B: ti.template(), NH: ti.template(), work: ti.template(), part: ti.tem
                                     d_g[((o.vd + d) * 6 + q) * B + b]
                     dst = ti.Vector.zero(ti.i32, B)
                     for b in range(B):
-                        dst[b] = SLOT0 + ti.max(slot[b], 0)
+                        dst[b] = SLOT0 + 2 * (NH - 1) + ti.max(slot[b], 0)  # `kernels.layout.slot_row0`
                     solve(B, work, R, dst, miss, o, perm, L_ptr, L_idx, L_val, U_ptr, U_idx, U_val, U_diag)
                 if _any(B, use) != 0:
                     for i in range(o.n):
                         for b in ti.static(range(B)):
                             if use[b] != 0:
                                 x = (wo + i) * B + b
-                                work[(UB) * o.ws + x] = work[(UB) * o.ws + x] + ds[b] * work[(SLOT0 + slot[b]) * o.ws + x]
+                                work[(UB) * o.ws + x] = work[(UB) * o.ws + x] + ds[b] * work[(SLOT0 + 2 * (NH - 1) + slot[b]) * o.ws + x]
                     for b in range(B):
                         if use[b] != 0:
                             x = (o.vd + d) * B + b
@@ -646,7 +646,7 @@ def _run(B: ti.template(), NH: ti.template(), n_rhs: ti.template(), n_rem: ti.te
                     sao=pat_i[p, P_SA], nsa=pat_i[p, P_NSA], co=pat_i[p, P_C], vo=grp_i[g, G_DOF],
                     vl=grp_i[g, G_L], vu=grp_i[g, G_U], vk=grp_i[g, G_K], vd=grp_i[g, G_D], vc=grp_i[g, G_C],
                     wo=grp_i[g, G_DOF], so=grp_i[g, G_STEP], gsa=grp_i[g, G_SA],
-                    ws=work.shape[0] // (N_ROWS + 2 * (NH - 1)))
+                    ws=work.shape[0] // (SLOT0 + 2 * (NH - 1) + NSLOT * NH))  # `kernels.layout.n_rows`
         c0 = g * B
         # Per-lane settings, lanes in the columns.
         cf = ti.Matrix.zero(ti.f64, F_BETA_S + 1, B)

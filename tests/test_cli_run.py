@@ -91,7 +91,7 @@ def test_tables_schema_and_provenance(full_run):
         assert (out / "timeseries" / f"method={c.method}" / f"speed_kmh={c.speed_kmh:g}" / f"{c.case_id}.parquet").exists()
 
     psd = pd.read_parquet(out / "psd.parquet")
-    assert list(psd.columns) == ["case_id", "defect_set", "frequency_per_m", "psd"]
+    assert list(psd.columns) == ["case_id", "defect_set", "pantograph", "frequency_per_m", "psd"]
     assert set(psd["case_id"]) == set(cases["case_id"]) and (psd["psd"] >= 0).all()
 
     comp = pd.read_parquet(out / "comparison.parquet")

@@ -29,7 +29,8 @@ def test_every_scenario_plans(path):
     """Loads, plans and expands into cases with unique ids; below the wave speed."""
     plan = build_plan(load_scenario(path))
     cases = expand_cases(plan)
-    assert len(cases) == len(plan.speeds_kmh) * plan.n_realisations * len(plan.methods) * len(plan.defect_sets)
+    assert len(cases) == (len(plan.speeds_kmh) * plan.n_realisations * len(plan.methods) * len(plan.defect_sets)
+                          * len(plan.trains))
     assert len({c.case_id for c in cases}) == len(cases)
 
 
