@@ -149,13 +149,15 @@ def _dropper_tension(cat: LinearCatenary, u: np.ndarray) -> np.ndarray:
     return cat.dropper_T0_N + cat.dropper_k_N_m * np.einsum("mi,mi->m", cat.dropper_g, du)
 
 
+STARTUP_STEPS = 50  # Jacobi steps of the start-up's slack droppers, then as many Newton steps at most
+
+
 def _static_slack_step(cat: LinearCatenary, Klu, zs: dict, T: np.ndarray, r: np.ndarray,
                        sigma: np.ndarray) -> np.ndarray:
     """A Newton step of the start-up's slack-dropper forces (residual r = min(T, 0) - sigma):
     a taut dropper's force goes to 0, the slack ones' solve together
     ``ds_d - k_d sum_e (g_d . K^-1 g_e) ds_e = r_d``, with the coupling through every dropper
-    that moves. One slack dropper alone: ``ds = r / (1 - k g.K^-1 g)``. (A Jacobi step, each
-    dropper alone, crawls when several loads compress neighbouring droppers.)"""
+    that moves. One slack dropper alone: ``ds = r / (1 - k g.K^-1 g)``, the Jacobi step."""
     move = np.flatnonzero((T < 0.0) | (sigma != 0.0))
     for d in move:
         if d not in zs:
@@ -200,19 +202,34 @@ def prepare(spec: CaseSpec, cat: LinearCatenary) -> PreparedCase:
         load = load + f_s * ((1.0 - Njh[0]) * _node_vector(cat, cat.cw_dof[eh[0]])
                              + Njh[0] * _node_vector(cat, cat.cw_dof[eh[0] + 1]))
     sigma = np.zeros(len(cat.dropper_T0_N))
-    zs: dict[int, np.ndarray] = {}  # K^-1 g_d of the droppers that went slack under the static load (rare)
-    for _ in range(50):
+    # Jacobi steps first (each slack dropper alone, with its own compliance): what every case
+    # ran before several pantographs existed, kept so that their start-ups stay bitwise; then
+    # Newton steps (`_static_slack_step`), which settle the coupled droppers that several
+    # loads compress, where the Jacobi steps crawl.
+    c_static: dict[int, float] = {}  # g^T K^-1 g of droppers slack under the static force (rare)
+    zs: dict[int, np.ndarray] = {}  # K^-1 g_d of the droppers the Newton steps move
+    for it in range(2 * STARTUP_STEPS):
         u0 = Klu.solve(load + _scatter_droppers(cat, sigma))
         T = _dropper_tension(cat, u0)
         r = np.minimum(T, 0.0) - sigma
         if np.max(np.abs(r), initial=0.0) <= s.linearised.slack_tolerance_N:
             break
-        sigma = sigma + _static_slack_step(cat, Klu, zs, T, r, sigma)
+        if it >= STARTUP_STEPS:
+            sigma = sigma + _static_slack_step(cat, Klu, zs, T, r, sigma)
+            continue
+        for d in np.flatnonzero(T < 0.0):
+            if d not in c_static:
+                g = _dropper_vector(cat, d)
+                c_static[d] = float(g @ Klu.solve(g))
+        scale = np.array([max(1.0 - cat.dropper_k_N_m[d] * c_static[d], 1e-3) if T[d] < 0.0 else 1.0
+                          for d in range(len(sigma))])
+        sigma = sigma + r / scale
     else:
         raise ConvergenceError(
-            f"start-up: the static slack-dropper iteration did not converge in 50 iterations with the pantograph "
-            f"pressing {f_s:.1f} N at x = {x[0]:.2f} m ({int(np.sum(T < 0.0))} droppers in compression, largest "
-            f"residual {np.max(np.abs(r)):.3g} N): the static state cannot carry this load there")
+            f"start-up: the static slack-dropper iteration did not converge in {STARTUP_STEPS} Jacobi and "
+            f"{STARTUP_STEPS} Newton steps with the pantographs pressing {f_s:.1f} N at x = {x[0]:.2f} m "
+            f"({int(np.sum(T < 0.0))} droppers in compression, largest residual {np.max(np.abs(r)):.3g} N): the static "
+            "state cannot carry this load there")
     z_p0 = zref[0] + _uz(u0, di, dj, 1.0 - Nj[0], Nj[0]) + f_s / s.contact_stiffness_N_m
     trailing = tuple(
         Track(off, xh, eh, Njh, zh, zh[0] + _uz(u0, cat.cw_dof[eh[0]], cat.cw_dof[eh[0] + 1], 1.0 - Njh[0], Njh[0])
