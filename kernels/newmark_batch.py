@@ -48,9 +48,9 @@ from kernels import runtime
 from kernels.layout import (A, C_GEOM, C_JAC, C_MAX_SLACK, C_MAX_SOLVES, C_STEPS, F_A0, F_A1, F_A2, F_A3, F_A4,
                             F_A5, F_ALPHA_1_S, F_BETA_S, F_DT_S, F_GAMMA, F_GEOM_TOL_M, F_KS_N_M, F_MAX_U_M, F_SLACK_TOL_N,
                             F_STATIC_FORCE_N, F_ZP0_M, F_ZP0_TRAILING, PS_BLOCK, ZA_ROWS, G_C, G_D, G_DOF, G_K, G_L, G_PAT, G_SA, G_STEP, G_STEPS,
-                            G_U, H, LS_CODE, LS_STEP, LS_ZA, LS_ZB, NP, NSLOT, P_C, P_CW, P_D,
+                            G_U, H, LS_CODE, LS_STEP, LS_ZA, NP, NSLOT, P_C, P_CW, P_D,
                             P_DOF, P_K, P_L, P_N, P_ND, P_NSA, P_PTR, P_SA, P_U, PS_W, PS_WB, PS_WD, PS_WDD, R, RN,
-                            RN2, SLOT0, UB, UC, UL, UP, ZA, ZB, PackedBatch, T, U, V, Y,
+                            RN2, SLOT0, UB, UC, UL, UP, ZA, PackedBatch, T, U, V, Y,
                             choose_lanes, pack)
 from sweep.dynamics.types import CONTACT_NOT_SETTLED, NON_FINITE, NOT_CONVERGED, NOT_CONVERGED_GEOMETRIC, OK, TOO_LARGE
 

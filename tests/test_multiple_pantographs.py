@@ -9,21 +9,21 @@ import numpy as np
 import pandas as pd
 import pytest
 from helpers import small_design, tiny_scenario
+from test_kernels import states  # noqa: F401 - a fixture
 
 from sweep.catenary.mesh import build_mesh
+from sweep.cli.app import run
 from sweep.dynamics import DynamicsSettings, LinearisedSettings
 from sweep.dynamics.batch import CaseSpec, run_cases
-from sweep.cli.app import run
+from sweep.dynamics.cases import UniformProfile
 from sweep.dynamics.reference import simulate
 from sweep.errors import ScenarioError
+from sweep.pantograph import faiveley_cx, tune_uplift
 from sweep.report.build import build_report
 from sweep.run.plan import build_plan
 from sweep.scenario.loader import load_scenario
-from sweep.pantograph import faiveley_cx, tune_uplift
 from sweep.statics.tcud import solve_tcud
 from sweep.stats.contact import lowpass_force
-from sweep.dynamics.cases import UniformProfile, prepare_case
-from sweep.irregularity.keypoints import keypoint_frame
 
 S = DynamicsSettings(time_step_s=2e-3)
 
@@ -99,14 +99,9 @@ KERNEL_RUN_M = (50.0, 100.0)  # on the three 50 m spans; the trailing heads star
 
 
 @pytest.fixture(scope="module")
-def three_spans():
-    design = small_design(spans=(50.0, 50.0, 50.0))
-    ideal = solve_tcud(build_mesh(design, 0.5))
-    kp = keypoint_frame(design)
-    offsets = kp.assign(offset_m=0.004 * np.sin(2 * np.pi * kp["x_m"].to_numpy() / 37.0))
-    tcud = prepare_case(design, offsets, "tcud", 0.5)[0]
-    _, z_r = prepare_case(design, offsets, "rigid", 0.5, ideal_state=ideal)
-    return ideal, tcud, z_r
+def three_spans(states):
+    """tests/test_kernels.py's three spans: ideal, tcud and rigid's z_r."""
+    return states[1:]
 
 
 def head_spec(state, name, offsets, speed_kmh=300.0, z_r=None, settings=None, run_m=KERNEL_RUN_M):

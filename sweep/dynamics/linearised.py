@@ -415,18 +415,28 @@ def _newmark(co, w, wd, wdd, w_new):
 def step(pc: PreparedCase, st: TwinState, k: int) -> tuple[float, int]:
     """Advance ``st`` by step k (the module docstring); returns ``(contact force, solves)``.
     Raises ConvergenceError."""
-    cat, lin = pc.cat, pc.settings.linearised
     hd = Head.at(pc, k)
     cols = columns(pc, st, hd)
     h, predictor = rhs(pc, st.u, st.v, st.a)
     wb = pantograph_rhs(pc, st.w, st.wd, st.wdd)
+    fc, u, solves = _solves(pc, st, k, h, predictor, lambda ub: slack(pc, st, k, hd, wb, cols, ub)[1:])
+    update(pc, st, k, u, wb - fc * pc.Sp_inv[:, 0], fc)
+    return fc, solves
+
+
+def _solves(pc: PreparedCase, st: TwinState, k: int, h: np.ndarray, predictor: np.ndarray, contact_at):
+    """The step's solves: ub = S^-1 (h + sum sigma g - remainder), then ``contact_at(ub)``
+    -> ``(forces, u)`` (the slack-dropper iteration with the contact), repeated with the
+    remainder at u until `geometric` says a re-solve would not move u; returns
+    ``(forces, u, solves)``. Raises ConvergenceError."""
+    cat, lin = pc.cat, pc.settings.linearised
     # Remainder at the Newmark predictor, not at u_n: the head moves a third of an element
     # per step and the remainder with it.
     rn = remainder(pc, predictor, k) if lin.geometric_nonlinearity else None
     u_last = None
     for solves in range(1, lin.max_solves + 1):
         b = h + _scatter_droppers(cat, st.sigma)
-        ub, fc, u = slack(pc, st, k, hd, wb, cols, solve(cat, b - rn if rn is not None else b))
+        fc, u = contact_at(solve(cat, b - rn if rn is not None else b))
         if rn is None:
             break
         rn_new = remainder(pc, u, k)
@@ -435,8 +445,7 @@ def step(pc: PreparedCase, st: TwinState, k: int) -> tuple[float, int]:
         if solves == lin.max_solves:
             raise ConvergenceError(f"{FAILURE_TEXT[NOT_CONVERGED_GEOMETRIC]} at step {k} (x = {pc.x_m[k]:.3f} m)")
         u_last, rn = u, rn_new
-    update(pc, st, k, u, wb - fc * pc.Sp_inv[:, 0], fc)
-    return fc, solves
+    return fc, u, solves
 
 
 def run_prepared_numpy(pc: PreparedCase) -> CaseOutput:
@@ -546,34 +555,25 @@ def step_heads(pc: PreparedCase, st: TwinState, k: int) -> tuple[np.ndarray, int
     h, predictor = rhs(pc, st.u, st.v, st.a)
     pants = [(st.w, st.wd, st.wdd)] + [tuple(p) for p in st.trailing]
     wbs = [pantograph_rhs(pc, *w) for w in pants]
-    rn = remainder(pc, predictor, k) if lin.geometric_nonlinearity else None
-    u_last = None
 
     def at(ub):
         f = contact_heads(pc, k, heads, wbs, C, ub)
         return f, _u_heads(ub, f, heads, cols)
 
-    for solves in range(1, lin.max_solves + 1):
-        b = h + _scatter_droppers(cat, st.sigma)
-        ub = solve(cat, b - rn if rn is not None else b)
+    def contact_at(ub):  # `slack` with the heads' contacts solved together
         f, u = at(ub)
         for it in range(1, lin.max_slack_iterations + 1):
             T = _dropper_tension(cat, u)
             r = np.minimum(T, 0.0) - st.sigma
             if np.max(np.abs(r), initial=0.0) <= lin.slack_tolerance_N:
-                break
+                return f, u
             if it == lin.max_slack_iterations:
-                raise ConvergenceError(f"{FAILURE_TEXT[NOT_CONVERGED]} at step {k} (x = {pc.x_m[k]:.3f} m)")
+                break
             ub = _slack_update(pc, st, T, r, ub)
             f, u = at(ub)
-        if rn is None:
-            break
-        rn_new = remainder(pc, u, k)
-        if geometric(pc, solves, rn, rn_new, u, u_last):
-            break
-        if solves == lin.max_solves:
-            raise ConvergenceError(f"{FAILURE_TEXT[NOT_CONVERGED_GEOMETRIC]} at step {k} (x = {pc.x_m[k]:.3f} m)")
-        u_last, rn = u, rn_new
+        raise ConvergenceError(f"{FAILURE_TEXT[NOT_CONVERGED]} at step {k} (x = {pc.x_m[k]:.3f} m)")
+
+    f, u, solves = _solves(pc, st, k, h, predictor, contact_at)
     update(pc, st, k, u, wbs[0] - f[0] * pc.Sp_inv[:, 0], float(np.max(np.abs(f))))
     for p, wb, fh in zip(st.trailing, wbs[1:], f[1:]):
         p[0], p[1], p[2] = _newmark(co, p[0], p[1], p[2], wb - fh * pc.Sp_inv[:, 0])
