@@ -47,7 +47,8 @@ import taichi as ti
 from kernels import runtime
 from kernels.layout import (A, C_GEOM, C_JAC, C_MAX_SLACK, C_MAX_SOLVES, C_STEPS, F_A0, F_A1, F_A2, F_A3, F_A4,
                             F_A5, F_ALPHA_1_S, F_BETA_S, F_DT_S, F_GAMMA, F_GEOM_TOL_M, F_KS_N_M, F_MAX_U_M, F_SLACK_TOL_N,
-                            F_STATIC_FORCE_N, F_ZP0_M, F_ZP0_TRAILING, PS_BLOCK, ZA_ROWS, G_C, G_D, G_DOF, G_K, G_L, G_PAT, G_SA, G_STEP, G_STEPS,
+                            F_STATIC_FORCE_N, F_ZP0_M, F_ZP0_TRAILING, G_C, G_D, G_DOF, G_K, G_L, G_PAT, G_SA,
+                            G_STEP, G_STEPS, PS_BLOCK, ZA_ROWS,
                             G_U, H, LS_CODE, LS_STEP, LS_ZA, NP, NSLOT, P_C, P_CW, P_D,
                             P_DOF, P_K, P_L, P_N, P_ND, P_NSA, P_PTR, P_SA, P_U, PS_W, PS_WB, PS_WD, PS_WDD, R, RN,
                             RN2, SLOT0, UB, UC, UL, UP, ZA, PackedBatch, T, U, V, Y,
@@ -421,7 +422,8 @@ def _u_at(B: ti.template(), NH: ti.template(), work: ti.template(), o: ti.templa
 
 @ti.func
 def slack(B: ti.template(), NH: ti.template(), work: ti.template(), part: ti.template(), conv: ti.template(),
-          unsettled: ti.template(), fc: ti.template(), k: ti.i32, c0: ti.i32, cf: ti.template(), ci: ti.template(), o: ti.template(), di: ti.template(),
+          unsettled: ti.template(), fc: ti.template(), k: ti.i32, c0: ti.i32, cf: ti.template(), ci: ti.template(),
+          o: ti.template(), di: ti.template(),
           dj: ti.template(), Ni: ti.template(), Nj: ti.template(), z_free: ti.template(), cc: ti.template(),
           d_dof: ti.template(), d_g: ti.template(), d_f: ti.template(), sigma: ti.template(), tension: ti.template(),
           slot_d: ti.template(), slot_t: ti.template(), perm: ti.template(), L_ptr: ti.template(),
@@ -518,7 +520,8 @@ def slack(B: ti.template(), NH: ti.template(), work: ti.template(), part: ti.tem
                         for b in ti.static(range(B)):
                             if use[b] != 0:
                                 x = (wo + i) * B + b
-                                work[(UB) * o.ws + x] = work[(UB) * o.ws + x] + ds[b] * work[(SLOT0 + 2 * (NH - 1) + slot[b]) * o.ws + x]
+                                row = SLOT0 + 2 * (NH - 1) + slot[b]  # `kernels.layout.slot_row0`
+                                work[(UB) * o.ws + x] = work[(UB) * o.ws + x] + ds[b] * work[row * o.ws + x]
                     for b in range(B):
                         if use[b] != 0:
                             x = (o.vd + d) * B + b

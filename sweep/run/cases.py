@@ -46,8 +46,9 @@ SINGLE = (0.0,)  # one pantograph
 
 
 def train_label(positions_m: tuple[float, ...]) -> str:
-    """``(0.0, 200.0) -> "0,200"``: a train in tables (column ``pantograph_positions_m``) and titles."""
-    return ",".join(f"{p:g}" for p in positions_m)
+    """``(0.0, 200.0) -> "0,200"``: a train in tables (column ``pantograph_positions_m``) and
+    titles; distinct positions give distinct labels (the shortest repr of each float)."""
+    return ",".join(r[:-2] if (r := repr(float(p))).endswith(".0") else r for p in positions_m)
 
 
 @dataclass(frozen=True)
