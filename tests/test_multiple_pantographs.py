@@ -354,3 +354,16 @@ def test_a_train_outside_the_section_exits_2_with_the_numbers(tmp_path, capsys):
     assert run(["run", str(f), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert "pantograph.positions_m = [0.0, 40.0]" in err and "would start at -10 m" in err and "Traceback" not in err
+
+
+def test_a_failed_train_case_has_a_failed_row_per_pantograph(tmp_path):
+    """A case that fails (here: every displacement above a tiny limit) is recorded as failed
+    on every pantograph's row, with its error; the run exits 1."""
+    f = tmp_path / "f.toml"
+    f.write_text(tiny_scenario(speeds=(300,), methods=("ideal",), extra="[pantograph]\npositions_m = [0, 20]")
+                 .replace("[dynamics]\n", "[dynamics]\nmax_displacement_m = 1e-5\n"))
+    assert run(["run", str(f), "--out", str(tmp_path / "o")]) == 1
+    cases = pd.read_parquet(tmp_path / "o" / "cases.parquet")
+    assert list(cases["pantograph"]) == [0, 1] and cases["case_id"].nunique() == 1
+    assert (cases["status"] == "failed").all() and cases["error"].str.contains("max_displacement_m").all()
+    assert cases["std_N"].isna().all()
