@@ -242,17 +242,9 @@ def _lanes_block(values: list[np.ndarray], lanes: int) -> np.ndarray:
     return np.stack(cols, axis=-1)
 
 
-def pack(prepared, lanes: int = LANE_WIDTH) -> PackedBatch:
-    """Lane-group arrays of a batch of `PreparedCase` (`group_cases`), every case with
-    the same number of pantographs (`PackedBatch.heads`)."""
-    if lanes < 1:
-        raise ValueError(f"lane width must be >= 1, got {lanes}")
-    n_heads = {len(pc.tracks) for pc in prepared} or {1}
-    if len(n_heads) > 1:
-        raise ValueError(f"one batch, one number of pantographs per case: got {sorted(n_heads)}")
-    heads = n_heads.pop()
-    groups = group_cases(prepared, lanes)
-    # Patterns: stored once each.
+def _patterns(prepared, groups: list[list[int]]) -> tuple[list[int], dict[str, np.ndarray]]:
+    """The batch's patterns, each stored once: the pattern of every group, and the pattern
+    arrays (``pat_i`` and the concatenated index arrays)."""
     pat_of: dict[str, int] = {}
     pat_cats = []
     grp_pat = []
@@ -282,7 +274,7 @@ def pack(prepared, lanes: int = LANE_WIDTH) -> PackedBatch:
         return np.concatenate([np.asarray(get(c)).ravel() for c in pat_cats]).astype(dtype) if pat_cats \
             else np.zeros(1, dtype)
 
-    out = dict(
+    return grp_pat, dict(
         pat_i=pat_i,
         perm=cat_(lambda c: c.factor_arrays()["perm"]),
         L_ptr=cat_(lambda c: c.factor_arrays()["L_ptr"]), L_idx=cat_(lambda c: c.factor_arrays()["L_idx"]),
@@ -293,6 +285,61 @@ def pack(prepared, lanes: int = LANE_WIDTH) -> PackedBatch:
         cw_dof=cat_(lambda c: c.cw_dof), sa_dof=cat_(lambda c: c.sa_dof),
     )
 
+
+# Per-lane vectors (lane-innermost in the flat arrays), in `_lane_vectors`'s order.
+_LANE_VECTORS = ("mass", "U_diag", "S_diag", "L_val", "U_val", "K_val", "d_g", "d_f", "c_d0", "c_e0", "c_par", "elem",
+                 "c_lo", "c_hi", "Nj_s", "zref", "u0", "sigma0", "sa0")
+
+
+def _lane_vectors(pc, n_t: int) -> dict[str, np.ndarray]:
+    """One case's per-lane vectors; per-step tables padded to the group's ``n_t`` (the last
+    entry repeated), those of the heads (n_t, heads) with the head innermost."""
+    cat, fa = pc.cat, pc.cat.factor_arrays()
+
+    def steps(a):
+        return np.concatenate([a, np.repeat(a[-1:], n_t - len(a), axis=0)])
+
+    def per_head(name):
+        return steps(np.stack([getattr(tr, name) for tr in pc.tracks], axis=1))
+
+    v = dict(mass=cat.mass_kg, U_diag=fa["U_diag"], S_diag=cat.S_diag, L_val=fa["L_val"], U_val=fa["U_val"],
+             K_val=cat.K_damp.data, d_g=cat.dropper_g,
+             d_f=np.stack([cat.dropper_T0_N, cat.dropper_k_N_m, cat.dropper_c_m_N], 1),
+             c_d0=cat.cable_d0_m, c_e0=cat.cable_e0, c_par=cat.cable_par, elem=per_head("element"),
+             c_lo=steps(pc.c_lo), c_hi=steps(pc.c_hi), Nj_s=per_head("N_j"), zref=per_head("zref_m"), u0=pc.u0,
+             sigma0=pc.sigma0, sa0=pc.initial_sa_uplift_m)
+    return {k: np.asarray(v[k], float) for k in _LANE_VECTORS}
+
+
+def _lane_tables(pc, case_i: np.ndarray, case_f: np.ndarray, pant: np.ndarray) -> None:
+    """One case's rows of the per-lane tables (settings, coefficients, pantograph matrices)."""
+    cat, st, co, lin = pc.cat, pc.settings, pc.cat.coefficients, pc.settings.linearised
+    case_i[:] = (pc.n_steps, lin.max_solves, lin.max_slack_iterations, int(lin.geometric_nonlinearity),
+                 int(cat.jacobi_estimate))
+    case_f[:] = (co.a0, co.a1, co.a2, co.a3, co.a4, co.a5, co.dt, co.gamma, st.contact_stiffness_N_m,
+                 lin.slack_tolerance_N, st.max_displacement_m, pc.f_static_N, pc.z_p0_m, lin.geometric_tolerance_m,
+                 cat.alpha_1_s, cat.beta_s) + tuple(tr.z_p0_m for tr in pc.trailing)
+    m = len(pc.Mp)
+    Cp = np.zeros((NP, NP))
+    Si = np.zeros((NP, NP))
+    Cp[:m, :m], Si[:m, :m] = pc.Cp, pc.Sp_inv
+    pant[:m] = pc.Mp
+    pant[NP: NP + NP * NP] = Cp.ravel()
+    pant[NP + NP * NP:] = Si.ravel()
+
+
+def pack(prepared, lanes: int = LANE_WIDTH) -> PackedBatch:
+    """Lane-group arrays of a batch of `PreparedCase` (`group_cases`), every case with
+    the same number of pantographs (`PackedBatch.heads`)."""
+    if lanes < 1:
+        raise ValueError(f"lane width must be >= 1, got {lanes}")
+    n_heads = {len(pc.tracks) for pc in prepared} or {1}
+    if len(n_heads) > 1:
+        raise ValueError(f"one batch, one number of pantographs per case: got {sorted(n_heads)}")
+    heads = n_heads.pop()
+    groups = group_cases(prepared, lanes)
+    grp_pat, out = _patterns(prepared, groups)
+
     # Groups: per-lane values, lane-innermost.
     n_lanes = len(groups) * lanes
     grp_i = np.zeros((len(groups), G_STEPS + 1), np.int32)
@@ -301,9 +348,7 @@ def pack(prepared, lanes: int = LANE_WIDTH) -> PackedBatch:
     case_f[:, F_A0:F_BETA_S + 1] = 1.0  # padding lanes: finite coefficients
     pant = np.zeros((n_lanes, NP + 2 * NP * NP))
     lane = [0] * len(prepared)
-    vals: dict[str, list[np.ndarray]] = {k: [] for k in (
-        "mass", "U_diag", "S_diag", "L_val", "U_val", "K_val", "d_g", "d_f", "c_d0", "c_e0", "c_par", "elem",
-        "c_lo", "c_hi", "Nj_s", "zref", "u0", "sigma0", "sa0")}
+    vals: dict[str, list[np.ndarray]] = {k: [] for k in _LANE_VECTORS}
     go = dict(dof=0, L=0, U=0, K=0, d=0, c=0, step=0, sa=0)
     for g, grp in enumerate(groups):
         cat0 = prepared[grp[0]].cat
@@ -319,45 +364,12 @@ def pack(prepared, lanes: int = LANE_WIDTH) -> PackedBatch:
         go["c"] += len(cat0.cable_dof)
         go["step"] += n_t
         go["sa"] += len(cat0.sa_dof)
-
-        def steps(a, pc):  # per-step arrays padded to the group's n_t (the last entry repeated)
-            return np.concatenate([a, np.repeat(a[-1:], n_t - len(a), axis=0)])
-
         block: dict[str, list[np.ndarray]] = {k: [] for k in vals}
         for b, c in enumerate(grp):
-            pc = prepared[c]
-            cat, st, co = pc.cat, pc.settings, pc.cat.coefficients
-            fa = cat.factor_arrays()
-            lane[c] = g * lanes + b
-            row = g * lanes + b
-            lin = st.linearised
-            case_i[row] = (pc.n_steps, lin.max_solves, lin.max_slack_iterations, int(lin.geometric_nonlinearity),
-                           int(cat.jacobi_estimate))
-            case_f[row] = (co.a0, co.a1, co.a2, co.a3, co.a4, co.a5, co.dt, co.gamma, st.contact_stiffness_N_m,
-                           lin.slack_tolerance_N, st.max_displacement_m, pc.f_static_N, pc.z_p0_m,
-                           lin.geometric_tolerance_m, cat.alpha_1_s, cat.beta_s) + tuple(
-                               tr.z_p0_m for tr in pc.trailing)
-            tracks = pc.tracks  # per-step tables (n_t, heads): head innermost
-
-            def per_head(name):
-                return np.stack([getattr(tr, name) for tr in tracks], axis=1)
-            m = len(pc.Mp)
-            Cp = np.zeros((NP, NP))
-            Si = np.zeros((NP, NP))
-            Cp[:m, :m], Si[:m, :m] = pc.Cp, pc.Sp_inv
-            pant[row, :m] = pc.Mp
-            pant[row, NP: NP + NP * NP] = Cp.ravel()
-            pant[row, NP + NP * NP:] = Si.ravel()
-            for k, v in (("mass", cat.mass_kg), ("U_diag", fa["U_diag"]), ("S_diag", cat.S_diag),
-                         ("L_val", fa["L_val"]), ("U_val", fa["U_val"]), ("K_val", cat.K_damp.data),
-                         ("d_g", cat.dropper_g),
-                         ("d_f", np.stack([cat.dropper_T0_N, cat.dropper_k_N_m, cat.dropper_c_m_N], 1)),
-                         ("c_d0", cat.cable_d0_m), ("c_e0", cat.cable_e0), ("c_par", cat.cable_par),
-                         ("elem", steps(per_head("element"), pc)), ("c_lo", steps(pc.c_lo, pc)),
-                         ("c_hi", steps(pc.c_hi, pc)), ("Nj_s", steps(per_head("N_j"), pc)),
-                         ("zref", steps(per_head("zref_m"), pc)), ("u0", pc.u0),
-                         ("sigma0", pc.sigma0), ("sa0", pc.initial_sa_uplift_m)):
-                block[k].append(np.asarray(v, float))
+            lane[c] = row = g * lanes + b
+            _lane_tables(prepared[c], case_i[row], case_f[row], pant[row])
+            for k, v in _lane_vectors(prepared[c], n_t).items():
+                block[k].append(v)
         for k in vals:
             vals[k].append(_lanes_block(block[k], lanes))
 
