@@ -634,6 +634,40 @@ def update(B: ti.template(), NH: ti.template(), work: ti.template(), ok: ti.temp
                     sa_max[y] = ti.max(sa_max[y], _at(B, work, U, o, sa_dof[o.sao + q], b))
 
 
+@ti.func
+def heads_at(B: ti.template(), NH: ti.template(), k: ti.i32, o: ti.template(), elem: ti.template(),
+             cw_dof: ti.template(), Nj_s: ti.template(), c_lo: ti.template(), c_hi: ti.template(),
+             e_lo: ti.template(), e_hi: ti.template(), di: ti.template(), dj: ti.template(), Ni: ti.template(),
+             Nj: ti.template()):
+    """Where the heads are at step k, per head h and lane b: the contact-wire z DOFs of the
+    element under the head and their shape functions; the lane's window of cable elements
+    (the twin's `Head.at` and `PreparedCase.c_lo`/``c_hi``)."""
+    for b in range(B):
+        e_lo[b], e_hi[b] = c_lo[(o.so + k) * B + b], c_hi[(o.so + k) * B + b]
+        for h in ti.static(range(NH)):
+            kh = ((o.so + k) * NH + h) * B + b
+            e = elem[kh]
+            di[h, b], dj[h, b] = cw_dof[o.cwo + e], cw_dof[o.cwo + e + 1]
+            Nj[h, b] = Nj_s[kh]
+            Ni[h, b] = 1.0 - Nj[h, b]
+
+
+@ti.func
+def free_gaps(B: ti.template(), NH: ti.template(), act: ti.template(), k: ti.i32, c0: ti.i32, o: ti.template(),
+              cf: ti.template(), case_f: ti.template(), pant: ti.template(), pstate: ti.template(),
+              zref: ti.template(), z_free: ti.template()):
+    """Each head's gap without contact at the step's pantograph right-hand side:
+    z_free = z_p0 + wb_0 - zref (`pantograph_rhs`, which stores wb), for the lanes in ``act``."""
+    for b in range(B):
+        if act[b] != 0:
+            for h in ti.static(range(NH)):
+                zp0 = cf[F_ZP0_M, b]
+                if ti.static(h > 0):
+                    zp0 = case_f[c0 + b, F_ZP0_TRAILING + h - 1]
+                z_free[h, b] = zp0 + pantograph_rhs(c0 + b, b, h * PS_BLOCK, cf, pant, pstate) \
+                    - zref[((o.so + k) * NH + h) * B + b]
+
+
 @ti.kernel
 def _run(B: ti.template(), NH: ti.template(), n_rhs: ti.template(), n_rem: ti.template(), n_solve: ti.template(), k_begin: ti.i32,
          k_end: ti.i32, n_groups: ti.i32, pat_i: i32_2, grp_i: i32_2, case_i: i32_2, case_f: f64_2, pant: f64_2,
@@ -668,36 +702,22 @@ def _run(B: ti.template(), NH: ti.template(), n_rhs: ti.template(), n_rem: ti.te
                     act[b] = 1
             if _any(B, act) == 0:
                 break
-            ks = (o.so + k) * B
             e_lo, e_hi = ti.Vector.zero(ti.i32, B), ti.Vector.zero(ti.i32, B)
             # Per head h and lane b: contact-wire DOFs and shape functions under the head, its
             # gap without contact; the heads' compliance matrix cc[h NH + g] and forces.
             di, dj = ti.Matrix.zero(ti.i32, NH, B), ti.Matrix.zero(ti.i32, NH, B)
             Ni, Nj, z_free = ti.Matrix.zero(ti.f64, NH, B), ti.Matrix.zero(ti.f64, NH, B), ti.Matrix.zero(ti.f64, NH, B)
             cc = ti.Matrix.zero(ti.f64, NH * NH, B)
-            for b in range(B):
-                e_lo[b], e_hi[b] = c_lo[ks + b], c_hi[ks + b]
-                for h in ti.static(range(NH)):
-                    kh = ((o.so + k) * NH + h) * B + b
-                    e = elem[kh]
-                    di[h, b], dj[h, b] = cw_dof[o.cwo + e], cw_dof[o.cwo + e + 1]
-                    Nj[h, b] = Nj_s[kh]
-                    Ni[h, b] = 1.0 - Nj[h, b]
+            heads_at(B, NH, k, o, elem, cw_dof, Nj_s, c_lo, c_hi, e_lo, e_hi, di, dj, Ni, Nj)
             columns(B, NH, work, act, di, dj, Ni, Nj, cc, c0, o, lstate, pant, perm, L_ptr, L_idx, L_val, U_ptr,
                     U_idx, U_val, U_diag)
             for _ in ti.static(range(n_rhs)):
                 rhs(B, work, cf, o, mass, K_ptr, K_idx, K_val)
+            free_gaps(B, NH, act, k, c0, o, cf, case_f, pant, pstate, zref, z_free)
             geo = ti.Vector.zero(ti.i32, B)
             for b in range(B):
-                if act[b] != 0:
-                    for h in ti.static(range(NH)):
-                        zp0 = cf[F_ZP0_M, b]
-                        if ti.static(h > 0):
-                            zp0 = case_f[c0 + b, F_ZP0_TRAILING + h - 1]
-                        z_free[h, b] = zp0 + pantograph_rhs(c0 + b, b, h * PS_BLOCK, cf, pant, pstate) \
-                            - zref[((o.so + k) * NH + h) * B + b]
-                    if ci[C_GEOM, b] == 1:
-                        geo[b] = 1
+                if act[b] != 0 and ci[C_GEOM, b] == 1:
+                    geo[b] = 1
             if _any(B, geo) != 0:  # cable remainder at the Newmark predictor
                 for _ in ti.static(range(n_rem)):
                     remainder(B, work, RN, UP, geo, e_lo, e_hi, o, c_dof, c_d0, c_e0, c_par)
