@@ -35,8 +35,12 @@ def _label(train: str, h: int) -> str:
     return f"{train.split(',')[1]} m, {'leading' if h == 0 else 'trailing'}"
 
 
+COST_REPS = 3  # timings per train, interleaved; the best is kept (the machine is shared)
+
+
 def _cost(scenario: Path) -> list[tuple[str, int, float]]:
-    """``(train, steps, wall s)`` of one ideal case at 300 km/h per train of the scenario."""
+    """``(train, steps, wall s)`` of one ideal case at 300 km/h per train of the scenario:
+    the best of `COST_REPS` timings, the trains taken in turn."""
     from sweep.dynamics.batch import CaseSpec, run_cases
     from sweep.dynamics.cases import StaticsOptions, solve_static_state
     from sweep.run.cases import train_label
@@ -48,16 +52,16 @@ def _cost(scenario: Path) -> list[tuple[str, int, float]]:
     opts = StaticsOptions(scn.statics.max_iterations, scn.statics.tolerance_N, tuple(scn.statics.release_droppers))
     state = solve_static_state(plan.design, scn.mesh.contact_element_m, scn.mesh.messenger_element_m, None, opts)
     p = plan.pantograph_at(300.0)
-    out = []
-    for train in plan.trains:
-        spec = CaseSpec(train_label(train), state, p, 300.0, plan.start_x_m, plan.end_x_m, None, plan.settings,
-                        pantograph_offsets_m=train)
-        run_cases([spec], backend="taichi")  # compile (Taichi's cache keeps it for the next run)
-        t0 = time.perf_counter()
-        r = run_cases([spec], backend="taichi")[0]
-        wall = time.perf_counter() - t0
-        out.append((train_label(train), len(r.output.t_s) - 1, wall))
-    return out
+    specs = [CaseSpec(train_label(t), state, p, 300.0, plan.start_x_m, plan.end_x_m, None, plan.settings,
+                      pantograph_offsets_m=t) for t in plan.trains]
+    steps = [len(run_cases([s], backend="taichi")[0].output.t_s) - 1 for s in specs]  # also compiles each
+    best = [float("inf")] * len(specs)
+    for _ in range(COST_REPS):
+        for i, s in enumerate(specs):
+            t0 = time.perf_counter()
+            run_cases([s], backend="taichi")
+            best[i] = min(best[i], time.perf_counter() - t0)
+    return [(s.case_id, n, w) for s, n, w in zip(specs, steps, best)]
 
 
 def main() -> None:
@@ -155,8 +159,9 @@ def main() -> None:
     cost = _cost(args.scenario)
     lines += ["", "## Cost", "",
               "One case per train on the ideal geometry at 300 km/h, each alone in its own launch (taichi: one "
-              "lane group, so one thread; the kernel compiled before the timing), measured one after another in this run. The "
-              "leading pantograph of a train runs on by the spacing, so a step is the fair unit.", "",
+              f"lane group, so one thread; the kernel compiled before the timing), the best of {COST_REPS} timings "
+              "taken in turn in this run. The leading pantograph of a train runs on by the spacing, so a step is the "
+              "fair unit.", "",
               "| train | steps | wall (s) | ms per step | per step against one pantograph |", "|---|---|---|---|---|"]
     for t, n_steps, wall_s in cost:
         lines.append(f"| {t} | {n_steps} | {wall_s:.1f} | {1e3 * wall_s / n_steps:.3f} | "
@@ -167,13 +172,14 @@ def main() -> None:
                   for r in failed.itertuples()]
     lines += ["", "## Causality (what the tests found)", "",
               "A disturbance under the trailing pantograph reaches the leading one, s metres ahead, through "
-              "transverse waves no sooner than s / (c − v). The full model has two faster paths, measured with the "
-              "numpy twin on nine 50 m spans (0.5 m, 2 ms, 300 km/h, s = 100 m, a 5 mm bump only the trailing "
-              "pantograph meets; ad hoc runs, numbers in tests/test_multiple_pantographs.py):",
+              "transverse waves no sooner than s / (c − v). The full model has two faster paths, measured by "
+              "`benchmarks/causality.py` on nine 50 m spans (0.5 m, 2 ms, 300 km/h, s = 100 m, a 5 mm bump only the "
+              "trailing pantograph meets; the largest change of the unfiltered leading force; in the full model 5.7 N "
+              "before the transverse arrival):",
               "",
               "- longitudinal waves: the wires' x DOFs are free and the anchors fixed, so a vertical load changes the "
               "tension along the whole section at sqrt(EA/ρ) ≈ 3.4 km/s. With linear cables the leading force moves "
-              "by 1.2 N before the transverse arrival (17 N after); with x held, by 0.0017 N (5.5 N after);",
+              "by 1.2 N before the transverse arrival (17 N after); with x held, by 0.0018 N (5.5 N after);",
               "- the geometric iteration: its convergence test is one test over the whole catenary, so the number "
               "of re-solves at a step depends on both pantographs. With x held and the cables' second-order force "
               "on, the leading force moves by 7.7 N before the arrival at the default tolerance (3e-6 m), by "

@@ -59,7 +59,7 @@ N_ROWS = SLOT0 + NSLOT
 # its cache columns in lstate LS_ZA_COLS[h] and + 1; the slots follow (`slot_row0`), NSLOT
 # per head: every head makes its own droppers slack, and a cache smaller than the slack
 # droppers costs a solve per miss (two heads with 8 slots ran 2.4x slower per step than
-# one, with 16 about 1.4x: benchmarks/multiple_pantographs.py's cost table).
+# one, with 16 about 1.5x: benchmarks/multiple_pantographs.py's cost table).
 ZA_ROWS = (ZA,) + tuple(SLOT0 + 2 * h for h in range(MAX_PANTOGRAPHS - 1))
 
 

@@ -190,7 +190,7 @@ def test_the_trailing_head_meets_the_rigid_irregularity_at_its_own_chainage(thre
 # A disturbance at the trailing head reaches the leading one s metres ahead no sooner than
 # a wave that runs forward at c = sqrt(T/rho) relative to the wire while the train runs at
 # v: after s / (c - v). That holds for transverse waves alone. The full model has two faster
-# paths (docs/multiple_pantographs.md): longitudinal waves (the wires' x DOFs are free, the
+# paths (docs/multiple_pantographs.md, numbers from benchmarks/causality.py): longitudinal waves (the wires' x DOFs are free, the
 # anchors fixed, sqrt(EA/rho) ~ 3.4 km/s; a 5 mm bump under the trailing head moves the
 # leading force by 1.2 N before the transverse arrival, 17 N after) and the geometric
 # iteration's convergence test, which is one test over the whole catenary (with x held,
@@ -199,8 +199,8 @@ def test_the_trailing_head_meets_the_rigid_irregularity_at_its_own_chainage(thre
 
 CAUSAL_RUN_M = (130.0, 330.0)  # on 9 spans of 50 m: the trailing head (100 m behind) starts at 30 m
 SPACING_M = 100.0
-# Observed here (2026-12-15): 0.0017 N before the arrival, 5.5 N after (the difference
-# passes 1e-3 N 0.12 s before the estimated arrival of the front, 0.1 N 0.8 s after it).
+# Observed here (2026-12-15, benchmarks/causality.py's "x held, linear cables"): 0.0018 N
+# before the arrival, 5.5 N after.
 BEFORE_ARRIVAL_BOUND_N = 0.05
 AFTER_ARRIVAL_MIN_N = 1.0
 
