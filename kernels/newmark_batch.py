@@ -45,6 +45,7 @@ import numpy as np
 import taichi as ti
 
 from kernels import runtime
+from kernels.suspend import Monitor, StopBetweenChunks, Suspended, restore, snapshot
 from kernels.layout import (A, C_GEOM, C_JAC, C_MAX_SLACK, C_MAX_SOLVES, C_STEPS, F_A0, F_A1, F_A2, F_A3, F_A4,
                             F_A5, F_ALPHA_1_S, F_BETA_S, F_DT_S, F_GAMMA, F_GEOM_TOL_M, F_KS_N_M, F_MAX_U_M, F_SLACK_TOL_N,
                             F_STATIC_FORCE_N, F_ZP0_M, F_ZP0_TRAILING, G_C, G_D, G_DOF, G_K, G_L, G_PAT, G_SA,
@@ -812,12 +813,17 @@ CHUNK_TARGET_S = 1.0
 FIRST_CHUNK_STEPS = 32
 
 
-def run_packed(arrays: PackedBatch, arch: str = "cpu", chunk_steps: int | None = None, twice: str = "") -> int:
+def run_packed(arrays: PackedBatch, arch: str = "cpu", chunk_steps: int | None = None, twice: str = "",
+               k_begin: int = 1, on_chunk=None, stop=None) -> int:
     """Launch the kernel on packed arrays (outputs written in place), the time loop in
     chunks: ``chunk_steps`` steps per launch, or (None) sized to `CHUNK_TARGET_S` from the
     measured rate (on CUDA, None means one launch). Every chunk continues exactly where the
     last one stopped (the loop state lives in the arrays), so the results are bitwise those
-    of one launch. Returns the number of launches. ``twice``: profiling (`kernel`)."""
+    of one launch. Returns the number of launches. ``twice``: profiling (`kernel`).
+
+    ``k_begin``: the first step to run (a restored snapshot's, `kernels.suspend`);
+    ``on_chunk(k_end)`` is called after every chunk with its last step; ``stop()``, asked
+    after every chunk but the last, raises `kernels.suspend.StopBetweenChunks` when true."""
     runtime.init(arch)
     if arrays.n_groups == 0:
         return 0
@@ -828,7 +834,7 @@ def run_packed(arrays: PackedBatch, arch: str = "cpu", chunk_steps: int | None =
         # there until the arrays live on the device (a signal then waits for the batch).
         chunk_steps = n_max
     args = arrays.kernel_args()
-    k, launches = 1, 0
+    k, launches = k_begin, 0
     size = chunk_steps or FIRST_CHUNK_STEPS
     while k <= n_max:
         t0 = time.perf_counter()
@@ -840,11 +846,15 @@ def run_packed(arrays: PackedBatch, arch: str = "cpu", chunk_steps: int | None =
             rate = (end - k + 1) / max(time.perf_counter() - t0, 1e-6)
             size = int(min(4 * size, max(1, rate * CHUNK_TARGET_S)))
         k = end + 1
+        if on_chunk is not None:
+            on_chunk(end)
+        if stop is not None and k <= n_max and stop():
+            raise StopBetweenChunks(k)
     return launches
 
 
 def run_batch(prepared, arch: str = "cpu", chunk_steps: int | None = None,
-              lanes: int | None = None) -> list[tuple]:
+              lanes: int | None = None, monitor: Monitor | None = None) -> list[tuple]:
     """Run a batch of `sweep.dynamics.linearised.PreparedCase`; per case ``(status code,
     failing step, histories)``, histories None for a failed case, else a dict of the
     (n_t,) arrays ``contact_force_N``, ``head_displacement_m``, ``contact_wire_uplift_m``,
@@ -852,21 +862,53 @@ def run_batch(prepared, arch: str = "cpu", chunk_steps: int | None = None,
     ``steady_arm_max_uplift_m`` and ``heads``: per pantograph (the leading one first) the
     three (n_t,) head histories. ``lanes``: the lane width (None:
     `kernels.layout.choose_lanes`). Cases with different numbers of pantographs run in
-    separate launches (the head loops are unrolled)."""
+    separate launches (the head loops are unrolled): the batch's launch parts.
+
+    ``monitor`` (`kernels.suspend.Monitor`) hears of every chunk, may stop the batch
+    between chunks (`kernels.suspend.Suspended` is raised with a snapshot of every part
+    launched so far) and gives back the snapshots of an earlier, stopped run of the same
+    batch, which then continues bitwise where it stopped."""
     by_heads: dict[int, list[int]] = {}
     for c, pc in enumerate(prepared):
         by_heads.setdefault(len(pc.tracks), []).append(c)
     res: list[tuple | None] = [None] * len(prepared)
+    launched: dict[int, tuple[PackedBatch, int]] = {}  # part -> arrays and next step (finished: n_max + 1)
     for idx in by_heads.values():
         part = [prepared[c] for c in idx]
-        for c, r in zip(idx, _run_batch(part, arch, chunk_steps, lanes)):
+        arrays = pack(part, lanes or choose_lanes(part))
+        if monitor is None:
+            run_packed(arrays, arch, chunk_steps)
+        else:
+            _run_monitored(arrays, part, arch, chunk_steps, monitor, launched)
+        for c, r in zip(idx, _results(arrays, part)):
             res[c] = r
     return res
 
 
-def _run_batch(prepared, arch, chunk_steps, lanes) -> list[tuple]:
-    arrays = pack(prepared, lanes or choose_lanes(prepared))
-    run_packed(arrays, arch, chunk_steps)
+def _run_monitored(arrays: PackedBatch, part, arch, chunk_steps, monitor: Monitor, launched: dict) -> None:
+    j = monitor.next_part()
+    n_max = int(arrays["grp_i"][:, G_STEPS].max()) if arrays.n_groups else 0
+    if monitor.stop_requested():  # before this part started: it runs from its start next time
+        raise Suspended({i: snapshot(a, k) for i, (a, k) in launched.items()})
+    k0, saved = 1, monitor.saved(j)
+    if saved is not None:
+        try:
+            k0 = restore(arrays, saved)
+        except ValueError as err:  # not this part's snapshot (nothing restored): from the start
+            monitor.restore_failed(j, str(err))
+    n_steps = [pc.n_steps for pc in part]
+    try:
+        run_packed(arrays, arch, chunk_steps, k_begin=k0,
+                   on_chunk=lambda end: monitor.chunk(j, sum(min(end, n) for n in n_steps)),
+                   stop=monitor.stop_requested)
+    except StopBetweenChunks as stop:
+        launched[j] = (arrays, stop.k_next)
+        raise Suspended({i: snapshot(a, k) for i, (a, k) in launched.items()}) from None
+    launched[j] = (arrays, n_max + 1)
+    monitor.chunk(j, sum(n_steps))
+
+
+def _results(arrays: PackedBatch, prepared) -> list[tuple]:
     res = []
     for c, pc in enumerate(prepared):
         row = arrays.lane[c]

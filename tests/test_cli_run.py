@@ -193,17 +193,32 @@ def test_resume_after_sigkill_computes_only_missing_cases(full_run, tmp_path, ca
     assert not list(out.rglob(".tmp-*"))
 
 
-def test_same_scenario_twice_gives_identical_results(tmp_path, capsys):
-    """The same scenario run again without --resume into its own directory is started over
-    (everything computed again) and gives identical tables."""
+def test_finished_cases_are_never_deleted_silently(tmp_path, capsys):
+    """The same scenario run again into its own directory without --resume is refused (exit
+    2, the directory untouched); --overwrite starts it over, says how many cases it removes,
+    computes everything again and gives identical tables; --resume with --overwrite is bad
+    input."""
     scn = write(tmp_path / "s.toml", scenario((270,), ("ideal", "rigid")))
     first, again = tmp_path / "first", tmp_path / "again"
     assert run(["run", str(scn), "--out", str(first)]) == 0
     assert run(["run", str(scn), "--out", str(again)]) == 0
+    def files():  # every file of the run but the lock (taken and released by the refused run)
+        return {p: p.stat().st_mtime_ns for p in again.rglob("*") if p.is_file() and p.name != ".pantosweep.lock"}
+
+    before = files()
     capsys.readouterr()
-    assert run(["run", str(scn), "--out", str(again)]) == 0
-    assert "2 computed now, 0 from earlier parts" in capsys.readouterr().out
+    assert run(["run", str(scn), "--out", str(again)]) == 2
+    err = capsys.readouterr().err
+    assert f"{again} holds 2 finished cases of this scenario: add --resume to continue them, or --overwrite " \
+        "to start over" in err
+    assert files() == before
+    assert run(["run", str(scn), "--out", str(again), "--overwrite"]) == 0
+    out = capsys.readouterr()
+    assert "--overwrite: removed 2 finished cases of scenario" in out.err
+    assert "2 computed now, 0 from earlier parts" in out.out
     assert_same_tables(again, first)
+    assert run(["run", str(scn), "--out", str(again), "--overwrite", "--resume"]) == 2
+    assert "--resume and --overwrite: choose one" in capsys.readouterr().err
 
 
 def test_stochastic_ideal_shared_across_realisations(tmp_path, capsys):
@@ -285,7 +300,7 @@ def test_backend_error_fails_its_batch_only(tmp_path, monkeypatch, capsys):
 BAD = [
     ("[dynamics]\nbackend = \"numpy\"", "[dynamics]\nbackend = \"gpu\"", "dynamics.backend = 'gpu'",
      "one of 'taichi', 'numpy', 'reference'"),
-    ("time_step_s = 0.002", "time_step_s = 0.002\ntime_step = 1", "dynamics.time_step = 1", "a key among"),
+    # an unknown key ("dynamics.time_step: unknown key; did you mean time_step_s?"): tests/test_cli_keys.py
     ("methods = ['ideal', 'tcud', 'rigid']", "methods = ['ideal', 'linear']", "sweep.methods[1] = 'linear'",
      "one of 'ideal', 'tcud', 'rigid'"),
     ("window_m = [45, 70]", "window_m = [45, 150]", "analysis.window_m = [45.0, 150.0]", "inside the anchors"),

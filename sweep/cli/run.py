@@ -11,28 +11,39 @@ from sweep.run.executor import DEFAULT_SCHEDULER_TIMEOUT_S
 
 
 class _RichProgress:
-    """Cases done out of all, failures, elapsed time and ETA, on stderr."""
+    """Cases done out of all, failures, elapsed time and an ETA on stderr. The bar moves by
+    time steps at every chunk of a running batch, so the ETA is the steps left over the
+    measured step rate (rich's estimate over the last 30 s); a case counts as done when its
+    batch ends."""
 
     def __init__(self) -> None:
         from rich.console import Console
-        from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
+        from rich.progress import (BarColumn, Progress, TaskProgressColumn, TextColumn, TimeElapsedColumn,
                                    TimeRemainingColumn)
 
-        self.bar = Progress(TextColumn("cases"), BarColumn(), MofNCompleteColumn(),
-                            TextColumn("{task.fields[failed]} failed"), TimeElapsedColumn(),
-                            TextColumn("ETA"), TimeRemainingColumn(), console=Console(stderr=True))
+        self.bar = Progress(TextColumn("cases {task.fields[cases]}/{task.fields[total_cases]}"), BarColumn(),
+                            TaskProgressColumn(), TextColumn("{task.fields[failed]} failed"), TimeElapsedColumn(),
+                            TextColumn("ETA"), TimeRemainingColumn(), console=Console(stderr=True),
+                            speed_estimate_period=60.0)
         self.task = None
         self.failed = 0
+        self.cases = 0
         self.started = False
 
-    def start(self, total: int, completed: int) -> None:
+    def start(self, total: int, completed: int, steps_total: int = 0, steps_done: int = 0) -> None:
         self.bar.start()
         self.started = True
-        self.task = self.bar.add_task("cases", total=total, completed=completed, failed=0)
+        self.cases = completed
+        self.task = self.bar.add_task("steps", total=max(steps_total, 1), completed=steps_done, failed=0,
+                                      cases=completed, total_cases=total)
+
+    def steps(self, n: int) -> None:
+        self.bar.update(self.task, advance=n)
 
     def advance(self, n: int, n_failed: int) -> None:
         self.failed += n_failed
-        self.bar.update(self.task, advance=n, failed=self.failed)
+        self.cases += n
+        self.bar.update(self.task, failed=self.failed, cases=self.cases)
 
     def warn(self, message: str) -> None:
         """One line on stderr, above the bar when it runs."""
@@ -55,7 +66,11 @@ def run(
     workers: int | None = typer.Option(
         None, "--workers", help="Worker processes: of the local pool (default 1: this process) or of the "
         "Dask LocalCluster (default: the CPU count); not with --scheduler."),
-    resume: bool = typer.Option(False, "--resume", help="Continue a run in DIR: compute only missing cases."),
+    resume: bool = typer.Option(False, "--resume", help="Continue the run in DIR: compute only the missing cases "
+                                "(a batch stopped in its middle continues where it stopped)."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Start the run in DIR over: remove its finished cases "
+                                   "(how many is said). Without it or --resume, a DIR with finished cases is "
+                                   "refused."),
     executor: str = typer.Option("local", "--executor", help="Where batches run: local (process pool) or dask "
                                  "(dask.distributed)."),
     scheduler: str | None = typer.Option(
@@ -64,12 +79,20 @@ def run(
     scheduler_timeout: float = typer.Option(DEFAULT_SCHEDULER_TIMEOUT_S, "--scheduler-timeout",
                                             help="Seconds to wait for the Dask scheduler."),
 ) -> None:
-    """Run the cases speeds x realisations x methods of a scenario.
+    """Run the cases speeds x realisations x trains x defect sets x methods of a scenario.
 
-    Writes DIR/cases.parquet, DIR/psd.parquet, DIR/comparison.parquet, DIR/timeseries/ (unless
-    the scenario's output.timeseries is false) and the per-case parts (DIR/parts/) that --resume continues from. Exit code 1 when some case
-    failed (its error is in cases.parquet), 2 on bad input (also: --executor dask without
-    dask.distributed, or a scheduler that does not answer).
+    Writes DIR/cases.parquet, DIR/psd.parquet, DIR/comparison.parquet, DIR/timeseries/
+    (unless the scenario's output.timeseries is false) and the per-case parts (DIR/parts/)
+    that --resume continues from, then prints a summary per method and speed with the
+    EN 50367 acceptance. Ctrl-C stops within about a second and keeps the finished cases
+    and the state of the running batches (taichi backend); --resume continues them.
+    `pantosweep plan` shows what a run would compute.
+
+    Exit codes: 0 every case ok; 1 some case failed (its error is in cases.parquet) or a
+    worker died; 2 bad input (scenario, options, a DIR that holds something else or
+    finished cases without --resume/--overwrite, --executor dask without dask.distributed,
+    a scheduler that does not answer); 130 interrupted by Ctrl-C (SIGINT); 143 stopped by
+    SIGTERM.
     """
     from concurrent.futures.process import BrokenProcessPool
 
@@ -79,7 +102,7 @@ def run(
 
     bar = _RichProgress()
     try:
-        s = run_sweep(scenario, out, arch=arch, workers=workers, resume=resume, progress=bar,
+        s = run_sweep(scenario, out, arch=arch, workers=workers, resume=resume, overwrite=overwrite, progress=bar,
                       executor_kind=executor, scheduler=scheduler, scheduler_timeout_s=scheduler_timeout)
     except (BrokenProcessPool, WorkerLostError) as err:
         bar.stop()  # before the message, so that it is not drawn over
@@ -89,8 +112,10 @@ def run(
     except RunInterrupted as stop:
         exit_on_further_signals()
         bar.stop()
+        saved = (f", and the state of {stop.saved_batches} running batch{'es' if stop.saved_batches != 1 else ''}"
+                 if stop.saved_batches else "")
         typer.echo(f"interrupted ({stop.signal_name}): {stop.kept_cases} of {stop.total_cases} cases are done and "
-                   f"kept in {out}/parts (temporary files removed); continue with:\n"
+                   f"kept in {out}/parts{saved} (temporary files removed); continue with:\n"
                    f"  pantosweep run {scenario} --out {out} --resume", err=True)
         raise typer.Exit(stop.exit_code) from None
     finally:

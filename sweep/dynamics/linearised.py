@@ -84,7 +84,7 @@ class PreparedCase:
     z_p0_m: float
     u0: np.ndarray
     sigma0: np.ndarray
-    trailing: tuple[Track, ...] = ()  # the other pantographs of the train (issue 15)
+    trailing: tuple[Track, ...] = ()  # the other pantographs of the train
 
     @property
     def settings(self):
@@ -468,7 +468,7 @@ def run_prepared_numpy(pc: PreparedCase) -> CaseOutput:
     return output_of(pc, fc_out, w_out, zc_out, sa_max, its, slack_out)
 
 
-# --- several pantographs (issue 15) ----------------------------------------------------------
+# --- several pantographs --------------------------------------------------------------------
 
 
 def contact_heads(pc: PreparedCase, k: int, heads: list[Head], wbs: list[np.ndarray], C: np.ndarray,
@@ -656,15 +656,15 @@ def run_numpy(specs: list[CaseSpec]) -> list[CaseResult]:
 
 
 def run_prepared_taichi(prepared: list[PreparedCase], arch: str = "cpu", chunk_steps: int | None = None,
-                        lanes: int | None = None) -> list[tuple[int, int, CaseOutput | None]]:
+                        lanes: int | None = None, monitor=None) -> list[tuple[int, int, CaseOutput | None]]:
     """The kernels on prepared cases: ``(status code, failing step, CaseOutput or None)``
     each, the start-up (step 0) recorded here as the twin records it; ``lanes``: the lane
-    width (None: `kernels.layout.choose_lanes`)."""
+    width (None: `kernels.layout.choose_lanes`); ``monitor``: `kernels.suspend.Monitor`."""
     from kernels import newmark_batch
 
     out = []
     for pc, (code, step, h) in zip(prepared, newmark_batch.run_batch(prepared, arch=arch, chunk_steps=chunk_steps,
-                                                                            lanes=lanes)):
+                                                                            lanes=lanes, monitor=monitor)):
         if h is None:
             out.append((code, step, None))
             continue
@@ -678,7 +678,9 @@ def run_prepared_taichi(prepared: list[PreparedCase], arch: str = "cpu", chunk_s
     return out
 
 
-def run_taichi(specs: list[CaseSpec], arch: str = "cpu", max_batch: int = 64) -> list[CaseResult]:
+def run_taichi(specs: list[CaseSpec], arch: str = "cpu", max_batch: int = 64, monitor=None) -> list[CaseResult]:
+    """The kernels on ``specs``, ``max_batch`` cases per launch; ``monitor``
+    (`kernels.suspend.Monitor`): chunk reports, stop between chunks, continuing a stopped run."""
     prepared = prepare_all(specs)
     results: list[CaseResult | None] = [None] * len(specs)
     todo = [i for i, pc in enumerate(prepared) if not isinstance(pc, str)]
@@ -688,7 +690,7 @@ def run_taichi(specs: list[CaseSpec], arch: str = "cpu", max_batch: int = 64) ->
     for b in range(0, len(todo), max_batch):
         idx = todo[b: b + max_batch]
         t0 = time.perf_counter()
-        outs = run_prepared_taichi([prepared[i] for i in idx], arch=arch)
+        outs = run_prepared_taichi([prepared[i] for i in idx], arch=arch, monitor=monitor)
         wall = (time.perf_counter() - t0) / max(len(idx), 1)
         for i, (status, fail_step, o) in zip(idx, outs):
             if status == OK:

@@ -173,6 +173,17 @@ class Batch:
     geometry_offsets: LinearProfile | None  # key-point offsets (x_m, z_m); None: the nominal geometry
     tasks: tuple[CaseTask, ...]
     defects: DefectSet = DefectSet(NO_DEFECTS)  # installed after TCUD (`sweep.defects.install`)
+    key: str = ""  # `batch_key`: names the batch's saved state when a run stops in its middle
+    checkpoint: dict | None = None  # that state (`sweep.run.monitor`), to continue from
+
+    @property
+    def case_ids(self) -> tuple[str, ...]:
+        return tuple(t.case_id for t in self.tasks)
+
+
+def batch_key(context: RunContext, case_ids) -> str:
+    """The same cases in the same order on the same backend and arch: the same batch."""
+    return sha256_hex({"backend": context.backend, "arch": context.arch, "cases": list(case_ids)})[:CASE_ID_HEX]
 
 
 def run_context(plan: RunPlan, arch: str) -> RunContext:
@@ -190,13 +201,22 @@ def run_context(plan: RunPlan, arch: str) -> RunContext:
 
 
 def make_batches(plan: RunPlan, context: RunContext, cases: list[Case], profiles: dict[int, RealisationProfiles],
-                 workers: int = 1) -> list[Batch]:
+                 workers: int = 1, fixed: list[tuple[str, ...]] = ()) -> list[Batch]:
     """Batches of the computed ``cases``, grouped by geometry, at most ``batch_cases`` each;
     with several workers small enough that every worker gets work. ``profiles``: the
-    irregularity of each realisation that a case needs (`sweep.run.profiles`)."""
+    irregularity of each realisation that a case needs (`sweep.run.profiles`). ``fixed``:
+    case-id tuples that form batches as they are (batches stopped in their middle, which
+    continue from their saved state), first; each must lie in ``cases`` and share a geometry."""
+    by_id = {c.case_id: c for c in cases}
+    chunks: list[list[Case]] = []
+    taken: set[str] = set()
+    for ids in fixed:
+        chunks.append([by_id[i] for i in ids])
+        taken.update(ids)
     groups: OrderedDict[str, list[Case]] = OrderedDict()
     for c in cases:
-        groups.setdefault(c.geometry_id, []).append(c)
+        if c.case_id not in taken:
+            groups.setdefault(c.geometry_id, []).append(c)
     size = plan.batch_cases
     if workers > 1:
         size = max(1, min(size, math.ceil(len(cases) / workers)))
@@ -209,12 +229,14 @@ def make_batches(plan: RunPlan, context: RunContext, cases: list[Case], profiles
         return method_inputs(c.method, p.keypoints if p else None, p.rigid(plan.rigid_profile) if p else None,
                              sets[c.defect_set].height_faults, keypoint_x_m)
 
-    for gid, group in groups.items():
-        geo, _ = inputs(group[0])  # one geometry per group (its id includes the built-in defects)
-        installed = DefectSet(group[0].defect_set, sets[group[0].defect_set].installation)
-        for i in range(0, len(group), size):
-            tasks = tuple(CaseTask(c.case_id, c.method, c.speed_kmh, plan.pantograph_at(c.speed_kmh), inputs(c)[1],
-                                   c.positions_m)
-                          for c in group[i: i + size])
-            batches.append(Batch(context, gid, geo, tasks, installed))
+    for group in groups.values():
+        chunks.extend(group[i: i + size] for i in range(0, len(group), size))
+    for chunk in chunks:
+        geo, _ = inputs(chunk[0])  # one geometry per batch (its id includes the built-in defects)
+        installed = DefectSet(chunk[0].defect_set, sets[chunk[0].defect_set].installation)
+        tasks = tuple(CaseTask(c.case_id, c.method, c.speed_kmh, plan.pantograph_at(c.speed_kmh), inputs(c)[1],
+                               c.positions_m)
+                      for c in chunk)
+        batches.append(Batch(context, chunk[0].geometry_id, geo, tasks, installed,
+                             key=batch_key(context, (c.case_id for c in chunk))))
     return batches

@@ -5,23 +5,28 @@
 
 1. load and plan the scenario (`sweep.run.plan`), expand the cases (`sweep.run.cases`);
 2. open and lock the run directory (`sweep.run.store`): a run of the same scenario is
-   resumed (``resume``, its parts read back, damaged ones moved aside) or started over,
-   anything else is an error;
+   resumed (``resume``, its parts read back, damaged ones moved aside) or started over
+   (``overwrite``; without either, a directory with finished cases is refused), anything
+   else is an error;
 3. the irregularity profiles (key points, filtered series) of the realisations that still
    have cases to compute (`sweep.run.profiles`, this process: a stochastic model is
    fitted once);
 4. batches to the executor (`sweep.run.executor`: local process pool or Dask, started
    before the directory is touched); each result is written as parts as soon as it
-   arrives (the parent alone writes, once per case), the progress sink is told;
+   arrives (the parent alone writes, once per case), the progress sink is told of every
+   chunk of a running batch (steps done) and of every finished case;
 5. cases.parquet, psd.parquet and comparison.parquet rebuilt from all the parts.
 
-SIGINT and SIGTERM stop a run (`sweep.run.interrupt`): the workers are stopped, the
-finished cases stay, temporary files are removed and `RunInterrupted` reaches the caller
-with the count of the cases kept (the CLI exits with 130 or 143).
+SIGINT and SIGTERM stop a run (`sweep.run.interrupt`): running taichi batches stop at the
+end of their chunk and their state is written (``parts/suspended/``, continued bitwise by
+``resume``), other running batches are abandoned, the finished cases stay, temporary files
+are removed and `RunInterrupted` reaches the caller with the counts of the cases kept and
+of the batches saved (the CLI exits with 130 or 143).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -30,9 +35,12 @@ from typing import Protocol
 
 from sweep.io.parquet import provenance, write_parquet_atomic
 from sweep.pantograph.tuning import target_mean_force_N
-from sweep.run.cases import Case, expand_cases, make_batches, run_context
+from sweep.errors import InputError
+from sweep.pantograph.model import KMH_PER_M_S
+from sweep.run.cases import Case, batch_key, expand_cases, make_batches, run_context
 from sweep.run.comparison import comparison_table
-from sweep.run.interrupt import RunInterrupted, stop_on_signals
+from sweep.run.interrupt import RunInterrupted, raise_if_pending, stop_on_signals
+from sweep.run.monitor import BatchSuspension
 from sweep.run.executor import (DEFAULT_SCHEDULER_TIMEOUT_S, DaskExecutor, LocalExecutor, check_executor_options,
                                 make_executor)
 from sweep.run.plan import RunPlan, build_plan
@@ -43,7 +51,12 @@ from sweep.scenario import load_scenario
 
 
 class Progress(Protocol):
-    def start(self, total: int, completed: int) -> None: ...
+    """``start``: the cases of the run and those already done, and the time steps of the
+    computations to run (``steps_total``) and already done (resumed batches); ``steps``:
+    steps done since the last call; ``advance``: cases finished (and of those, failed)."""
+
+    def start(self, total: int, completed: int, steps_total: int, steps_done: int) -> None: ...
+    def steps(self, n: int) -> None: ...
     def advance(self, n: int, n_failed: int) -> None: ...
     def warn(self, message: str) -> None: ...
 
@@ -60,10 +73,42 @@ class RunSummary:
     errors: list[tuple[str, str]] = field(default_factory=list)  # (case_id, error) of failed cases
 
 
+def _n_steps(plan: RunPlan, speed_kmh: float) -> int:
+    """Time steps of a case's passage (as `sweep.dynamics.common.passage_grid` counts them)."""
+    return int(round((plan.end_x_m - plan.start_x_m) / (speed_kmh / KMH_PER_M_S * plan.settings.time_step_s)))
+
+
+class _Steps:
+    """Chunk reports (steps done per running batch) turned into the progress sink's steps."""
+
+    def __init__(self, progress: Progress | None, batch_steps: dict[str, int], done: dict[str, int]):
+        self.progress, self.batch_steps, self.done = progress, batch_steps, dict(done)
+        self.key_of: dict[str, str] = {}  # case id -> its batch's key
+
+    def report(self, key: str, steps: int) -> None:
+        last = self.done.get(key, 0)
+        if steps > last and self.progress is not None:
+            self.progress.steps(min(steps, self.batch_steps.get(key, steps)) - last)
+        self.done[key] = max(last, steps)
+
+    def finish(self, key: str) -> None:
+        self.report(key, self.batch_steps.get(key, 0))
+
+
 def _write_results(results, sharing: dict[str, list[Case]], store: RunStore, plan: RunPlan,
-                   progress: Progress | None, written: set[str]) -> None:
-    """Each computed case's parts as soon as its batch arrives (every case sharing it too)."""
+                   progress: Progress | None, written: set[str], steps: _Steps, saved: list[str]) -> None:
+    """Each computed case's parts as soon as its batch arrives (every case sharing it too);
+    a stopped batch's state (`BatchSuspension`). A signal recorded meanwhile is raised
+    after the write (`sweep.run.interrupt.raise_if_pending`)."""
+    notes: set[str] = set()
     for outcomes in results:
+        if isinstance(outcomes, BatchSuspension):
+            if outcomes.parts:
+                store.write_suspension(outcomes)
+                saved.append(outcomes.key)
+            raise_if_pending()
+            continue
+        key = ""
         for o in outcomes:
             if o.case_id in written:  # an executor that delivered a result twice: keep the first
                 continue
@@ -71,18 +116,29 @@ def _write_results(results, sharing: dict[str, list[Case]], store: RunStore, pla
             group = sharing[o.case_id]
             for c in group:
                 store.write_case(c, o, target_mean_force_N(c.speed_kmh, plan.mean_force_target))
+            key = steps.key_of.get(o.case_id, key)
             if progress is not None:
                 progress.advance(len(group), len(group) if o.status != "ok" else 0)
+            for note in o.notes:
+                if note not in notes:
+                    notes.add(note)
+                    _warn(progress, note)
+        if key:
+            steps.finish(key)
+            store.remove_suspension(key)  # its cases are done: a saved state of it is spent
+        raise_if_pending()
 
 
 def run_sweep(scenario_path: str | Path, out_dir: str | Path, arch: str = "cpu", workers: int | None = None,
-              resume: bool = False, progress: Progress | None = None,
+              resume: bool = False, progress: Progress | None = None, overwrite: bool = False,
               executor: LocalExecutor | DaskExecutor | None = None, executor_kind: str = "local",
               scheduler: str | None = None,
               scheduler_timeout_s: float = DEFAULT_SCHEDULER_TIMEOUT_S) -> RunSummary:
     """``workers``: local pool size (default 1) or LocalCluster size (default: CPU count);
     ``executor`` (already open, left open) overrides ``executor_kind``/``scheduler``."""
     t0 = time.perf_counter()
+    if resume and overwrite:
+        raise InputError("--resume and --overwrite: choose one (continue the run in --out, or start it over)")
     if executor is None:  # bad options fail before the scenario is read
         check_executor_options(executor_kind, workers, scheduler, arch, scheduler_timeout_s)
     scn = load_scenario(scenario_path)
@@ -95,10 +151,17 @@ def run_sweep(scenario_path: str | Path, out_dir: str | Path, arch: str = "cpu",
         own = executor is None
         ex = executor or make_executor(executor_kind, workers, scheduler, arch, plan.backend, scheduler_timeout_s)
         try:
-            return _run(scn, plan, cases, by_id, out_dir, arch, resume, progress, ex, t0)
+            return _run(scn, plan, cases, by_id, out_dir, arch, resume, overwrite, progress, ex, t0)
         finally:
             if own:
                 ex.close()
+
+
+def _saved_steps(s: BatchSuspension, total: int) -> int:
+    """Steps a saved batch had done: its parts' next steps, as a share of its own steps (the
+    cases of a part run side by side), an estimate for the bar only."""
+    return min(total, sum(max(0, int(p["k_next"]) - 1) for p in s.parts.values()) * len(s.case_ids)
+               // max(1, len(s.parts)))
 
 
 def _warn(progress: Progress | None, message: str) -> None:
@@ -109,16 +172,19 @@ def _warn(progress: Progress | None, message: str) -> None:
 
 
 def _run(scn, plan: RunPlan, cases: list[Case], by_id: dict[str, Case], out_dir, arch: str, resume: bool,
-         progress: Progress | None, ex, t0: float) -> RunSummary:
+         overwrite: bool, progress: Progress | None, ex, t0: float) -> RunSummary:
     where = ex.describe()
     store = RunStore(out_dir)
     done = store.open(plan.fingerprint, str(scn.path), scn.name, resume,
-                      {"started_utc": now_utc(), "arch": arch, "resume": resume, **where}, timeseries=plan.timeseries)
+                      {"started_utc": now_utc(), "arch": arch, "resume": resume, "overwrite": overwrite, **where},
+                      timeseries=plan.timeseries, overwrite=overwrite)
+    saved: list[str] = []
     try:
-        return _run_locked(scn, plan, cases, by_id, store, done, arch, progress, ex, t0, where)
+        return _run_locked(scn, plan, cases, by_id, store, done, arch, progress, ex, t0, where, saved)
     except RunInterrupted as stop:
         store.remove_temporaries()
         stop.kept_cases, stop.total_cases = len(store.done_ids() & set(by_id)), len(cases)
+        stop.saved_batches = len(saved)
         store.record_invocation(interrupted=stop.signal_name, finished_utc=now_utc())
         raise
     finally:
@@ -126,9 +192,10 @@ def _run(scn, plan: RunPlan, cases: list[Case], by_id: dict[str, Case], out_dir,
 
 
 def _run_locked(scn, plan: RunPlan, cases: list[Case], by_id: dict[str, Case], store: RunStore, done: set[str],
-                arch: str, progress: Progress | None, ex, t0: float, where: dict) -> RunSummary:
+                arch: str, progress: Progress | None, ex, t0: float, where: dict, saved: list[str]) -> RunSummary:
     workers = where["workers"]
-    for message in store.warnings:
+    warned = list(store.warnings)
+    for message in warned:
         _warn(progress, message)
     n_reused = sum(c.case_id in done for c in cases)
 
@@ -143,15 +210,29 @@ def _run_locked(scn, plan: RunPlan, cases: list[Case], by_id: dict[str, Case], s
             sharing.setdefault(c.compute_id, []).append(c)
     todo = [by_id[cid] for cid in sharing]
     profiles = realisation_profiles(plan, {c.realisation for c in todo if c.needs_offsets})
-    batches = make_batches(plan, run_context(plan, arch), todo, profiles, workers)
-    store.record_invocation(pending_cases=sum(len(v) for v in sharing.values()), computations=len(todo))
+    context = run_context(plan, arch)
+    # Batches stopped in their middle continue from their saved state, as they were formed.
+    todo_ids = {c.case_id for c in todo}
+    resumable = {k: s for k, s in store.suspensions().items()
+                 if set(s.case_ids) <= todo_ids and batch_key(context, s.case_ids) == k}
+    batches = make_batches(plan, context, todo, profiles, workers, fixed=[s.case_ids for s in resumable.values()])
+    batches = [dataclasses.replace(b, checkpoint=resumable.get(b.key)) for b in batches]
+    for message in store.warnings[len(warned):]:
+        _warn(progress, message)
+    store.record_invocation(pending_cases=sum(len(v) for v in sharing.values()), computations=len(todo),
+                            resumed_batches=len(resumable))
 
+    batch_steps = {b.key: sum(_n_steps(plan, t.speed_kmh) for t in b.tasks) for b in batches}
+    steps_done = {k: _saved_steps(s, batch_steps[k]) for k, s in resumable.items()}
+    steps = _Steps(progress, batch_steps, steps_done)
+    steps.key_of = {t.case_id: b.key for b in batches for t in b.tasks}
     if progress is not None:
-        progress.start(len(cases), len(done))
+        progress.start(len(cases), len(done), sum(batch_steps.values()), sum(steps_done.values()))
     written: set[str] = set()
-    results = ex.map_batches(run_batch, batches)
+    results = ex.map_batches(run_batch, batches, on_progress=steps.report)
     try:
-        _write_results(results, sharing, store, plan, progress, written)
+        _write_results(results, sharing, store, plan, progress, written, steps, saved)
+        raise_if_pending()
     finally:
         close = getattr(results, "close", None)
         if close is not None:

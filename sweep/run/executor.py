@@ -1,6 +1,7 @@
-"""Where batches run. The driver needs only ``map_batches(fn, batches)``: an iterator of
-``fn(batch)`` results in completion order, and ``workers`` (how many batches can run at
-once, to size them). `make_executor` builds one from the ``--executor`` options; use it as
+"""Where batches run. The driver needs only ``map_batches(fn, batches, on_progress)``: an
+iterator of ``fn(batch)`` results in completion order (``on_progress(key, steps)``: a
+running batch's chunk reports, `sweep.run.monitor`), and ``workers`` (how many batches
+can run at once, to size them). `make_executor` builds one from the ``--executor`` options; use it as
 a context manager (a Dask executor holds a client and maybe a cluster).
 
 `LocalExecutor(1)` runs batches in this process, one after the other (no start-up cost, and
@@ -10,9 +11,12 @@ holds its own dynamics runtime and cache of static states. ``fn`` and the batche
 picklable; only the parent writes files.
 
 A pool worker exits by itself when its parent dies (a SIGKILLed run leaves no orphans that
-keep computing). It ignores SIGINT (a terminal's Ctrl-C reaches the whole process group):
-when the parent stops (`sweep.run.interrupt`) it terminates its workers, whose batches are
-abandoned, never half-written (only the parent writes).
+keep computing). It ignores SIGINT (a terminal's Ctrl-C reaches the whole process group).
+When the parent is told to stop (`sweep.run.interrupt`) it sets an event the workers'
+batches watch between chunks: a taichi batch then returns its state (within about a chunk,
+at most `STOP_GRACE_S`), which the parent writes; a batch still running after that is
+terminated and abandoned, never half-written (only the parent writes). The workers' chunk
+reports reach the parent through a queue.
 
 `DaskExecutor` runs the batches as tasks on dask.distributed: a `LocalCluster` of worker
 processes (one thread each) when no scheduler address is given, else the cluster of that
@@ -40,9 +44,34 @@ from typing import Any
 
 from sweep.dynamics.backends import check_arch, worker_setup
 from sweep.errors import InputError
-from sweep.run.interrupt import children_ignore_sigint, ignore_interrupts_in_worker
+from sweep.run import monitor
+from sweep.run.interrupt import (children_ignore_sigint, deferred, ignore_interrupts_in_worker, raise_if_pending,
+                                 stop_pending)
 
 _PARENT_POLL_S = 1.0
+_POLL_S = 0.2  # how often the parent looks for chunk reports and a stop
+# How long a stopping parent waits for its workers' batches to hand back their state (a
+# chunk is about a second; the first one of a process also compiles the kernels).
+STOP_GRACE_S = 30.0
+
+
+def _init_worker(parent_pid: int, stop_event=None, reports=None) -> None:  # noqa: ANN001 - mp primitives
+    _watch_parent(parent_pid)
+    monitor.configure(report=(lambda key, steps: reports.put((key, steps))) if reports is not None else None,
+                      stop=stop_event.is_set if stop_event is not None else None)
+
+
+def _drain(reports, on_progress) -> None:  # noqa: ANN001
+    if reports is None:
+        return
+    import queue
+
+    while True:
+        try:
+            key, steps = reports.get_nowait()
+        except (queue.Empty, OSError, ValueError):
+            return
+        on_progress(key, steps)
 
 
 def _watch_parent(parent_pid: int) -> None:
@@ -87,30 +116,59 @@ class LocalExecutor:
     def close(self) -> None:
         pass
 
-    def map_batches(self, fn: Callable[[Any], Any], batches: Iterable[Any]) -> Iterator[Any]:
+    def map_batches(self, fn: Callable[[Any], Any], batches: Iterable[Any],
+                    on_progress: Callable[[str, int], None] | None = None) -> Iterator[Any]:
         batches = list(batches)
         if self.workers == 1 or len(batches) <= 1:
-            for b in batches:
-                yield fn(b)
+            # in this process: reports straight to the caller; a stop is a pending signal
+            monitor.configure(report=on_progress, stop=stop_pending)
+            try:
+                for b in batches:
+                    yield fn(b)
+            finally:
+                monitor.configure()
             return
         ctx = multiprocessing.get_context("spawn")
+        stop_event = ctx.Event()
+        reports = ctx.Queue() if on_progress is not None else None
         pool = ProcessPoolExecutor(max_workers=min(self.workers, len(batches)), mp_context=ctx,
-                                   initializer=_watch_parent, initargs=(os.getpid(),))
-        try:
-            # The processes start at the submissions: they ignore SIGINT from their first
-            # instruction (the initializer ignores it too, for processes started later).
-            with children_ignore_sigint():
-                pending = {pool.submit(fn, b) for b in batches}
-            while pending:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for f in done:
-                    yield f.result()
-        except BaseException:  # an interrupt (or the iterator dropped): stop the running batches now
-            _terminate_workers(pool)
-            raise
-        finally:
-            # Also on an error or an abandoned iterator: drop what has not started.
-            pool.shutdown(wait=True, cancel_futures=True)
+                                   initializer=_init_worker, initargs=(os.getpid(), stop_event, reports))
+        with deferred():  # a signal here (or while the caller writes a result) stops the workers gently
+            try:
+                # The processes start at the submissions: they ignore SIGINT from their first
+                # instruction (the initializer ignores it too, for processes started later).
+                with children_ignore_sigint():
+                    pending = {pool.submit(fn, b) for b in batches}
+                while pending and not stop_pending():
+                    done, pending = wait(pending, timeout=_POLL_S, return_when=FIRST_COMPLETED)
+                    _drain(reports, on_progress or (lambda k, n: None))
+                    for f in done:
+                        yield f.result()
+                if pending:
+                    yield from _stop_gently(pool, pending, stop_event, reports, on_progress)
+            except BaseException:  # an error (or the iterator dropped): stop the running batches now
+                _terminate_workers(pool)
+                raise
+            finally:
+                # Also on an error or an abandoned iterator: drop what has not started.
+                pool.shutdown(wait=True, cancel_futures=True)
+        raise_if_pending()
+
+
+def _stop_gently(pool: ProcessPoolExecutor, pending: set, stop_event, reports, on_progress) -> Iterator[Any]:  # noqa: ANN001
+    """The workers' batches asked to stop: the results (finished batches or their states,
+    `sweep.run.monitor.BatchSuspension`) that come back within `STOP_GRACE_S`."""
+    stop_event.set()
+    running = {f for f in pending if not f.cancel()}
+    deadline = time.monotonic() + STOP_GRACE_S
+    while running and time.monotonic() < deadline:
+        done, running = wait(running, timeout=_POLL_S, return_when=FIRST_COMPLETED)
+        _drain(reports, on_progress or (lambda k, n: None))
+        for f in done:
+            if not f.cancelled() and f.exception() is None:
+                yield f.result()
+    if running:
+        _terminate_workers(pool)
 
 
 def _terminate_workers(pool: ProcessPoolExecutor) -> None:
@@ -249,7 +307,9 @@ class DaskExecutor:
                 "scheduler_address": info.get("address"), "dask_workers": len(info.get("workers", {})),
                 "workers": self.workers}
 
-    def map_batches(self, fn: Callable[[Any], Any], batches: Iterable[Any]) -> Iterator[Any]:
+    def map_batches(self, fn: Callable[[Any], Any], batches: Iterable[Any],
+                    on_progress: Callable[[str, int], None] | None = None) -> Iterator[Any]:
+        """(No chunk reports from Dask workers: ``on_progress`` is not called.)"""
         distributed = self._distributed
         batches = list(batches)
         futures = [self.client.submit(_run_serialised, fn, b, pure=False) for b in batches]

@@ -9,6 +9,11 @@ half-written; the driver then stops the workers, removes temporary files and say
 kept. A second signal while that cleanup runs exits at once (``os._exit``): atomic writes
 still leave at most a temporary file, which the next run removes.
 
+Within `deferred` (a batch of the taichi backend running in this process, the parent's
+loop over a process pool) the first signal is only recorded: the kernels stop at the end
+of their chunk and hand back their state (`sweep.run.monitor`), and the caller raises
+`RunInterrupted` once that state is written (`raise_if_pending`).
+
 `RunInterrupted` derives from BaseException so that the `except Exception` that isolates a
 failing case does not swallow it. The exit code is 128 + the signal number (130, 143).
 """
@@ -22,6 +27,9 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
+# The signal recorded while deferred (None: none), and how deeply deferred we are.
+_pending: list[int] = []
+_depth = [0]
 
 
 class RunInterrupted(BaseException):
@@ -30,6 +38,7 @@ class RunInterrupted(BaseException):
         self.signum = int(signum)
         self.kept_cases = 0
         self.total_cases = 0
+        self.saved_batches = 0  # running batches whose state was written (`sweep.run.monitor`)
 
     @property
     def signal_name(self) -> str:
@@ -48,11 +57,15 @@ def stop_on_signals() -> Iterator[None]:
         yield
         return
     seen: list[int] = []
+    _pending.clear()
 
     def handler(signum, frame):  # noqa: ANN001 - signal handler signature
         seen.append(signum)
         if len(seen) > 1:
             os._exit(128 + signum)
+        if _depth[0] > 0:
+            _pending.append(signum)
+            return
         raise RunInterrupted(signum)
 
     old = {s: signal.signal(s, handler) for s in SIGNALS}
@@ -61,6 +74,28 @@ def stop_on_signals() -> Iterator[None]:
     finally:
         for s, h in old.items():
             signal.signal(s, h)
+        _pending.clear()
+
+
+@contextmanager
+def deferred() -> Iterator[None]:
+    """Within the block a first SIGINT/SIGTERM is recorded, not raised (`stop_pending`)."""
+    _depth[0] += 1
+    try:
+        yield
+    finally:
+        _depth[0] -= 1
+
+
+def stop_pending() -> bool:
+    """A signal was recorded within `deferred` and not yet raised."""
+    return bool(_pending)
+
+
+def raise_if_pending() -> None:
+    """Raise the `RunInterrupted` of a signal recorded within `deferred`."""
+    if _pending and _depth[0] == 0:
+        raise RunInterrupted(_pending.pop())
 
 
 def exit_on_further_signals() -> None:

@@ -5,6 +5,8 @@ Layout of ``DIR``::
     run.json                      scenario fingerprint, file, and one entry per invocation
     parts/<case_id>.case.parquet  the case's row of cases.parquet (written last: the case is done)
     parts/<case_id>.psd.parquet   its PSD rows (ok cases)
+    parts/suspended/<key>.npz     the state of a batch stopped in its middle (taichi backend),
+                                  which --resume continues bitwise; removed once its cases are done
     timeseries/method=<m>/speed_kmh=<v>/<case_id>.parquet
     cases.parquet, psd.parquet, comparison.parquet   rebuilt from the parts at the end
 
@@ -22,6 +24,7 @@ that cannot be read, or whose case id or scenario fingerprint does not match, is
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import shutil
@@ -34,24 +37,26 @@ import pandas as pd
 import pyarrow.parquet as pq
 
 from sweep.errors import InputError
-from sweep.io.atomic import TMP_PREFIX, write_text_atomic
+from sweep.io.atomic import TMP_PREFIX, write_bytes_atomic, write_text_atomic
 from sweep.io.parquet import read_provenance, write_parquet_atomic
 from sweep.run.lock import LOCK_FILE, RunLock
 
 if TYPE_CHECKING:  # annotations only: the report imports this module's names without the solver
     from sweep.run.cases import Case
+    from sweep.run.monitor import BatchSuspension
     from sweep.run.worker import CaseOutcome
 
 RUN_FILE = "run.json"
 PARTS = "parts"
 DAMAGED = "damaged"  # parts/damaged/: parts that could not be used, kept for inspection
+SUSPENDED = "suspended"  # parts/suspended/: batches stopped between two chunks (`sweep.run.monitor`)
 TIMESERIES = "timeseries"
 TABLES = ("cases.parquet", "psd.parquet", "comparison.parquet")
 
 # The tables' layout version, in their provenance (``schema_version``): 2 added the
 # pantograph columns (a row per case and pantograph).
 SCHEMA_VERSION = 2
-# cases.parquet: the columns of issue 5, the train and pantograph (issue 15), then diagnostics.
+# cases.parquet: the case and its statistics, the train and pantograph, then diagnostics.
 CASE_COLUMNS = (
     "case_id", "speed_kmh", "method", "defect_set", "pantograph_positions_m", "pantograph", "pantograph_offset_m",
     "realisation", "seed", "status", "error", "target_mean_N",
@@ -80,16 +85,21 @@ class RunStore:
 
     # --- opening -------------------------------------------------------------------------
     def open(self, fingerprint: str, scenario_file: str, scenario_name: str, resume: bool,
-             invocation: dict[str, Any], timeseries: bool = False) -> set[str]:
-        """Check that ``DIR`` is empty, or a run of the same scenario, and lock it; start it
-        over unless ``resume``. Returns the ids of the cases already done (on resume: those
-        whose parts read back whole, ``timeseries``: with their time series)."""
+             invocation: dict[str, Any], timeseries: bool = False, overwrite: bool = False) -> set[str]:
+        """Check that ``DIR`` is empty, or a run of the same scenario, and lock it. Finished
+        cases are never deleted silently: a run of the same scenario that holds some is
+        continued (``resume``), started over (``overwrite``, which removes them and says how
+        many in `warnings`) or refused; ``overwrite`` also replaces a run of another scenario
+        (never a directory that holds no pantosweep run). Returns the ids of the cases
+        already done (on resume: those whose parts read back whole, ``timeseries``: with
+        their time series)."""
         if self._read_run_info() is None and self._foreign_content():
             raise InputError(f"{self.dir}: --out is not empty and holds no pantosweep run ({RUN_FILE} "
                              "missing): choose an empty or new directory")
         self.lock.acquire()  # before anything is changed; released by close() or by the OS
         try:
-            return self._open_locked(fingerprint, scenario_file, scenario_name, resume, invocation, timeseries)
+            return self._open_locked(fingerprint, scenario_file, scenario_name, resume, invocation, timeseries,
+                                     overwrite)
         except BaseException:
             self.close()
             raise
@@ -101,22 +111,36 @@ class RunStore:
         return self.dir.exists() and any(p.name != LOCK_FILE for p in self.dir.iterdir())
 
     def _open_locked(self, fingerprint: str, scenario_file: str, scenario_name: str, resume: bool,
-                     invocation: dict[str, Any], timeseries: bool) -> set[str]:
+                     invocation: dict[str, Any], timeseries: bool, overwrite: bool) -> set[str]:
         self.fingerprint = fingerprint
         info = self._read_run_info()
+        if resume and overwrite:
+            raise InputError("--resume and --overwrite: choose one (continue the run in --out, or start it over)")
         if info is None:
             if self._foreign_content():
                 raise InputError(f"{self.dir}: --out is not empty and holds no pantosweep run ({RUN_FILE} "
                                  "missing): choose an empty or new directory")
             info = {"fingerprint": fingerprint, "invocations": []}
+        elif overwrite:
+            n, old = len(self.done_ids()), info.get("scenario_name")
+            self._clear()
+            info = {"fingerprint": fingerprint, "invocations": []}
+            self.warnings.append(f"--overwrite: removed {n} finished case{'s' if n != 1 else ''} of scenario "
+                                 f"{old!r} from {self.dir}")
         elif info.get("fingerprint") != fingerprint:
             raise InputError(
                 f"{self.dir}: --out holds a run of another scenario ({info.get('scenario_file')!r}, "
                 f"name {info.get('scenario_name')!r}; the scenario, its input files or the defaults it resolves to "
                 f"(another pantosweep version) differ from "
-                f"{scenario_file!r}): choose another directory or delete this one"
+                f"{scenario_file!r}): choose another directory, or add --overwrite to replace it"
                 + ("; --resume only continues the same scenario" if resume else ""))
         elif not resume:
+            n, n_saved = len(self.done_ids()), len(self._suspension_files())
+            if n or n_saved:
+                held = f"{n} finished case{'s' if n != 1 else ''}" + (
+                    f" and {n_saved} stopped batch{'es' if n_saved != 1 else ''}" if n_saved else "")
+                raise InputError(f"{self.dir} holds {held} of this scenario: "
+                                 "add --resume to continue them, or --overwrite to start over")
             self._clear()
             info = {"fingerprint": fingerprint, "invocations": []}
         self.dir.mkdir(parents=True, exist_ok=True)
@@ -281,6 +305,54 @@ class RunStore:
                 write_parquet_atomic(pd.read_parquet(psd).assign(case_id=dst.case_id), self._psd_part(dst.case_id))
         row = row.assign(case_id=dst.case_id, realisation=int(dst.realisation), seed=int(dst.seed))
         write_parquet_atomic(_typed_cases(row), self._case_part(dst.case_id), self._part_meta())
+
+    # --- batches stopped in their middle ------------------------------------------------------
+    def _suspension_files(self) -> list[Path]:
+        d = self.parts / SUSPENDED
+        return sorted(d.glob("*.npz")) if d.exists() else []
+
+    def _suspension_path(self, key: str) -> Path:
+        return self.parts / SUSPENDED / f"{key}.npz"
+
+    def write_suspension(self, s: BatchSuspension) -> None:
+        """A stopped batch's state, atomically (nothing to write when it had not started)."""
+        if not s.parts:
+            return
+        meta = {"fingerprint": self.fingerprint, "key": s.key, "case_ids": list(s.case_ids), "wall_s": s.wall_s,
+                "parts": {str(j): {k: v for k, v in snap.items() if k != "arrays"} for j, snap in s.parts.items()}}
+        arrays = {f"p{j}__{name}": a for j, snap in s.parts.items() for name, a in snap["arrays"].items()}
+        buf = io.BytesIO()
+        np.savez(buf, meta=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8), **arrays)
+        write_bytes_atomic(self._suspension_path(s.key), buf.getvalue())
+
+    def suspensions(self) -> dict[str, BatchSuspension]:
+        """The stopped batches of this scenario, by key; one that cannot be read is moved to
+        ``parts/damaged/`` (a warning; its batch runs from its start)."""
+        from sweep.run.monitor import BatchSuspension
+
+        out = {}
+        for path in self._suspension_files():
+            try:
+                with np.load(path) as z:
+                    meta = json.loads(z["meta"].tobytes().decode())
+                    if meta.get("fingerprint") != self.fingerprint or meta.get("key") != path.stem:
+                        raise ValueError("written by a run of another scenario or for another batch")
+                    parts = {int(j): dict(m, arrays={n.split("__", 1)[1]: z[n] for n in z.files
+                                                     if n.startswith(f"p{j}__")})
+                             for j, m in meta["parts"].items()}
+            except Exception as err:  # noqa: BLE001 - any unreadable file is damaged
+                dst = self.parts / DAMAGED
+                dst.mkdir(parents=True, exist_ok=True)
+                os.replace(path, dst / path.name)
+                dst = dst / path.name
+                self.warnings.append(f"damaged saved batch {path} ({type(err).__name__}: {err}): moved to {dst}; "
+                                     "its cases are computed from their start")
+                continue
+            out[path.stem] = BatchSuspension(path.stem, tuple(meta["case_ids"]), parts, float(meta["wall_s"]))
+        return out
+
+    def remove_suspension(self, key: str) -> None:
+        self._suspension_path(key).unlink(missing_ok=True)
 
     # --- tables --------------------------------------------------------------------------
     def read_cases(self, cases: list[Case]) -> pd.DataFrame:

@@ -5,6 +5,12 @@ cases through `sweep.dynamics.batch.run_cases` and reduces every output to what 
 writes: statistics, PSD and the (decimated) time series. Nothing here writes files, and
 nothing raises: a static state or a backend that fails marks the batch's cases failed with
 the error, a statistic that fails marks its case failed.
+
+On the taichi backend a batch runs under a `sweep.run.monitor.BatchMonitor`: its chunks
+are reported, and a stop request (Ctrl-C) ends it between two chunks; it then returns a
+`BatchSuspension` (its state) instead of outcomes, and a batch that was stopped so
+continues from the state it carries (`Batch.checkpoint`). A batch that starts when a stop
+is already requested returns an empty suspension (nothing done).
 """
 
 from __future__ import annotations
@@ -12,7 +18,8 @@ from __future__ import annotations
 import time
 import traceback
 from collections import OrderedDict
-from dataclasses import dataclass
+from contextlib import nullcontext
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -22,8 +29,11 @@ from sweep.defects.install import install
 from sweep.defects.model import DefectSet
 from sweep.dynamics import batch as dyn_batch
 from sweep.dynamics.cases import solve_static_state
+from kernels.suspend import Suspended
 from sweep.pantograph.model import KMH_PER_M_S
+from sweep.run import interrupt
 from sweep.run.cases import Batch, CaseTask, RunContext
+from sweep.run.monitor import BatchMonitor, BatchSuspension, stop_requested
 from sweep.statics.tcud import StaticState
 from sweep.stats.case import case_statistics
 from sweep.stats.contact import STAT_COLUMNS, force_filter, force_psd
@@ -52,6 +62,7 @@ class CaseOutcome:
     stats: list[dict]
     psd: list[tuple[np.ndarray, np.ndarray]] | None = None
     timeseries: pd.DataFrame | None = None
+    notes: list[str] = field(default_factory=list)  # warnings for the run (said once)
 
 
 def failed(case_id: str, error: str, backend: str, wall_s: float = 0.0, n_pantographs: int = 1) -> CaseOutcome:
@@ -89,8 +100,11 @@ def static_state(ctx: RunContext, geometry_id: str, offsets, defects: DefectSet 
     return state
 
 
-def run_batch(batch: Batch) -> list[CaseOutcome]:
+def run_batch(batch: Batch) -> list[CaseOutcome] | BatchSuspension:
     ctx = batch.context
+    saved = batch.checkpoint  # a BatchSuspension of an earlier run, or None
+    if stop_requested():  # queued before the stop: left to the next run as it was
+        return saved or BatchSuspension(batch.key, batch.case_ids, {}, 0.0)
     t0 = time.perf_counter()
     try:
         state = static_state(ctx, batch.geometry_id, batch.geometry_offsets, batch.defects)
@@ -104,12 +118,25 @@ def run_batch(batch: Batch) -> list[CaseOutcome]:
                            ctx.settings, pantograph_offsets_m=t.positions_m)
         for t in batch.tasks
     ]
+    monitor = BatchMonitor(batch.key, saved.parts if saved else None) if ctx.backend == "taichi" else None
+    before_s = saved.wall_s if saved else 0.0
+    t_run = time.perf_counter()
     try:
-        results = dyn_batch.run_cases(specs, backend=ctx.backend, arch=ctx.arch, max_batch=max(1, len(specs)))
+        # taichi: a signal in this process stops the kernels at the end of a chunk
+        with interrupt.deferred() if monitor is not None else nullcontext():
+            results = dyn_batch.run_cases(specs, backend=ctx.backend, arch=ctx.arch, max_batch=max(1, len(specs)),
+                                          monitor=monitor)
+    except Suspended as stop:
+        return BatchSuspension(batch.key, batch.case_ids, stop.parts, before_s + time.perf_counter() - t_run)
     except Exception as err:  # noqa: BLE001 - a backend error fails this batch, the run goes on
         msg = f"backend {ctx.backend}: {dyn_batch.error_text(err)}{_where(err)}"
         return [failed(t.case_id, msg, ctx.backend, n_pantographs=len(t.positions_m)) for t in batch.tasks]
-    return [evaluate(ctx, task, r) for task, r in zip(batch.tasks, results)]
+    outcomes = [evaluate(ctx, task, r) for task, r in zip(batch.tasks, results)]
+    for o in outcomes:  # the time the batch had taken before it was stopped, shared as run_cases shares it
+        o.wall_s += before_s / len(outcomes)
+    if monitor is not None and monitor.warnings:
+        outcomes[0].notes.extend(monitor.warnings)
+    return outcomes
 
 
 def evaluate(ctx: RunContext, task: CaseTask, result) -> CaseOutcome:

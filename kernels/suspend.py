@@ -1,0 +1,83 @@
+"""Stopping a batch between two chunks of its time loop and continuing it later, bitwise.
+
+The kernel's whole loop state lives in its mutable arrays (`MUTABLE`), and a chunk continues
+exactly where the last one stopped, so a launch part (one `pack` of a batch) is captured by
+those arrays and the next step to run. A `Monitor` (duck-typed; `sweep.run.monitor` has the
+sweep's) is told after every chunk how far a part got and may ask the batch to stop: the
+kernels then raise `Suspended` with a snapshot of every part launched so far, and a later
+run of the same batch restores them (`restore`) and runs only what was left.
+
+A snapshot records a hash of the part's read-only arrays (pattern, factor values, tables),
+so that it is never restored into a batch that packs differently (other cases, another
+lane width, another pantosweep version): `restore` refuses it and the batch runs from the
+start.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from typing import Any, Protocol
+
+import numpy as np
+
+# The arrays the kernel writes (`kernels.layout.PackedBatch`): everything else is input.
+MUTABLE = ("work", "sigma", "tension", "slot_d", "slot_t", "out_f", "out_i", "sa_max", "pstate", "lstate")
+
+
+class Monitor(Protocol):
+    def next_part(self) -> int: ...
+    def saved(self, part: int) -> dict | None: ...
+    def restore_failed(self, part: int, reason: str) -> None: ...
+    def chunk(self, part: int, steps_done: int) -> None: ...
+    def stop_requested(self) -> bool: ...
+
+
+class Suspended(BaseException):
+    """A batch stopped at its monitor's request between chunks. ``parts``: part index ->
+    snapshot (`snapshot`) of every part launched so far. A BaseException, so that the
+    ``except Exception`` that isolates a failing batch does not take it for an error."""
+
+    def __init__(self, parts: dict[int, dict]):
+        super().__init__(f"batch suspended after {len(parts)} launch part(s)")
+        self.parts = parts
+
+
+class StopBetweenChunks(BaseException):
+    """Raised by `kernels.newmark_batch.run_packed` when asked to stop; ``k_next``: the
+    first step not run."""
+
+    def __init__(self, k_next: int):
+        super().__init__(f"stopped before step {k_next}")
+        self.k_next = int(k_next)
+
+
+def _input_digest(arrays: Any) -> str:
+    h = hashlib.sha256()
+    for name in arrays.field_names():
+        if name in MUTABLE:
+            continue
+        a = np.ascontiguousarray(arrays[name])
+        h.update(f"{name}:{a.dtype.str}:{a.shape}".encode())
+        h.update(a.tobytes())
+    h.update(f"lanes={arrays.lanes},heads={arrays.heads},lane={tuple(arrays.lane)}".encode())
+    return h.hexdigest()
+
+
+def snapshot(arrays: Any, k_next: int) -> dict:
+    """The part's mutable arrays (copies), the next step to run and its inputs' digest."""
+    return {"k_next": int(k_next), "inputs_sha256": _input_digest(arrays),
+            "arrays": {n: np.array(arrays[n], copy=True) for n in MUTABLE}}
+
+
+def restore(arrays: Any, saved: dict) -> int:
+    """Write a snapshot into freshly packed ``arrays``; returns the step to continue at.
+    Raises ValueError when the snapshot is not of this part (nothing is written then)."""
+    if saved.get("inputs_sha256") != _input_digest(arrays):
+        raise ValueError("the snapshot's inputs differ from this batch's (other cases or another version)")
+    for n in MUTABLE:
+        a, b = arrays[n], saved["arrays"].get(n)
+        if b is None or a.shape != b.shape or a.dtype != b.dtype:
+            raise ValueError(f"the snapshot's array {n} does not fit this batch")
+    for n in MUTABLE:
+        arrays[n][...] = saved["arrays"][n]
+    return int(saved["k_next"])
