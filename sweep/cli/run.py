@@ -112,6 +112,8 @@ def run(
     except RunInterrupted as stop:
         exit_on_further_signals()
         bar.stop()
+        if not stop.total_cases:  # before the run directory was opened: nothing kept to speak of
+            raise
         saved = (f", and the state of {stop.saved_batches} running batch{'es' if stop.saved_batches != 1 else ''}"
                  if stop.saved_batches else "")
         typer.echo(f"interrupted ({stop.signal_name}): {stop.kept_cases} of {stop.total_cases} cases are done and "

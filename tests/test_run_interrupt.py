@@ -1,0 +1,174 @@
+"""Ctrl-C in the middle of a batch and during start-up.
+
+A taichi batch stops between two chunks of its time loop: its state goes to
+``parts/suspended/`` and ``--resume`` continues it bitwise, running only the steps that
+were left (in this process and in a process pool). The progress sink hears of every chunk,
+so the bar moves within a batch. A SIGINT while the CLI is still starting (imports,
+planning) exits 130 with one line and no traceback.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+from helpers import assert_same_tables, write
+from sweep.run.driver import run_sweep
+from sweep.run.interrupt import RunInterrupted
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+RECORD = (REPO / "data" / "synthetic_contact_wire_record.csv").as_posix()
+
+
+def taichi_scenario(speeds=(250, 300)) -> str:
+    """5 spans of the paper's catenary, 0.5 m elements, 1 ms steps: about 2000 steps (half a
+    second or more) a case, so that a pool's batches are still running when the parent
+    hears of their first chunk."""
+    return f"""
+[catenary]
+preset = "paper"
+n_spans = 5
+[mesh]
+contact_element_m = 0.5
+[irregularity]
+source = "record"
+record = "{RECORD}"
+[sweep]
+speeds_kmh = {list(speeds)}
+methods = ["ideal", "rigid"]
+[dynamics]
+backend = "taichi"
+time_step_s = 0.001
+[analysis]
+lead_m = 50
+[output]
+timeseries_decimation = 4
+"""
+
+
+class Sink:
+    """A progress sink that records what it hears and can send this process a SIGINT at
+    the n-th chunk report."""
+
+    def __init__(self, interrupt_at: int | None = None):
+        self.interrupt_at = interrupt_at
+        self.events: list[tuple] = []
+
+    def start(self, total, completed, steps_total, steps_done):
+        self.events.append(("start", total, completed, steps_total, steps_done))
+
+    def steps(self, n):
+        self.events.append(("steps", n))
+        if self.interrupt_at is not None and sum(e[0] == "steps" for e in self.events) == self.interrupt_at:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    def advance(self, n, n_failed):
+        self.events.append(("advance", n, n_failed))
+
+    def warn(self, message):
+        self.events.append(("warn", message))
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    d = tmp_path_factory.mktemp("whole")
+    scn = write(d / "s.toml", taichi_scenario())
+    sink = Sink()
+    s = run_sweep(scn, d / "out", progress=sink)
+    assert s.n_ok == s.n_cases == 4
+    return scn, d / "out", sink
+
+
+def test_the_bar_moves_within_a_batch(uninterrupted):
+    """One batch of four cases: several step reports come before its cases are done, and
+    they add up to the steps the sink was told of at the start."""
+    _, _, sink = uninterrupted
+    kinds = [e[0] for e in sink.events]
+    assert kinds[0] == "start" and "advance" in kinds
+    first_done = kinds.index("advance")
+    assert kinds[:first_done].count("steps") >= 2
+    steps_total = sink.events[0][3]
+    assert sum(e[1] for e in sink.events if e[0] == "steps") == steps_total > 0
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_interrupt_in_the_middle_of_a_batch_resumes_bitwise(tmp_path, uninterrupted, workers):
+    """A SIGINT after the first chunk: no case is done, the running batches' states are
+    written, and --resume finishes with tables bitwise equal to an uninterrupted run,
+    starting from the saved steps (not from zero)."""
+    scn, whole, _ = uninterrupted
+    out = tmp_path / "out"
+    # two batches (one case each with two workers) so that a pool has two running
+    sink = Sink(interrupt_at=1)
+    with pytest.raises(RunInterrupted) as stop:
+        run_sweep(scn, out, progress=sink, workers=workers)
+    assert stop.value.kept_cases < stop.value.total_cases == 4
+    assert stop.value.saved_batches >= 1
+    saved = sorted((out / "parts" / "suspended").glob("*.npz"))
+    assert len(saved) == stop.value.saved_batches
+
+    again = Sink()
+    s = run_sweep(scn, out, progress=again, resume=True, workers=workers)
+    assert s.n_ok == 4
+    start = again.events[0]
+    assert start[0] == "start" and 0 < start[4] < start[3]  # resumed from the saved steps
+    assert not [e for e in again.events if e[0] == "warn"]  # every saved state was used
+    assert not list((out / "parts" / "suspended").glob("*.npz"))  # spent once the cases are done
+    assert_same_tables(out, whole)
+
+
+def test_stopped_batches_are_not_deleted_silently(tmp_path, uninterrupted):
+    """A run stopped before any case finished still holds its batch's state: running it
+    again without --resume is refused, naming it."""
+    scn, _, _ = uninterrupted
+    out = tmp_path / "out"
+    with pytest.raises(RunInterrupted):
+        run_sweep(scn, out, progress=Sink(interrupt_at=1))
+    from sweep.errors import InputError
+
+    with pytest.raises(InputError, match=r"holds \d+ finished cases? and 1 stopped batch of this scenario"):
+        run_sweep(scn, out)
+
+
+def test_a_saved_state_of_other_inputs_is_not_restored(tmp_path, uninterrupted, monkeypatch):
+    """A snapshot whose inputs differ (here: tampered with) is refused with a warning and the
+    batch runs from its start, with the same results."""
+    scn, whole, _ = uninterrupted
+    out = tmp_path / "out"
+    with pytest.raises(RunInterrupted):
+        run_sweep(scn, out, progress=Sink(interrupt_at=1))
+    import kernels.suspend as suspend
+
+    real = suspend._input_digest
+    monkeypatch.setattr(suspend, "_input_digest", lambda arrays: "x" + real(arrays))
+    sink = Sink()
+    run_sweep(scn, out, progress=sink, resume=True)
+    assert any(e[0] == "warn" and "saved state was not used" in e[1] for e in sink.events)
+    assert_same_tables(out, whole)
+
+
+@pytest.mark.parametrize("delay_s", [0.15, 0.5, 1.2])
+def test_sigint_during_start_up_exits_130_without_traceback(tmp_path, delay_s):
+    """The CLI as a subprocess (SIGINT's default disposition restored, as in a terminal),
+    interrupted while it imports and plans: exit 130, one line on stderr, no traceback.
+    (Before 0.1 s the interpreter may still be starting, ahead of any of our code.)"""
+    scn = write(tmp_path / "s.toml", taichi_scenario())
+    cmd = [str(REPO / ".venv" / "bin" / "pantosweep"), "run", str(scn), "--out", str(tmp_path / "out")]
+    if not Path(cmd[0]).exists():
+        pytest.skip("the console script is installed by make install")
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    time.sleep(delay_s)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 130, err
+    assert "Traceback" not in err and "Aborted" not in err
+    lines = [ln for ln in err.splitlines() if ln.strip() and "━" not in ln]
+    assert lines and lines[0].startswith("interrupted (SIGINT)")
