@@ -1,4 +1,4 @@
-"""How soon the leading pantograph feels the trailing one (issue 15): the numbers behind the
+"""How soon the leading pantograph feels the trailing one: the numbers behind the
 causality section of docs/multiple_pantographs.md and tests/test_multiple_pantographs.py.
 
     .venv/bin/python benchmarks/causality.py [--backend taichi|numpy]

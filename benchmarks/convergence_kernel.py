@@ -1,5 +1,6 @@
 """Convergence study of the Taichi kernels in time step and contact-wire element length,
-and their agreement with the reference solver (issue 4's defaults come from this table).
+and their agreement with the reference solver (the default time step and contact-wire element length come
+from this table).
 
     .venv/bin/python benchmarks/convergence_kernel.py [--out docs/convergence_kernel.md] [--arch cpu]
 

@@ -1,11 +1,12 @@
 """Convergence study of the reference dynamics solver in time step and contact-wire
-element length (issue 4's defaults come from this table).
+element length (the default time step and contact-wire element length come from this
+table).
 
     .venv/bin/python benchmarks/convergence_reference.py [--out docs/convergence_reference.md]
 
 Case: the paper preset cut to 5 spans (pattern 50, 55, 48, 52, 45 m), ideal geometry,
 Faiveley CX tuned to the EN 50367 curve at 300 km/h (157.3 N), run from 50 m to 200 m,
-statistics (NOTES §6: 20 Hz zero-phase low-pass) over 100-200 m. Differences are relative
+statistics (docs/model.md#statistics: 20 Hz zero-phase low-pass) over 100-200 m. Differences are relative
 to the finest run of each column/row. Runs one after another in this process; the wall
 times are only indicative (shared machine).
 """

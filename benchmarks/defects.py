@@ -1,4 +1,4 @@
-"""Local defects on the paper's catenary (issue 16): writes ``docs/defects.md``.
+"""Local defects on the paper's catenary: writes ``docs/defects.md``.
 
     .venv/bin/python benchmarks/defects.py [--scenario scenarios/defects.toml]
                                            [--run results/defects] [--out docs/defects.md]

@@ -1,4 +1,4 @@
-"""Throughput of the Taichi kernels on a CUDA GPU against batch size (issue 7).
+"""Throughput of the Taichi kernels on a CUDA GPU against batch size.
 
     .venv/bin/python benchmarks/gpu.py [--batches 1,4,16,64,256,1024,2048,4096]
         [--max-batch N] [--max-seconds S] [--run-m 1000] [--cpu-batches 1,4] [--json]

@@ -1,4 +1,4 @@
-"""Trains with two pantographs on the paper's catenary (issue 15): writes
+"""Trains with two pantographs on the paper's catenary: writes
 ``docs/multiple_pantographs.md``.
 
     .venv/bin/python benchmarks/multiple_pantographs.py [--scenario scenarios/trains.toml]

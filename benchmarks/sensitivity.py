@@ -72,7 +72,7 @@ VARIANTS = [
     ("force_110", "static force 110 N (115 N)", "static force", {"static_force_N": 110.0}),
     ("force_120", "static force 120 N", "static force", {"static_force_N": 120.0}),
     # Analysis only: the base run's force filtered otherwise (no new run). The project's filter
-    # (sweep.signal.LowPass, NOTES §6) puts the -3 dB point of the applied zero-phase filter
+    # (sweep.signal.LowPass, docs/model.md#filter-convention) puts the -3 dB point of the applied zero-phase filter
     # at 20 Hz (single pass designed at 22.33 Hz); the row below is the convention used
     # before 2026-12-15, the single pass designed at 20 Hz (-6 dB at 20 Hz as applied).
     ("filter_6db", "analysis only: former filter, -6 dB at 20 Hz (single pass at 20 Hz)", "filter",

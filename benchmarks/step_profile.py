@@ -1,4 +1,4 @@
-"""Where a kernel step's time goes: each repeatable stage run twice (issue 13).
+"""Where a kernel step's time goes: each repeatable stage run twice.
 
     .venv/bin/python benchmarks/step_profile.py [--run-m 100] [--lanes 1] [--reps 3] [--json]
 

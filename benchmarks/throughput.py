@@ -1,4 +1,4 @@
-"""Throughput of the Taichi kernels against the reference solver (issues 4 and 13).
+"""Throughput of the Taichi kernels against the reference solver.
 
     .venv/bin/python benchmarks/throughput.py [--threads 1] [--lane-widths 1,4,8]
         [--batches 1,8] [--arch cpu] [--reference-m 20] [--run-m 1000] [--json]

@@ -1,7 +1,8 @@
 #!/usr/bin/env python
 """Generate ``data/synthetic_contact_wire_record.csv``: a SYNTHETIC, "measured-like"
 contact-wire height record for the paper's catenary section. It is NOT measured data: no
-public measured record exists (NOTES §4), so the pipeline ships this one to run end to end.
+public measured record was found (docs/model.md#irregularity-processing), so the pipeline
+ships this one to run end to end.
 
     python data/make_synthetic_record.py            # rewrites the CSV beside this script
     python data/make_synthetic_record.py --out FILE

@@ -5,7 +5,7 @@ chainage in m).
 Both work on uniformly sampled signals given by their sample step (s or m); frequencies
 are in the reciprocal unit (Hz or 1/m).
 
-Filter convention (NOTES §6, maintainers' decision): a cut-off is the **−3 dB point of the
+Filter convention (docs/model.md#filter-convention, maintainers' decision): a cut-off is the **−3 dB point of the
 filter as applied**. A zero-phase (forward-backward) Butterworth of order N squares the
 single-pass magnitude, so its single pass is designed at
 ``f_c / (sqrt(2) - 1) ** (1 / (2 N))`` (order 4: 1.1165 f_c, 22.33 Hz for 20 Hz) and the

@@ -1,4 +1,4 @@
-"""Local defects (issue 16): the statics of each kind against an independent estimate, the
+"""Local defects: the statics of each kind against an independent estimate, the
 dynamics in every backend, zero severity bitwise equal to no defect through the sweep, and
 the scenario's checks."""
 

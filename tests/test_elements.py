@@ -28,7 +28,7 @@ def irvine_mid_sag(l0: float, H_N: float, w=W, ea=EA) -> float:
 
 
 def test_level_span_matches_irvine_oracle():
-    """Level 50 m span, 1.08 kg/m, EA 1.44e7 N, H 27 kN: NOTES.md's oracle
+    """Level 50 m span, 1.08 kg/m, EA 1.44e7 N, H 27 kN: the oracle of docs/model.md#cable-element,
     l0 = 49.907221437 m and mid-span sag 0.1223965 m; the element solve returns H to 1e-9."""
     l0 = irvine_level_l0(50.0, 27000.0)
     assert l0 == pytest.approx(49.907221437, abs=1e-9)

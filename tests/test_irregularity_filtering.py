@@ -1,6 +1,6 @@
 """The irregularity low-pass (paper step 1): frequency response in the pass and stop bands,
 measured on sinusoids and from the filter's coefficients, and zero phase. The cut-off is
-the −3 dB point of the filter as applied (NOTES §6); `tests/test_signal.py` checks the
+the −3 dB point of the filter as applied (docs/model.md#filter-convention); `tests/test_signal.py` checks the
 convention for both filters and both modes."""
 
 from __future__ import annotations

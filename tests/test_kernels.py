@@ -164,7 +164,7 @@ def test_iteration_caps_are_separate(states, caps, reason):
 # The linearised model (kernels) against the full nonlinear reference at 300 km/h, 0.25 m.
 # Observed (tcud / rigid-filtered, 2026-12-15): filtered-force RMS difference 0.32 / 0.23 %
 # of sigma, mean -0.007 / -0.005 %, sigma +0.018 / -0.003 %, steady-arm uplift 2.9e-4 /
-# 1.7e-4 of the largest. The RMS bound is issue 4's acceptance (1 %); the others ~10x.
+# 1.7e-4 of the largest. The RMS bound is the kernels' acceptance criterion (1 %); the others ~10x.
 REF_RMS_OF_SIGMA = 0.01
 REF_MEAN_REL = 1e-3
 REF_STD_REL = 2e-3
@@ -173,7 +173,7 @@ REF_UPLIFT_REL = 3e-3
 
 @pytest.mark.parametrize("method", ["tcud", "rigid"])
 def test_linearised_model_agrees_with_reference(states, method):
-    """Issue 4's acceptance (filtered contact-force RMS difference <= 1 % of sigma) and the
+    """The kernels' acceptance criterion (filtered contact-force RMS difference <= 1 % of sigma) and the
     named bounds above, at 300 km/h with the default 0.25 m elements, on the irregular
     (tcud) section (with 0.5 m elements the RMS is 0.93 %; the 5-span paper section 0.34 %,
     docs/convergence_kernel.md) and on the nominal section with a dense rigid z_r (the

@@ -1,4 +1,4 @@
-"""Several pantographs on one train (issue 15): the reference solver, the numpy twin and the
+"""Several pantographs on one train: the reference solver, the numpy twin and the
 Taichi kernels with k heads, each with its own penalty contact, solved together."""
 
 from __future__ import annotations
@@ -249,8 +249,8 @@ def test_the_leading_head_feels_the_trailing_one_no_sooner_than_the_waves_allow(
 
 
 def test_before_the_waves_arrive_two_heads_differ_from_one_by_the_static_influence():
-    """The issue's comparison, in the full model (x DOFs free, the cables' second-order
-    force on): the leading head of two, 100 m apart, against a single head. Up to
+    """Two heads against one before the waves arrive, in the full model (x DOFs free, the
+    cables' second-order force on): the leading head of two, 100 m apart, against a single head. Up to
     s / (c - v) the leading force differs from the single one by no more than K_s times the
     trailing head's static influence on the wire along the leading head's path (which the
     test measures: the two start-ups' difference under the leading head); after that it

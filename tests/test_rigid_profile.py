@@ -1,4 +1,4 @@
-"""The previous method's z_r (NOTES §5): the whole filtered irregularity profile, or the
+"""The previous method's z_r (docs/model.md#rigid-method): the whole filtered irregularity profile, or the
 key points joined (``irregularity.rigid_profile``), through the sweep's own path (record ->
 pipeline -> `sweep.run.profiles` -> batches -> numpy backend).
 

@@ -1,4 +1,4 @@
-"""Long runs a user can stop, share and repair (issue 14): SIGINT/SIGTERM stop a run
+"""Long runs a user can stop, share and repair: SIGINT/SIGTERM stop a run
 quickly and --resume completes it; a run directory is locked; damaged parts are moved aside
 and recomputed; speeds at or above the wave speed are refused; random SIGKILLs and resumes
 give the uninterrupted tables.

@@ -1,4 +1,4 @@
-"""The filter convention (NOTES §6): a cut-off is the −3 dB point of the filter as applied,
+"""The filter convention (docs/model.md#filter-convention): a cut-off is the −3 dB point of the filter as applied,
 for both filters (contact force in Hz, irregularity in 1/m) and both modes, measured on
 sinusoids through the functions the statistics and the pipeline call."""
 

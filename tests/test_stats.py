@@ -49,7 +49,7 @@ def test_component_above_cutoff_is_removed():
 
 
 def test_filter_gain_at_cutoff_is_minus_3_db():
-    """Zero-phase Butterworth, cut-off = -3 dB as applied (NOTES §6): a 20 Hz sine comes out
+    """Zero-phase Butterworth, cut-off = -3 dB as applied (docs/model.md#filter-convention): a 20 Hz sine comes out
     with amplitude 1/sqrt(2) (the single pass designed at 22.33 Hz, applied twice)."""
     t = np.arange(0, 4.0, DT)
     y = lowpass_force(np.sin(2 * np.pi * 20.0 * t), DT, 20.0)

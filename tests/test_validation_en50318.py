@@ -6,7 +6,7 @@ per speed and quantity against its acceptance range. About 30 s on a 2-core mach
 
 Known out-of-range result (docs/en50318.md, "Out of range"): the actual maximum of the
 filtered force at 250 km/h, which our model puts just below the lower bound of its range
-(172.7 N against 175-210 N, with the filter convention of NOTES §6: the cut-off is the
+(172.7 N against 175-210 N, with the filter convention of docs/model.md#filter-convention: the cut-off is the
 -3 dB point as applied). The test allows the documented shortfall plus 0.5 N
 (``KNOWN_SHORTFALL_N`` below the lower bound, nothing above the upper one) and fails if the
 model drifts further; every other quantity must be inside its range (F_m + 3 sigma at
@@ -35,7 +35,7 @@ def validation():
 
 def test_table_layout(validation):
     """16 rows (2 speeds x 8 quantities) with the documented columns and the ranges of
-    NOTES §7; every case ran."""
+    docs/model.md#en-50318-reference-model; every case ran."""
     t = validation.table
     assert list(t.columns) == list(TABLE_COLUMNS)
     assert len(t) == 16 and set(t["model"]) == {"en50318"}

@@ -49,8 +49,9 @@ def test_geometric_steady_arm_stiffness(name, tension, stagger, span):
     assert k == pytest.approx(tension * 4 * stagger / span / d.steady_arm.length_m, rel=2e-3)
 
 
-def test_ranges_as_in_notes():
-    """The acceptance ranges of NOTES §7 (spot checks of both speeds, all 8 quantities)."""
+def test_ranges_as_documented():
+    """The acceptance ranges of docs/model.md#en-50318-reference-model (spot checks of both
+    speeds, all 8 quantities)."""
     assert set(EN50318_2002_RANGES) == {250.0, 300.0}
     for v in (250.0, 300.0):
         assert tuple(EN50318_2002_RANGES[v]) == QUANTITIES

@@ -6,7 +6,7 @@ at no more than ``contact_element_m``; the MW has nodes at the supports and drop
 optionally every ``messenger_element_m``). Elements: analytic cables along both wires, one
 tension-only truss per dropper (MW node -> CW node).
 
-Degree-of-freedom roles for TCUD (NOTES.md §3):
+Degree-of-freedom roles for TCUD (docs/model.md#tcud-shape-finding):
 
 ======================  ==========================  =========  ======================
 node                    x                           y          z

@@ -230,7 +230,7 @@ PRESET_RULES: dict[str, PresetRules] = {
 }
 
 
-# --- dynamic choices of the reference models (EN 50318 validation, issue 6) -------------------
+# --- dynamic choices of the reference models (EN 50318 validation, docs/en50318.md) -----------
 
 
 @dataclass(frozen=True)
@@ -238,7 +238,7 @@ class ReferenceDynamics:
     """What a reference model's dynamic run needs beyond its `CatenaryDesign`.
 
     These are the parameters the published summaries of the reference models do not pin
-    down (NOTES.md §7). Each preset below states the reason for every value. They are chosen
+    down (docs/model.md#reference-models). Each preset below states the reason for every value. They are chosen
     from physics or from the nearest published model, **never fitted** to land inside the
     acceptance ranges (docs/en50318.md, docs/sensitivity.md show how the results move with
     them).
@@ -299,7 +299,7 @@ BENCHMARK2015_DYNAMICS = ReferenceDynamics(
     run_margin_m=1.0,
 )
 """2015 benchmark-like model, dynamic choices: Rayleigh alpha = 0.0125 1/s and beta = 1e-4 s
-as summarised (NOTES §7) [unverified]; K_s = 50 000 N/m [unverified, the common value];
+as summarised (docs/model.md#2015-benchmark-like-model) [unverified]; K_s = 50 000 N/m [unverified, the common value];
 steady arm "geometric" as for EN 50318 (22 kN x 0.8 / 55 m / 1.0 m = 320 N/m); analysis
 over the two central spans 5 and 6 (220-330 m) [unverified: our choice, as for EN 50318];
 run over the whole section (1 m to 549 m)."""

@@ -1,4 +1,4 @@
-"""Local catenary defects (issue 16): what each kind is, its validation against a design,
+"""Local catenary defects (docs/defects.md): what each kind is, its validation against a design,
 and the height faults as a profile.
 
 Kinds (spans and droppers counted from 1, droppers within their span along the track):

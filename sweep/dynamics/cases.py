@@ -9,8 +9,8 @@ rigid      TCUD of the nominal geometry                the filtered irregularity
 =========  ==========================================  ==================================
 
 For ``rigid`` (the "previous method") ``z_r(x)`` is, by default, the whole filtered
-irregularity series at the contact point (a `UniformProfile` on the pipeline's grid, NOTES
-§5), as the studies the paper cites apply measured irregularity. The variant
+irregularity series at the contact point (a `UniformProfile` on the pipeline's grid,
+docs/model.md#rigid-method), as the studies the paper cites apply measured irregularity. The variant
 ``rigid_profile = "keypoints"`` interpolates linearly between the key-point offsets, exactly
 as `sweep.catenary.mesh.target_heights_m` builds the TCUD targets (a `LinearProfile`,
 constant beyond the first and last key point): nearly the geometry TCUD builds in.

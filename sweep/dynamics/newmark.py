@@ -1,4 +1,4 @@
-"""Newmark time integration with Newton iterations (NOTES.md §5).
+"""Newmark time integration with Newton iterations (docs/model.md#time-integration).
 
 The scheme relates the displacement ``u`` at ``t_{n+1}`` to its velocity and acceleration::
 

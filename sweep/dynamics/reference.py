@@ -1,4 +1,4 @@
-"""Reference (numpy/scipy) pantograph-catenary dynamics, one case at a time (NOTES.md §5).
+"""Reference (numpy/scipy) pantograph-catenary dynamics, one case at a time (docs/model.md#dynamics).
 
 This is the plain twin the accelerated kernels are tested against: clarity first.
 

@@ -1,6 +1,6 @@
 """Analytic elastic catenary cable element, vectorised over elements.
 
-Conventions (NOTES.md §1): z up; ``w`` weight per unstretched length (N/m); ``l0``
+Conventions (docs/model.md#cable-element): z up; ``w`` weight per unstretched length (N/m); ``l0``
 unstretched length (m); ``EA`` axial stiffness (N); ``f_i = (f1, f2, f3)`` the force applied
 *to the cable* at node i, ``f_j = (f4, f5, f6) = (-f1, -f2, w*l0 - f3)`` at node j;
 ``l = x_j - x_i`` the chord. ``H = sqrt(f1^2 + f2^2)``, ``Ti = |f_i|``, ``Tj = |f_j|``.

@@ -5,7 +5,7 @@
 (N/m, then the bar behaves as ``EA = k l0``) per element, the other zero. A tension-only
 element (a dropper) carries ``T = 0`` when ``L <= l0`` (slack). Forces follow the cable
 element's convention: ``f_i = -T e`` is the force applied *to the bar* at node i,
-``f_j = T e`` at node j. Tangent (NOTES.md §2)::
+``f_j = T e`` at node j. Tangent (docs/model.md#truss-element)::
 
     k3 = (dT/dL) e e^T + (T/L)(I - e e^T),   K6 = [[k3, -k3], [-k3, k3]]
 

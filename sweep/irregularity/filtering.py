@@ -1,7 +1,7 @@
 """Low-pass of an irregularity on a uniform grid (paper §3.3, step 1).
 
 A Butterworth low-pass `sweep.signal.LowPass` whose cut-off ``cutoff_per_m`` (spatial
-frequency, 1/m) is its −3 dB point *as applied* (NOTES §6): zero-phase by default
+frequency, 1/m) is its −3 dB point *as applied* (docs/model.md#filter-convention): zero-phase by default
 (forward-backward, `scipy.signal.sosfiltfilt`, the single pass designed at
 ``n_c / (sqrt(2) - 1) ** (1 / (2 order))``, 0.1452 1/m for 0.13 1/m at order 4), so::
 

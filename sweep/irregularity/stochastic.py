@@ -1,5 +1,5 @@
 """Stochastic irregularities: a PSD model fitted to a record, and realisations drawn from
-it by spectral representation (NOTES §4; Monte Carlo over catenaries).
+it by spectral representation (docs/model.md#stochastic-realisations; Monte Carlo over catenaries).
 
 PSD models (one-sided, m^2 per 1/m, frequency n in 1/m):
 

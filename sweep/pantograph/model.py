@@ -1,4 +1,4 @@
-"""Lumped-mass chain pantograph (paper §4, Fig. 11; NOTES.md §5).
+"""Lumped-mass chain pantograph (paper §4, Fig. 11; docs/model.md#pantograph-models).
 
 Masses are numbered from the head (k = 0) down to the lowest frame mass (k = n-1).
 Spring ``k_k`` and damper ``c_k`` join mass k to mass k+1; the last pair joins the lowest

@@ -1,5 +1,5 @@
 """Named pantograph models with their sources. Every value that is not in the cited
-source is marked [unverified] (NOTES.md §5, §7)."""
+source is marked [unverified] (docs/model.md#pantograph-models)."""
 
 from __future__ import annotations
 
@@ -46,7 +46,7 @@ def en50318_reference() -> Pantograph:
 
 
 def dsa380_like() -> Pantograph:
-    """Three-mass pantograph after the 2015 benchmark-like set (NOTES.md §7)
+    """Three-mass pantograph after the 2015 benchmark-like set (docs/model.md#2015-benchmark-like-model)
     [unverified]: masses 6 / 9 / 7.5 kg and stiffnesses 160 / 15 500 / 7000 N/m.
 
     Reading of the order: the lists are taken bottom-up (lower frame first), so head-first
@@ -64,7 +64,7 @@ def dsa380_like() -> Pantograph:
         damping_Ns_m=(10.0, 10.0, 100.0),
         uplift_N=120.0,
         aero_Ns2_m2=(0.0, 0.0, 0.0),
-        source="2015 benchmark-like set (NOTES §7), order and damping [unverified]",
+        source="2015 benchmark-like set (docs/model.md#2015-benchmark-like-model), order and damping [unverified]",
     )
 
 
@@ -82,8 +82,8 @@ Not adjusted afterwards."""
 BENCHMARK2015_MEAN_FORCE_TARGET = "en50367_ac"
 """Static force of the pantograph in the 2015 benchmark-like runs: the EN 50367 AC mean-force
 curve ``0.00097 v^2 + 70`` N (130.6 N at 250 km/h, 169.3 N at 320 km/h) [our choice: the
-summary in NOTES §7 gives no static force; this is the project's default mean-force target,
-the one the paper tunes to]."""
+benchmark set's summary (docs/model.md#2015-benchmark-like-model) gives no static force;
+this is the project's default mean-force target, the one the paper tunes to]."""
 
 PRESETS = {"faiveley_cx": faiveley_cx, "en50318": en50318_reference, "dsa380_like": dsa380_like}
 

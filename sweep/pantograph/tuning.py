@@ -1,4 +1,4 @@
-"""Mean contact-force targets and the static-uplift tuning (NOTES.md §5).
+"""Mean contact-force targets and the static-uplift tuning (docs/model.md#mean-contact-force-targets).
 
 Targets, v in km/h [source, secondary]:
 

@@ -7,7 +7,7 @@ and the workers get two compact profiles per realisation:
   targets' offsets), joined by straight lines;
 - ``filtered``: the whole filtered irregularity on the pipeline's uniform grid over the
   section (start and step, no x array), what the previous method puts in the contact law
-  by default (NOTES §5).
+  by default (docs/model.md#rigid-method).
 
 ``irregularity.rigid_profile`` chooses which one a rigid case's ``z_r`` is.
 """

@@ -1,4 +1,4 @@
-"""TCUD shape-finding: Target Configuration Under Dead loads (paper §3.2, NOTES.md §3).
+"""TCUD shape-finding: Target Configuration Under Dead loads (paper §3.2, docs/model.md#tcud-shape-finding).
 
 Unknowns: every coordinate that is not prescribed plus the unstretched length of every
 element (contact- and messenger-wire cables, droppers). Equations: equilibrium at every

@@ -1,7 +1,7 @@
-"""Contact-force statistics (EN 50317 / EN 50318 / EN 50367 conventions, NOTES.md §6).
+"""Contact-force statistics (EN 50317 / EN 50318 / EN 50367 conventions, docs/model.md#statistics).
 
 The contact force is low-passed 0-20 Hz (`sweep.signal.LowPass`: Butterworth, order 4,
-zero-phase by default, the cut-off being the -3 dB point as applied, NOTES §6) over the
+zero-phase by default, the cut-off being the -3 dB point as applied, docs/model.md#filter-convention) over the
 whole run, so the filter's edge effects fall outside the analysis window, then evaluated
 over the analysis window only. Contact loss is counted on
 the *unfiltered* force. Boxplot whiskers follow the paper's Eq. (12):

@@ -1,4 +1,4 @@
-"""The reference models the dynamics are validated against (NOTES.md §7).
+"""The reference models the dynamics are validated against (docs/model.md#reference-models).
 
     MODELS["en50318"]        EN 50318:2002 reference: en50318 catenary + pantograph, 250/300 km/h,
                              acceptance ranges (`sweep.validation.ranges`)
@@ -113,7 +113,7 @@ MODELS: dict[str, ValidationModel] = {
         speeds_kmh=(250.0, 300.0),
         static_force_N=lambda v: EN50318_STATIC_FORCE_N,
         ranges=EN50318_2002_RANGES,
-        reference="EN 50318:2002 acceptance ranges (NOTES.md §7)",
+        reference="EN 50318:2002 acceptance ranges, docs/model.md#en-50318-reference-model",
     ),
     "benchmark2015": ValidationModel(
         name="benchmark2015",

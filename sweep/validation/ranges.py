@@ -1,4 +1,4 @@
-"""EN 50318:2002 acceptance ranges of the reference model (NOTES.md §7, [source]).
+"""EN 50318:2002 acceptance ranges of the reference model (docs/model.md#en-50318-reference-model, [source]).
 
 Quantities are named as in the sweep's result tables (`sweep.stats.STAT_COLUMNS`), plus
 ``max_uplift_mm`` (largest vertical uplift of a steady arm in the analysis section):
