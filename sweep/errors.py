@@ -32,6 +32,27 @@ class ScenarioError(InputError):
         super().__init__(f"{self.file}: {key} = {value!r}: expected {expected}")
 
 
+class UnknownKeyError(ScenarioError):
+    """A key that its table does not have (a typo, most often): the message names the
+    closest valid key of that table, e.g. ``FILE: sweep.speed_kmh: unknown key; did you mean
+    speeds_kmh?``, else lists the table's keys.
+
+    ``valid`` : the keys of that table; ``suggestion`` : the closest of them, or None
+    """
+
+    def __init__(self, file: str | Path, key: str, value: Any, valid: list[str]):
+        import difflib
+
+        name = key.rsplit(".", 1)[-1]
+        by_lower = {k.lower(): k for k in valid}
+        close = difflib.get_close_matches(name.lower(), list(by_lower), n=1, cutoff=0.6)
+        self.valid = list(valid)
+        self.suggestion = by_lower[close[0]] if close else None
+        super().__init__(file, key, value, "a key among: " + ", ".join(valid) if valid else "no such key")
+        hint = f"did you mean {self.suggestion}?" if self.suggestion else f"expected {self.expected}"
+        self.args = (f"{self.file}: {key}: unknown key; {hint}",)  # the message
+
+
 class InfeasibleTargetError(Exception):
     """The TCUD targets need a compressed dropper (or another impossible state)."""
 

@@ -9,7 +9,7 @@ import pytest
 from helpers import write
 
 from sweep.catenary.presets import PRESETS, benchmark2015, en50318, paper
-from sweep.errors import InputError, ScenarioError
+from sweep.errors import InputError, ScenarioError, UnknownKeyError
 from sweep.scenario import Scenario, load_scenario
 
 REPO = Path(__file__).resolve().parents[1]
@@ -299,7 +299,10 @@ def test_bad_input_names_key_and_value(tmp_path, case):
     assert err.value == value and type(err.value) is type(value)
     assert expected in err.expected
     msg = str(err)
-    assert msg.startswith(f"{path.resolve()}: {key} = ")
+    if isinstance(err, UnknownKeyError):  # no value: "FILE: KEY: unknown key; did you mean ...?"
+        assert msg.startswith(f"{path.resolve()}: {key}: unknown key; ")
+    else:
+        assert msg.startswith(f"{path.resolve()}: {key} = ")
     assert "\n" not in msg and "pydantic" not in msg.lower() and "validation error" not in msg.lower()
 
 

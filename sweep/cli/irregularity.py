@@ -31,16 +31,23 @@ from sweep.errors import InputError
 from sweep.io.hashing import file_sha256
 
 
-@app.command("irregularity")
+@app.command("irregularity", short_help="Filter, PSD, key points and PSD model of a measured record.")
 def irregularity_command(
-    file: Path = typer.Argument(..., help="Measured record: CSV or Parquet with chainage and height (or irregularity)."),
+    file: Path = typer.Argument(..., metavar="FILE",
+                                help="Measured record: CSV or Parquet with chainage and height (or irregularity)."),
     scenario: Path = typer.Option(..., "--scenario", "-s", help="Scenario TOML (catenary and [irregularity] settings)."),
-    out: Path = typer.Option(..., "--out", "-o", help="Output directory (created if missing)."),
-    realisations: int = typer.Option(0, "--realisations", min=0,
+    out: Path = typer.Option(..., "--out", "-o", metavar="DIR", help="Output directory (created if missing)."),
+    realisations: int = typer.Option(0, "--realisations", min=0, metavar="N",
                                      help="Also draw N realisations of the fitted PSD model and write their key points."),
     figures: bool = typer.Option(True, "--figures/--no-figures", help="Write the PNG figures."),
 ) -> None:
-    """Irregularity of a measured contact-wire record: filter, PSD, key points, PSD model."""
+    """Irregularity of a measured contact-wire record: filter, PSD, key points, PSD model.
+
+    FILE takes the place of the scenario's irregularity.record. Writes into DIR
+    irregularity.parquet (raw and filtered on the section grid), psd.parquet, keypoints.parquet
+    (the TCUD targets), peaks.csv, psd_model.json (reusable as irregularity.psd_model_file),
+    with --realisations N realisations_keypoints.parquet, and the PNG figures.
+    """
     from sweep.io.parquet import provenance, write_parquet_atomic
     from sweep.irregularity.filtering import irregularity_filter
     from sweep.irregularity.pipeline import StochasticIrregularity, analyse_record, fit_model

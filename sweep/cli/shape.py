@@ -53,18 +53,19 @@ def _defect_report(scn, res, targets, chosen, out: Path) -> None:
                f"{_fmt_range(*summary['dropper_tension_range_N'], 'N')}")
 
 
-@app.command()
+@app.command(short_help="TCUD shape-finding: the catenary's initial configuration.")
 def shape(
     scenario: Path = typer.Argument(..., help="Scenario TOML file."),
-    out: Path = typer.Option(..., "--out", help="Output directory."),
-    defects: str | None = typer.Option(None, "--defects", help="A [defects.NAME] set of the scenario: also "
+    out: Path = typer.Option(..., "--out", metavar="DIR", help="Output directory (created if missing)."),
+    defects: str | None = typer.Option(None, "--defects", metavar="NAME",
+                                       help="A [defects.NAME] set of the scenario: also "
                                        "write the contact-wire height change it makes."),
 ) -> None:
     """Find the catenary's initial configuration (TCUD) with the scenario's irregularity.
 
     Writes DIR/nodes.parquet, DIR/droppers.parquet, DIR/elements.parquet,
     DIR/supports.parquet, DIR/steady_arms.parquet, DIR/contact_wire_height.png and
-    DIR/summary.json, and prints a summary. With ``--defects NAME``: the state the train
+    DIR/summary.json, and prints a summary. With --defects NAME: the state the train
     meets with that defect set (height faults in the TCUD targets, then the installation
     defects) against the intact one, in DIR/defect_height_change.parquet (x_m,
     z_intact_m, z_defective_m, dz_m) and DIR/defect_summary.json.

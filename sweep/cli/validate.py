@@ -25,16 +25,15 @@ from pathlib import Path
 
 import typer
 
-from sweep.cli.base import app
+from sweep.cli.base import TYPER_SETTINGS, VERBOSE_HELP, app
 from sweep.errors import InputError
 
 validate_app = typer.Typer(
     name="validate",
     help="Validate the dynamics against reference models (EN 50318:2002, 2015 benchmark-like).",
-    no_args_is_help=True,
-    add_completion=False,
+    **TYPER_SETTINGS,
 )
-app.add_typer(validate_app, name="validate")
+app.add_typer(validate_app, name="validate", short_help="Validate the dynamics against reference models.")
 
 _BACKEND_HELP = "Dynamics backend: taichi (batched kernels), numpy (their twin) or reference (full nonlinear, slow)."
 
@@ -46,10 +45,13 @@ def _fmt(v: float, q: str) -> str:
 
 
 def _run(model: str, out: Path, backend: str, arch: str, contact_element_m: float | None,
-         messenger_element_m: float | None, time_step_ms: float | None, figures: bool) -> None:
+         messenger_element_m: float | None, time_step_ms: float | None, figures: bool,
+         verbose: bool = False) -> None:
     from dataclasses import replace
 
-    from kernels.runtime import ArchUnavailableError  # (taichi itself is imported only by init)
+    from kernels.runtime import ArchUnavailableError, set_verbose  # (taichi itself is imported only by init)
+
+    set_verbose(verbose)
     from sweep.dynamics.batch import BACKENDS
     from sweep.io import provenance, write_parquet_atomic
     from sweep.validation import VALIDATION_NUMERICS, run_validation
@@ -130,25 +132,28 @@ def _run(model: str, out: Path, backend: str, arch: str, contact_element_m: floa
         raise typer.Exit(1)
 
 
-def _register(model: str, doc: str) -> None:
+def _register(model: str, doc: str, short_help: str) -> None:
     """One ``pantosweep validate MODEL`` command (both models take the same options)."""
 
     def command(
-        out: Path = typer.Option(Path("results/validation"), "--out", "-o", help="Output directory (created if missing)."),
+        out: Path = typer.Option(Path("results/validation"), "--out", "-o", metavar="DIR",
+                                 help="Output directory (created if missing)."),
         backend: str = typer.Option("taichi", "--backend", help=_BACKEND_HELP),
         arch: str = typer.Option("cpu", "--arch", help="Taichi arch for the taichi backend: cpu or cuda."),
         contact_element_m: float = typer.Option(None, "--contact-element-m", help="Contact-wire element (m); default converged 0.125."),
         messenger_element_m: float = typer.Option(None, "--messenger-element-m", help="Messenger element (m); default converged 0.25."),
         time_step_ms: float = typer.Option(None, "--time-step-ms", help="Time step (ms); default converged 0.5."),
         figures: bool = typer.Option(True, "--figures/--no-figures", help="Write the contact-force PNGs."),
+        verbose: bool = typer.Option(False, "--verbose", help=VERBOSE_HELP),
     ) -> None:
-        _run(model, out, backend, arch, contact_element_m, messenger_element_m, time_step_ms, figures)
+        _run(model, out, backend, arch, contact_element_m, messenger_element_m, time_step_ms, figures, verbose)
 
     command.__doc__ = doc
-    validate_app.command(model)(command)
+    validate_app.command(model, short_help=short_help)(command)
 
 
 _register("en50318", """EN 50318:2002 reference model at 250 and 300 km/h against the acceptance ranges.
 
-    Exit code 0 only when every quantity passes.""")
-_register("benchmark2015", "2015 benchmark-like model at 250 and 320 km/h: statistics only (no ranges).")
+    Exit code 0 only when every quantity passes.""", "EN 50318:2002 reference model against its acceptance ranges.")
+_register("benchmark2015", "2015 benchmark-like model at 250 and 320 km/h: statistics only (no ranges).",
+          "2015 benchmark-like model: statistics only (no ranges).")

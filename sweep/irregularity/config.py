@@ -38,7 +38,7 @@ Every key, its unit and default::
                       realisation; raw and filtered are scaled by the same factor
     rigid_profile     what the previous method (``rigid``) puts in the contact law as
                       z_r: "filtered" (the whole filtered irregularity at the contact
-                      point, NOTES §5) | "keypoints" (the key-point offsets joined by
+                      point, docs/model.md#rigid-method) | "keypoints" (the key-point offsets joined by
                       straight lines, the geometry TCUD builds in)                 "filtered"
 
 Single-key checks and the checks between keys are field validators (raising
@@ -54,7 +54,7 @@ from typing import Literal
 
 from pydantic import Field, ValidationInfo, field_validator
 
-from sweep.scenario.base import StrictModel
+from sweep.scenario.base import StrictModel, key_info
 from sweep.signal import zero_phase_design_factor
 
 
@@ -63,33 +63,44 @@ class IrregularityConfig(StrictModel):
 
     source: Literal["none", "record", "stochastic"] = Field(
         "none", description="where the irregularity comes from")
-    record_units: Literal["m", "mm"] | None = Field(None, description="units of the record's value column")
+    record_units: Literal["m", "mm"] | None = Field(None, description="units of the record's value column",
+                                                    json_schema_extra=key_info(default="from the file, else m"))
     record_kind: Literal["height", "irregularity"] | None = Field(
-        None, description="what the record's value column holds")
+        None, description="what the record's value column holds",
+        json_schema_extra=key_info(default="from the file, else height"))
     chainage_offset_m: float = Field(
         0.0, allow_inf_nan=False, description="record chainage of the section's first support in m")
-    grid_step_m: float = Field(0.1, allow_inf_nan=False, description="resampling step in m")
-    max_gap_m: float = Field(2.0, allow_inf_nan=False, description="longest gap interpolated in m")
-    margin_m: float = Field(50.0, allow_inf_nan=False, description="record kept beyond each end of the section in m")
+    grid_step_m: float = Field(0.1, allow_inf_nan=False, description="resampling step in m",
+                               json_schema_extra=key_info("in (0, 1]"))
+    max_gap_m: float = Field(2.0, allow_inf_nan=False, description="longest gap interpolated in m",
+                             json_schema_extra=key_info(">= 0"))
+    margin_m: float = Field(50.0, allow_inf_nan=False, description="record kept beyond each end of the section in m",
+                            json_schema_extra=key_info(">= 0"))
     # Order and mode before the cut-off: its check reads them (the design frequency).
-    filter_order: int = Field(4, description="Butterworth order of one pass")
+    filter_order: int = Field(4, description="Butterworth order of one pass", json_schema_extra=key_info("1 to 10"))
     filter_mode: Literal["zero_phase", "causal"] = Field(
         "zero_phase", description="forward-backward (zero-phase) or one causal pass")
-    cutoff_per_m: float = Field(0.13, allow_inf_nan=False, description="low-pass -3 dB cut-off in 1/m, as applied")
-    psd_segment_m: float = Field(400.0, allow_inf_nan=False, description="Welch segment length in m")
+    cutoff_per_m: float = Field(0.13, allow_inf_nan=False, description="low-pass -3 dB cut-off in 1/m, as applied",
+                                json_schema_extra=key_info("> 0, its design frequency below 1/(2 grid_step_m)"))
+    psd_segment_m: float = Field(400.0, allow_inf_nan=False, description="Welch segment length in m",
+                                 json_schema_extra=key_info(">= 16 grid_step_m"))
     psd_model: Literal["parametric", "welch_smoothed"] = Field(
         "parametric", description="PSD model fitted for stochastic realisations")
-    n_realisations: int = Field(1, description="number of stochastic realisations")
-    seed: int = Field(0, description="base seed of the realisations")
+    n_realisations: int = Field(1, description="number of stochastic realisations", json_schema_extra=key_info(">= 1"))
+    seed: int = Field(0, description="base seed of the realisations", json_schema_extra=key_info(">= 0"))
     target_rms_m: float | None = Field(
-        None, allow_inf_nan=False, description="RMS of each filtered realisation over the section in m")
+        None, allow_inf_nan=False, description="RMS of each filtered realisation over the section in m",
+        json_schema_extra=key_info("in (0, 1)"))
     rigid_profile: Literal["filtered", "keypoints"] = Field(
         "filtered", description="z_r of the rigid method: the whole filtered profile or the key points joined")
     # Declared last: their checks read ``source`` (validated before them).
     record: str | None = Field(None, validate_default=True,
-                               description="record file, relative to the scenario's directory")
+                               description="record file, relative to the scenario's directory",
+                               json_schema_extra=key_info('non-empty; required when source = "record"'))
     psd_model_file: str | None = Field(None, validate_default=True,
-                                       description="JSON of PSD-model parameters, relative to the scenario's directory")
+                                       description="JSON of PSD-model parameters, relative to the scenario's directory",
+                                       json_schema_extra=key_info(
+                                           'non-empty; this or record when source = "stochastic"'))
 
     @field_validator("grid_step_m")
     @classmethod

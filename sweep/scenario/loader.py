@@ -27,7 +27,7 @@ from pydantic.fields import FieldInfo
 
 from sweep.catenary.design import CatenaryDesign
 from sweep.catenary.presets import PRESET_RULES, PRESETS, DropperLayoutRule
-from sweep.errors import InputError, ScenarioError
+from sweep.errors import InputError, ScenarioError, UnknownKeyError
 from sweep.scenario.schema import (
     AnalysisSection,
     CatenarySection,
@@ -106,6 +106,44 @@ def load_scenario(path: str | Path) -> Scenario:
     )
 
 
+# --- input files (the irregularity's record / PSD model) ------------------------------------------
+
+def input_files(scn: Scenario) -> dict[str, Path]:
+    """The files the scenario's ``[irregularity]`` section reads, by key
+    (``irregularity.record``, ``irregularity.psd_model_file``), resolved against the
+    scenario's directory, each checked to be a file (`input_file_error` otherwise).
+
+    source "none" reads none; "record" its record; "stochastic" its ``psd_model_file``
+    where set (the record is not read then), else the record it fits the model to. Not
+    called by `load_scenario`: ``pantosweep irregularity FILE`` reads FILE instead."""
+    irr = scn.irregularity
+    if irr.source == "none":
+        return {}
+    if irr.source == "stochastic" and irr.psd_model_file is not None:
+        used = {"irregularity.psd_model_file": irr.psd_model_path(scn.base_dir)}
+    else:
+        used = {"irregularity.record": irr.record_path(scn.base_dir)}
+    out = {}
+    for key, path in used.items():
+        if path is None:
+            continue
+        if not path.is_file():
+            raise input_file_error(scn, key, "a directory" if path.is_dir() else "not found")
+        out[key] = path
+    return out
+
+
+def input_file_error(scn: Scenario, key: str, reason: str) -> ScenarioError:
+    """The ScenarioError for an input file ``key`` (``irregularity.record`` or
+    ``irregularity.psd_model_file``) that cannot be read: the resolved path and ``reason``,
+    and, for a relative path, that it is relative to the scenario file (a copied scenario
+    whose ``../data/...`` no longer points at the data)."""
+    value = str(getattr(scn.irregularity, key.split(".", 1)[1]))
+    path = (scn.base_dir / value).resolve()
+    note = "" if Path(value).is_absolute() else " (paths are relative to the scenario file)"
+    return ScenarioError(scn.path, key, value, f"a readable file ({path}: {reason}){note}")
+
+
 # --- reading ------------------------------------------------------------------------------------
 
 
@@ -160,10 +198,9 @@ def _translate(exc: ValidationError, file: str | Path) -> ScenarioError:
     if kind == "missing":
         value = None
         expected = "a required value" + (f": {walk.expected}" if walk.expected else "")
-    elif kind == "extra_forbidden":
-        value = first["input"]
+    elif kind == "extra_forbidden":  # names the closest valid key of that table
         keys = list(walk.parent.model_fields) if walk.parent is not None else []
-        expected = "a key among: " + ", ".join(keys) if keys else "no such key"
+        return UnknownKeyError(file, walk.key, first["input"], keys)
     elif kind in ("value_error", "assertion_error") or walk.expected is None:
         # A validator's own message says what is wrong.
         value = first["input"]

@@ -19,9 +19,10 @@ from typing import Annotated, Literal
 
 from pydantic import Field, ValidationInfo, field_validator
 
+from sweep.defects.model import REQUIRED as DEFECT_KEYS
 from sweep.dynamics.types import MAX_PANTOGRAPHS, DynamicsSettings
 from sweep.irregularity.config import IrregularityConfig
-from sweep.scenario.base import StrictModel
+from sweep.scenario.base import StrictModel, key_info
 
 # Constrained numbers. TOML allows inf and nan; none of our quantities may be either.
 PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
@@ -54,8 +55,10 @@ class DropperSection(StrictModel):
     mass_per_length_kg_m: NonNegativeFloat | None = Field(None, description="mass per length in kg/m")
     clamp_mass_contact_kg: NonNegativeFloat | None = Field(None, description="clamp mass on the contact wire, kg")
     clamp_mass_messenger_kg: NonNegativeFloat | None = Field(None, description="clamp mass on the messenger, kg")
-    axial_stiffness_N: PositiveFloat | None = Field(None, description="dropper EA in N")
-    stiffness_N_m: PositiveFloat | None = Field(None, description="dropper stiffness k in N/m")
+    axial_stiffness_N: PositiveFloat | None = Field(None, description="dropper EA in N",
+                                                    json_schema_extra=key_info("not with stiffness_N_m"))
+    stiffness_N_m: PositiveFloat | None = Field(None, description="dropper stiffness k in N/m",
+                                                json_schema_extra=key_info("not with axial_stiffness_N"))
 
 
 class SteadyArmSection(StrictModel):
@@ -77,7 +80,8 @@ class SupportSection(StrictModel):
 class DropperLayoutSection(StrictModel):
     """``[catenary.dropper_layout]``: regenerate the droppers of every span by this rule."""
 
-    end_distance_m: PositiveFloat = Field(description="distance of the end droppers from the supports in m")
+    end_distance_m: PositiveFloat = Field(description="distance of the end droppers from the supports in m",
+                                          json_schema_extra=key_info("< half the shortest span"))
     max_spacing_m: PositiveFloat = Field(description="largest spacing between droppers in m")
 
 
@@ -86,22 +90,29 @@ class CatenarySection(StrictModel):
 
     preset: PresetName = Field(description="catenary preset name")
     span_lengths_m: Annotated[list[PositiveFloat], Field(min_length=1)] | None = Field(
-        None, description="span lengths in m"
+        None, description="span lengths in m", json_schema_extra=key_info("not with n_spans")
     )
-    n_spans: PositiveInt | None = Field(None, description="number of spans, repeating the preset's span pattern")
+    n_spans: PositiveInt | None = Field(None, description="number of spans, repeating the preset's span pattern",
+                                        json_schema_extra=key_info("not with span_lengths_m"))
     dropper_positions_m: Annotated[list[list[FiniteFloat]], Field(min_length=1)] | None = Field(
-        None, description="per span, dropper distances from the span's first support in m"
+        None, description="per span, dropper distances from the span's first support in m",
+        json_schema_extra=key_info("one list per span, strictly increasing, strictly inside (0, span); "
+                                   "not with dropper_layout")
     )
-    dropper_layout: DropperLayoutSection | None = Field(None, description="dropper layout rule")
+    dropper_layout: DropperLayoutSection | None = Field(
+        None, description="dropper layout rule: regenerate the droppers of every span",
+        json_schema_extra=key_info("not with dropper_positions_m"))
     encumbrance_m: PositiveFloat | None = Field(
         None, description="messenger height above the contact wire at supports in m"
     )
     contact_height_m: PositiveFloat | None = Field(None, description="contact-wire height at supports in m")
     presag_mid_span_m: NonNegativeFloat | Annotated[list[NonNegativeFloat], Field(min_length=1)] | None = Field(
-        None, description="mid-span pre-sag in m, one for all spans or one per span"
+        None, description="mid-span pre-sag in m, one for all spans or one per span",
+        json_schema_extra=key_info("a list: one per span; not with presag_span_fraction")
     )
     presag_span_fraction: NonNegativeFloat | None = Field(
-        None, description="mid-span pre-sag as a fraction of the span"
+        None, description="mid-span pre-sag as a fraction of the span",
+        json_schema_extra=key_info("not with presag_mid_span_m")
     )
     stagger_m: NonNegativeFloat | None = Field(
         None, description="contact-wire stagger at supports in m, alternating"
@@ -133,7 +144,8 @@ class StaticsSection(StrictModel):
     tolerance_N: PositiveFloat = Field(1e-7, description="force residual tolerance in N")
     target_tolerance_m: PositiveFloat = Field(1e-9, description="tolerance on the target geometry in m")
     release_droppers: list[NonNegativeInt] = Field(
-        default_factory=list, description="ids of droppers that may be released if their target needs compression"
+        default_factory=list, description="ids of droppers that may be released if their target needs compression",
+        json_schema_extra=key_info("dropper ids of the catenary, each once")
     )
 
 
@@ -163,11 +175,13 @@ class PantographSection(StrictModel):
     aero_Ns2_m2: Annotated[list[FiniteFloat], Field(min_length=1)] | None = Field(
         None, description="aerodynamic coefficient k_p in N s^2/m^2 of each mass (force k_p v^2)")
     mean_force_target: Literal["en50367_ac", "tsi_ac"] | PositiveFloat = Field(
-        "en50367_ac", description="mean contact-force curve, or a constant mean force in N")
+        "en50367_ac", description="mean contact-force curve, or a constant mean force in N",
+        json_schema_extra=key_info(unit="N"))
     positions_m: PantographPositions = Field(
         default_factory=lambda: [0.0],
         description=f"the train's pantographs (all of this preset) as distances in m behind the leading one: "
-                    f"the first 0, increasing, at most {MAX_PANTOGRAPHS}")
+                    f"the first 0, increasing, at most {MAX_PANTOGRAPHS}",
+        json_schema_extra=key_info("the first 0, increasing"))
 
     @field_validator("positions_m")
     @classmethod
@@ -179,7 +193,8 @@ class SpeedRangeSection(StrictModel):
     """``[sweep.speed_range]``: start, start + step, ... up to and including stop."""
 
     start_kmh: PositiveFloat = Field(description="first speed in km/h")
-    stop_kmh: PositiveFloat = Field(description="last speed in km/h (included when on the step)")
+    stop_kmh: PositiveFloat = Field(description="last speed in km/h (included when on the step)",
+                                    json_schema_extra=key_info(">= start_kmh"))
     step_kmh: PositiveFloat = Field(description="speed step in km/h")
 
     @field_validator("stop_kmh")
@@ -196,16 +211,23 @@ class SweepSection(StrictModel):
     realisations x methods)."""
 
     speeds_kmh: Annotated[list[PositiveFloat], Field(min_length=1)] | None = Field(
-        None, description="train speeds in km/h")
-    speed_range: SpeedRangeSection | None = Field(None, description="train speeds as a range")
+        None, description="train speeds in km/h (pantosweep run needs speeds_kmh or speed_range)",
+        json_schema_extra=key_info("each once; not with speed_range"))
+    speed_range: SpeedRangeSection | None = Field(None, description="train speeds as a range",
+                                                  json_schema_extra=key_info("not with speeds_kmh"))
     methods: Annotated[list[MethodName], Field(min_length=1)] = Field(
-        default_factory=lambda: ["ideal", "tcud", "rigid"], description="methods to compare")
+        default_factory=lambda: ["ideal", "tcud", "rigid"], description="methods to compare",
+        json_schema_extra=key_info("each once"))
     defect_sets: Annotated[list[str], Field(min_length=1)] = Field(
         default_factory=lambda: ["none"], description='defect sets to run ("none": the intact catenary, or names '
-                                                     "of [defects.NAME] tables)")
+                                                     "of [defects.NAME] tables)",
+        json_schema_extra=key_info("each once"))
     pantograph_positions_m: Annotated[list[PantographPositions], Field(min_length=1)] | None = Field(
         None, description="trains to run, each a list of pantograph positions in m behind the leading one (as "
-                          "pantograph.positions_m, which it replaces)")
+                          "pantograph.positions_m, which it replaces)",
+        json_schema_extra=key_info(default="[pantograph.positions_m]",
+                                   constraint="each train once, each as pantograph.positions_m; "
+                                              "not with pantograph.positions_m"))
 
     @field_validator("pantograph_positions_m")
     @classmethod
@@ -247,7 +269,8 @@ class DefectItem(StrictModel):
     """One defect of a ``[defects.NAME]`` set (`sweep.defects.model`: which keys each kind
     takes; spans and droppers counted from 1)."""
 
-    kind: DefectKindName = Field(description="defect kind")
+    kind: DefectKindName = Field(description="defect kind", json_schema_extra=key_info(
+        "; ".join(f"{kind} takes {', '.join(keys)}" for kind, keys in DEFECT_KEYS.items())))
     span: PositiveInt | None = Field(None, description="span number, from 1")
     dropper: PositiveInt | None = Field(None, description="dropper number within its span, from 1")
     delta_m: FiniteFloat | None = Field(None, description="dropper length error in m (> 0: longer)")
@@ -313,7 +336,7 @@ class AnalysisSection(StrictModel):
 
     window_m: list[FiniteFloat] | None = Field(
         None, description="[start, end] chainage of the analysis window in m (absent: two spans "
-                          "excluded at each end)")
+                          "excluded at each end)", json_schema_extra=key_info("[start, end] with end > start"))
     lead_m: PositiveFloat = Field(
         50.0, description="distance simulated before and after the window in m")
     cutoff_hz: PositiveFloat = Field(
@@ -341,17 +364,21 @@ class OutputSection(StrictModel):
 class ScenarioFile(StrictModel):
     """A whole scenario file."""
 
-    name: str | None = Field(None, description="scenario name")
+    name: str | None = Field(None, description="scenario name", json_schema_extra=key_info(default="the file's stem"))
     description: str | None = Field(None, description="free text")
     catenary: CatenarySection = Field(description="catenary preset and overrides")
-    mesh: MeshSection = Field(default_factory=MeshSection, description="mesh sizes")
-    statics: StaticsSection = Field(default_factory=StaticsSection, description="shape-finding controls")
+    mesh: MeshSection = Field(default_factory=MeshSection, description="mesh sizes of the finite elements")
+    statics: StaticsSection = Field(default_factory=StaticsSection, description="TCUD shape-finding controls")
     irregularity: IrregularityConfig = Field(
-        default_factory=IrregularityConfig, description="contact-wire irregularity"
+        default_factory=IrregularityConfig,
+        description="contact-wire irregularity: none, a measured record or stochastic realisations, and its filter"
     )
-    pantograph: PantographSection = Field(default_factory=PantographSection, description="pantograph")
-    sweep: SweepSection = Field(default_factory=SweepSection, description="speeds and methods")
+    pantograph: PantographSection = Field(default_factory=PantographSection,
+                                          description="pantograph preset, overrides, contact-force target and train")
+    sweep: SweepSection = Field(default_factory=SweepSection,
+                                description="speeds, methods, defect sets and trains of pantosweep run")
     defects: dict[str, DefectSetSection] = Field(default_factory=dict, description="named defect sets")
-    dynamics: DynamicsSection = Field(default_factory=DynamicsSection, description="dynamics settings")
-    analysis: AnalysisSection = Field(default_factory=AnalysisSection, description="analysis window")
-    output: OutputSection = Field(default_factory=OutputSection, description="output options")
+    dynamics: DynamicsSection = Field(default_factory=DynamicsSection, description="dynamics backend and settings")
+    analysis: AnalysisSection = Field(default_factory=AnalysisSection,
+                                      description="analysis window and the contact force's filter and PSD")
+    output: OutputSection = Field(default_factory=OutputSection, description="what pantosweep run writes")
