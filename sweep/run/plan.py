@@ -12,8 +12,23 @@ Simulated stretch
     lie strictly inside the anchors (first and last support). The default window excludes
     two spans at each end (``support[2] .. support[-3]``), so it needs at least 5 spans.
     With several pantographs on the train (``pantograph.positions_m`` or
-    ``sweep.pantograph_positions_m``) every one runs that stretch: the lead-in applies to
-    the last one, the lead-out to the first, and both must stay inside the anchors.
+    ``sweep.pantograph_positions_m``) every one runs that stretch: the train moves in +x,
+    the leading pantograph starts ``lead_m`` before the window and the last one, ``B`` m
+    behind it, ends ``lead_m`` after it, so the last one starts at ``window_start - lead_m
+    - B`` and the leading one ends at ``window_end + lead_m + B``; both must lie strictly
+    inside the anchors.
+
+Default window with trains
+    Without ``analysis.window_m``, with ``B`` the largest position of every train of the
+    sweep: for ``B = 0`` (one pantograph) the window is ``support[2] .. support[-3]``, as
+    above. For ``B > 0`` it starts at the first support from ``support[2]`` on with
+    ``support - lead_m - B`` after the first anchor and ends at the last support up to
+    ``support[-3]`` with ``support + lead_m + B`` before the last anchor (so it stays
+    ``support[2] .. support[-3]`` when that fits). Where no such window is left, the
+    ScenarioError names the longest train and the number of spans it needs (the scenario's
+    span pattern repeated: ``catenary.span_lengths_m``, else the preset's), and the largest
+    ``analysis.window_m`` that fits where one does. A given ``analysis.window_m`` that a
+    train does not fit says the same.
 """
 
 from __future__ import annotations
@@ -25,7 +40,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from sweep.catenary.design import CatenaryDesign
+from sweep.catenary.presets import PRESETS
 from sweep.defects.model import NO_DEFECTS, Defect, DefectError, DefectSet, check, location_m
 from sweep.dynamics.types import DynamicsSettings, LinearisedSettings
 from sweep.errors import ScenarioError
@@ -34,7 +52,7 @@ from sweep.irregularity.filtering import irregularity_filter
 from sweep.pantograph.model import KMH_PER_M_S, Pantograph
 from sweep.pantograph.presets import pantograph_preset
 from sweep.pantograph.tuning import tune_uplift
-from sweep.scenario.loader import Scenario
+from sweep.scenario.loader import Scenario, input_file_error, input_files
 from sweep.signal import LowPass
 from sweep.stats.contact import force_filter
 
@@ -185,7 +203,7 @@ def _speeds(scn: Scenario) -> tuple[float, ...]:
     return tuple(round(r.start_kmh + k * r.step_kmh, _SPEED_DECIMALS) for k in range(n))
 
 
-# Above this fraction of the contact wire's wave speed a design is not operated (NOTES §6).
+# Above this fraction of the contact wire's wave speed a design is not operated (docs/model.md#wave-speed-limit).
 WAVE_SPEED_DESIGN_LIMIT = 0.7
 
 
@@ -263,24 +281,79 @@ def _defect_sets(scn: Scenario) -> tuple[DefectSet, ...]:
     return tuple(defect_set(scn, name) for name in scn.sweep.defect_sets)
 
 
+def _train_list(scn: Scenario) -> tuple[str, list[tuple[float, ...]]]:
+    """The key the trains come from and the trains (positions behind the leading one)."""
+    if scn.sweep.pantograph_positions_m is not None:
+        return "sweep.pantograph_positions_m", [tuple(map(float, t)) for t in scn.sweep.pantograph_positions_m]
+    return "pantograph.positions_m", [tuple(map(float, scn.pantograph.positions_m))]
+
+
+def _train_key(key: str, i: int) -> str:
+    return f"{key}[{i}]" if key.startswith("sweep") else key
+
+
+def _default_window(support_x_m, lead_m: float, back_m: float) -> tuple[float, float] | None:
+    """The default window for trains whose largest position is ``back_m`` (module docstring;
+    the one-pantograph window where ``support[2] .. support[-3]`` fits), or None where no
+    support-to-support window leaves them inside the anchors."""
+    sx = [float(x) for x in support_x_m]
+    lo, hi = sx[0], sx[-1]
+    inner = range(2, len(sx) - 2)  # support[2] .. support[-3]; the sums as `_trains` checks them
+    first = next((i for i in inner if lo < sx[i] - lead_m - back_m), None)
+    last = next((j for j in reversed(inner) if sx[j] + lead_m + back_m < hi), None)
+    if first is None or last is None or not first < last:
+        return None
+    return sx[first], sx[last]
+
+
+def _spans_needed(scn: Scenario, back_m: float) -> str:
+    """How many spans the default window needs for trains ``back_m`` long, in words."""
+    explicit = scn.raw.catenary.span_lengths_m
+    pattern = [float(x) for x in (explicit if explicit is not None else
+                                  PRESETS[scn.raw.catenary.preset]().span_lengths_m)]
+    lead = scn.analysis.lead_m
+    for n in range(5, 100_000):
+        spans = [pattern[k % len(pattern)] for k in range(n)]
+        sx = np.concatenate([[0.0], np.cumsum(spans)])
+        if _default_window(sx, lead, back_m) is not None:
+            if n <= scn.catenary.n_spans:
+                return f"the catenary's {scn.catenary.n_spans} spans (analysis.window_m left out)"
+            how = (f"catenary.span_lengths_m repeated to {n} spans" if explicit is not None
+                   else f"catenary.n_spans = {n}")
+            return f"{n} spans ({how}; the catenary has {scn.catenary.n_spans})"
+    return f"more than 100000 spans (the catenary has {scn.catenary.n_spans})"
+
+
+def _largest_window(lo: float, hi: float, margin: float) -> str | None:
+    """The largest analysis.window_m that leaves ``margin`` inside the anchors, in words
+    (None where none does)."""
+    if lo + margin < hi - margin:
+        return f"an analysis.window_m strictly inside ({lo + margin:g}, {hi - margin:g}) m"
+    return None
+
+
 def _trains(scn: Scenario, start_x_m: float, end_x_m: float) -> tuple[tuple[float, ...], ...]:
     """The trains of the sweep (`RunPlan.trains`), each checked: its last pantograph starts
-    and its first ends strictly inside the anchors (ScenarioError with the numbers)."""
-    if scn.sweep.pantograph_positions_m is not None:
-        key, trains = "sweep.pantograph_positions_m", [tuple(map(float, t)) for t in scn.sweep.pantograph_positions_m]
-    else:
-        key, trains = "pantograph.positions_m", [tuple(map(float, scn.pantograph.positions_m))]
+    and its first ends strictly inside the anchors (ScenarioError with the numbers and what
+    would fit: the largest window, the spans needed)."""
+    key, trains = _train_list(scn)
     sx = scn.catenary.support_x_m
     lo, hi = float(sx[0]), float(sx[-1])
+    lead = scn.analysis.lead_m
     for i, train in enumerate(trains):
         back = train[-1]
         if not (lo < start_x_m - back and end_x_m + back < hi):
-            where = f"{key}[{i}]" if key.startswith("sweep") else key
-            raise ScenarioError(scn.path, where, list(train),
+            fits = _largest_window(lo, hi, lead + back)
+            fits = (f"{fits} fits this train, or the default window on" if fits else
+                    f"no analysis.window_m fits this train on these {scn.catenary.n_spans} spans; the default "
+                    "window does on")
+            window = (f"analysis.window_m = {list(scn.analysis.window_m)}" if scn.analysis.window_m is not None
+                      else "the default window")
+            raise ScenarioError(scn.path, _train_key(key, i), list(train),
                                 f"pantographs that stay strictly inside the anchors at {lo:g} and {hi:g} m for the "
-                                f"whole run ({start_x_m:g} to {end_x_m:g} m, lead-in and lead-out included): the last "
-                                f"one ({back:g} m behind) would start at {start_x_m - back:g} m and the first end at "
-                                f"{end_x_m + back:g} m, so less than {min(start_x_m - lo, hi - end_x_m):g} m apart")
+                                f"whole run: with {window} and analysis.lead_m = {lead:g} m the last one "
+                                f"({back:g} m behind) would start at {start_x_m - back:g} m and the first end at "
+                                f"{end_x_m + back:g} m; {fits} {_spans_needed(scn, back)}")
     return tuple(trains)
 
 
@@ -306,7 +379,25 @@ def _window(scn: Scenario) -> tuple[tuple[float, float], float, float]:
             raise ScenarioError(scn.path, "analysis.window_m", None,
                                 f"[start, end] chainages in m: the default window (two spans excluded at each "
                                 f"end) needs at least 5 spans, the catenary has {design.n_spans}")
-        window = (float(sx[2]), float(sx[-3]))
+        key, trains = _train_list(scn)
+        back = max(t[-1] for t in trains)
+        if back > 0:
+            fits = _default_window(sx, a.lead_m, back)
+            if fits is None:
+                i = max(range(len(trains)), key=lambda k: trains[k][-1])
+                lo, hi = float(sx[0]), float(sx[-1])
+                larger = _largest_window(lo, hi, a.lead_m + back)
+                larger = f", or {larger}" if larger else ""
+                raise ScenarioError(scn.path, _train_key(key, i), list(trains[i]),
+                                    f"a train that fits the default window (analysis.window_m not given) on the "
+                                    f"catenary's {design.n_spans} spans ({lo:g} to {hi:g} m): its last pantograph, "
+                                    f"{back:g} m behind, starts analysis.lead_m + {back:g} = {a.lead_m + back:g} m "
+                                    f"before the window and its first ends as far after it, strictly inside the "
+                                    f"anchors, and no window from support[2] to support[-3] leaves that; it needs "
+                                    f"{_spans_needed(scn, back)}{larger}")
+            window = fits
+        else:
+            window = (float(sx[2]), float(sx[-3]))
         key, value = "analysis.lead_m", a.lead_m
     else:
         window = (float(a.window_m[0]), float(a.window_m[1]))
@@ -314,27 +405,27 @@ def _window(scn: Scenario) -> tuple[tuple[float, float], float, float]:
     start, end = window[0] - a.lead_m, window[1] + a.lead_m
     lo, hi = float(sx[0]), float(sx[-1])
     if not (lo < start and end < hi):
+        back = max(t[-1] for t in _train_list(scn)[1])
+        trains = ""
+        if back > 0:  # what the longest train needs too
+            fits = _largest_window(lo, hi, a.lead_m + back)
+            trains = (f"; with the trains, whose last pantograph is up to {back:g} m behind, "
+                      + (f"{fits}" if fits else f"no window fits these {design.n_spans} spans; the default window "
+                         f"does on {_spans_needed(scn, back)}"))
         raise ScenarioError(scn.path, key, value,
                             f"a window that leaves analysis.lead_m = {a.lead_m:g} m before and after it inside the "
-                            f"anchors at {lo:g} and {hi:g} m (window at most ({lo + a.lead_m:g}, {hi - a.lead_m:g}) m)")
+                            f"anchors at {lo:g} and {hi:g} m (window at most ({lo + a.lead_m:g}, {hi - a.lead_m:g}) m)"
+                            f"{trains}")
     return window, start, end
 
 
 def _input_files(scn: Scenario) -> dict[str, str]:
-    """Content hashes of the files the irregularity reads (a changed record changes the ids)."""
-    irr = scn.irregularity
-    if irr.source == "none":
-        return {}
-    used = [("irregularity.record", irr.record_path(scn.base_dir))]
-    if irr.source == "stochastic" and irr.psd_model_file is not None:
-        used = [("irregularity.psd_model_file", irr.psd_model_path(scn.base_dir))]  # the record is not read
+    """Content hashes of the files the irregularity reads (a changed record changes the ids;
+    `sweep.scenario.loader.input_files` says which and checks that they are files)."""
     out = {}
-    for key, path in used:
-        if path is None:
-            continue
+    for key, path in input_files(scn).items():
         try:
             out[key] = file_sha256(path)
         except OSError as err:
-            raise ScenarioError(scn.path, key, str(getattr(irr, key.split(".")[1])),
-                                f"a readable file ({path}: {err.strerror})") from None
+            raise input_file_error(scn, key, err.strerror or type(err).__name__) from None
     return out
