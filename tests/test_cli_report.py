@@ -115,7 +115,8 @@ def make_run(root: Path, speeds=(300.0, 340.0), methods=("ideal", "tcud", "rigid
 
 
 def _img_sources(page: str) -> list[str]:
-    return re.findall(r'<img src="([^"]+)"', page)
+    """The figure files report.html holds (embedded: the data-file of its images and SVGs)."""
+    return re.findall(r'data-file="([^"]+)"', page)
 
 
 def test_report_full_run(tmp_path, monkeypatch, capsys):
@@ -281,3 +282,198 @@ def test_monte_carlo_convergence_and_filter_caption(tmp_path):
     assert run(["report", str(two)]) == 0
     page = (two / "report" / "report.html").read_text()
     assert "delta_convergence.png" not in page and "Monte Carlo convergence" not in page
+
+
+def capture_figures(monkeypatch, *modules) -> dict:
+    """The figures the report modules save, by file stem (still written as usual)."""
+    seen = {}
+    for mod in modules:
+        def grab(fig, out_dir, name, _orig=mod.save):
+            seen[Path(name).stem] = fig
+            return _orig(fig, out_dir, name)
+        monkeypatch.setattr(mod, "save", grab)
+    return seen
+
+
+def test_report_embeds_images(tmp_path):
+    """report.html alone shows every figure: no <img> links to files, each embedded PNG
+    decodes to the figure file written next to it."""
+    import base64
+
+    d = make_run(tmp_path / "run")
+    assert run(["report", str(d)]) == 0
+    page = (d / "report" / "report.html").read_text()
+    assert re.findall(r'<img src="(?!data:)', page) == [] and re.findall(r'(?:src|href)="[^"]*\.png"', page) == []
+    embedded = re.findall(r'<img src="data:image/png;base64,([A-Za-z0-9+/=]+)" alt="[^"]*" data-file="([^"]+)"', page)
+    assert {name for _, name in embedded} == {p.name for p in (d / "report").glob("*.png")}
+    for data, name in embedded:
+        raw = base64.b64decode(data, validate=True)
+        assert raw.startswith(b"\x89PNG\r\n\x1a\n") and raw == (d / "report" / name).read_bytes()
+
+
+@pytest.mark.parametrize("fmt,magic", [("png", b"\x89PNG"), ("svg", b"<?xml"), ("pdf", b"%PDF")])
+def test_report_format(tmp_path, fmt, magic):
+    """--format writes every figure in that format (none of another left from an earlier
+    report): png embedded, svg inline, pdf linked with the note why."""
+    d = make_run(tmp_path / "run", speeds=(300.0,), methods=("ideal", "tcud"), n_real=1)
+    out = d / "report"
+    assert run(["report", str(d), "--format", "svg" if fmt == "png" else "png"]) == 0  # an earlier report
+    assert run(["report", str(d), "--format", fmt]) == 0
+    files = [p for p in out.iterdir() if p.name != "report.html"]
+    assert len(files) >= 6 and {p.suffix for p in files} == {f".{fmt}"}
+    assert all(p.read_bytes().startswith(magic) for p in files)
+    page = (out / "report.html").read_text()
+    names = {p.name for p in files}
+    if fmt == "png":
+        assert set(_img_sources(page)) == names
+    elif fmt == "svg":
+        assert set(_img_sources(page)) == names and page.count("<svg") == len(files) and "<img" not in page
+        assert "<?xml" not in page and "<!DOCTYPE svg" not in page
+    else:
+        assert set(re.findall(r'<a href="([^"]+\.pdf)">', page)) == names and "<img" not in page
+        assert "browsers do not show PDF inside a page" in page
+
+
+def test_report_bad_format_exit_2(tmp_path, capsys):
+    d = make_run(tmp_path / "run", speeds=(300.0,), methods=("tcud",), n_real=1)
+    assert run(["report", str(d), "--format", "jpg"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--format" in err and "'jpg'" in err and "png, svg, pdf" in err
+    assert not (d / "report").exists()
+
+
+def test_convergence_integer_ticks(tmp_path, monkeypatch):
+    """The x axis of delta_convergence counts realisations: integer ticks only."""
+    from sweep.report import convergence_figure
+
+    figs = capture_figures(monkeypatch, convergence_figure)
+    d = make_run(tmp_path / "run", n_real=4)
+    assert run(["report", str(d)]) == 0
+    for ax in figs["delta_convergence"].axes:
+        lo, hi = ax.get_xlim()
+        ticks = [t for t in ax.get_xticks() if lo <= t <= hi]
+        assert len(ticks) >= 2 and all(float(t).is_integer() for t in ticks), ticks
+
+
+def _marker_x(ax) -> list[float]:
+    return [x for line in ax.get_lines() if line.get_marker() not in (None, "None", "", "_")
+            for x in line.get_xdata()]
+
+
+def test_single_speed_dodge(tmp_path, monkeypatch):
+    """At one speed the methods of std_vs_speed, and the methods and sets of
+    defects_vs_speed, sit side by side around the speed, not on top of one another."""
+    from dataclasses import replace
+
+    from sweep.report import defect_figures, speed_figures
+    from sweep.report.defect_figures import defects_vs_speed
+
+    figs = capture_figures(monkeypatch, speed_figures, defect_figures)
+    d = make_run(tmp_path / "run", speeds=(300.0,), n_real=1)
+    assert run(["report", str(d)]) == 0
+    xs = _marker_x(figs["std_vs_speed"].axes[0])
+    assert len(xs) == 3 and len(set(xs)) == 3 and min(xs) < 300.0 < max(xs) and max(xs) - min(xs) < 5
+    assert figs["std_vs_speed"].axes[0].get_xlim() == (295.0, 305.0)
+    r = load_run(d)
+    dip = r.cases.assign(defect_set="dip", case_id=r.cases["case_id"] + "-dip", std_N=r.cases["std_N"] * 1.2)
+    out = defects_vs_speed(replace(r, cases=pd.concat([r.cases, dip], ignore_index=True)), tmp_path)
+    assert out is not None and out.file == "defects_vs_speed.png"
+    for ax in figs["defects_vs_speed"].axes:
+        xs = _marker_x(ax)
+        assert len(xs) == 6 and len(set(xs)) == 6, xs  # 3 methods x (with the set, none)
+
+
+def make_train_run(root: Path) -> Path:
+    """`make_run` turned into a train of two pantographs 200 m apart (a row and a series per
+    pantograph, the trailing one's force a little higher)."""
+    import shutil
+
+    from sweep.io.parquet import read_provenance
+
+    d = make_run(root, speeds=(300.0,), methods=("ideal", "tcud"), n_real=1, comparison=False)
+    meta = read_provenance(d / "cases.parquet")
+    cases = pd.read_parquet(d / "cases.parquet")
+    cases = pd.concat([cases.assign(pantograph_positions_m="0,200", pantograph=h, pantograph_offset_m=200.0 * h)
+                       for h in (0, 1)], ignore_index=True)
+    write_parquet_atomic(cases, d / "cases.parquet", meta)
+    ts = pd.read_parquet(d / "timeseries")
+    ts = pd.concat([ts.assign(pantograph=0), ts.assign(pantograph=1, force_filtered_N=ts["force_filtered_N"] + 5)])
+    shutil.rmtree(d / "timeseries")
+    ts["method"] = ts["method"].astype(str)
+    ts["speed_kmh"] = ts["speed_kmh"].astype(float)
+    pq.write_to_dataset(pa.Table.from_pandas(ts, preserve_index=False), d / "timeseries",
+                        partition_cols=["method", "speed_kmh"])
+    return d
+
+
+def test_train_force_marks_analysis_window(tmp_path, monkeypatch):
+    """train_force_<i>: the analysis window (settings.analysis.window_m, 105-250 m) shaded
+    with dashed lines at its ends in every panel, and said in the caption."""
+    from sweep.report import train_figures
+
+    figs = capture_figures(monkeypatch, train_figures)
+    d = make_train_run(tmp_path / "run")
+    assert run(["report", str(d)]) == 0
+    fig = figs["train_force_0"]
+    assert len(fig.axes) == 2
+    for ax in fig.axes:
+        vertical = {float(line.get_xdata()[0]) for line in ax.get_lines()
+                    if len(set(np.asarray(line.get_xdata(), float))) == 1 and line.get_linestyle() == "--"}
+        assert vertical == {105.0, 250.0}
+        spans = [p for p in ax.patches if p.get_x() == 105.0]
+        assert len(spans) == 1 and spans[0].get_width() == pytest.approx(145.0)
+    page = (d / "report" / "report.html").read_text()
+    assert "the analysis window 105-250 m, the stretch every pantograph" in page
+
+
+def test_psd_axis_limits(tmp_path, monkeypatch):
+    """x: to 1.25 times the filter's cut-off at the speed (15 Hz at 300 km/h: 0.18 1/m, so
+    1.5 / dropper spacing); y: from the band's values, not the near-zero tail above it."""
+    from sweep.report import psd_figure as mod
+    from sweep.report.psd_figure import PSD_DECADES, psd_y_limits
+
+    figs = capture_figures(monkeypatch, mod)
+    d = make_run(tmp_path / "run", speeds=(300.0, 340.0), n_real=1)
+    psd = pd.read_parquet(d / "psd.parquet")
+    psd.loc[psd["frequency_per_m"] > 0.5, "psd"] = 1e-15  # a tail of near-zero values
+    write_parquet_atomic(psd, d / "psd.parquet", load_run(d).meta)
+    assert run(["report", str(d)]) == 0
+    cat = load_run(d).meta["settings"]["catenary"]
+    dropper = 1 / np.mean(np.concatenate([np.diff(p) for p in cat["dropper_positions_m"]]))
+    for ax, v in zip(figs["psd"].axes, (300.0, 340.0)):
+        f_hi = ax.get_xlim()[1]
+        assert f_hi == pytest.approx(max(1.25 * 15.0 / (v / 3.6), 1.5 * dropper))
+        band = psd[(psd["frequency_per_m"] > 0) & (psd["frequency_per_m"] <= f_hi)
+                   & psd["case_id"].str.endswith(f"-{v:g}-r0")]["psd"]
+        lo, hi = ax.get_ylim()
+        assert (lo, hi) == pytest.approx(psd_y_limits(band.to_numpy()))
+        assert lo >= band.max() * 10 ** -PSD_DECADES / 2 > 1e-10
+    assert "not the tail of near-zero values" in (d / "report" / "report.html").read_text()
+
+
+def test_boxplot_legend(tmp_path, monkeypatch):
+    """The boxplots carry a legend of their markers: box, median, Eq. 12 whiskers, mean, dots."""
+    from sweep.report import force_figures
+
+    figs = capture_figures(monkeypatch, force_figures)
+    d = make_run(tmp_path / "run", speeds=(300.0,), n_real=1)
+    assert run(["report", str(d)]) == 0
+    legends = figs["boxplots"].legends
+    assert len(legends) == 1
+    texts = [t.get_text() for t in legends[0].get_texts()]
+    assert texts == ["box: Q1 to Q3 (colour: method)", "median", "whiskers: Q1 − 1.5 IQR, Q3 + 1.5 IQR (Eq. 12)",
+                     "mean", "dots: actual min and max (outside the whiskers or not)"]
+
+
+def test_report_summary_section(tmp_path):
+    """report.html has the summary and EN 50367 acceptance table of `sweep.run.summary`, the
+    limits marked unverified; a failed case counts in its row."""
+    from sweep.run.summary import html_table, summary_from_dir
+
+    d = make_run(tmp_path / "run", failed={"rigid-340-r1": "boom"})
+    assert run(["report", str(d)]) == 0
+    page = (d / "report" / "report.html").read_text()
+    assert "<h2>Summary and EN 50367 acceptance</h2>" in page
+    assert html_table(summary_from_dir(d)) in page
+    assert "1 ok, 1 failed" in page and "2/2 pass" in page and "unverified" in page
+    assert page.index("Summary and EN 50367 acceptance") < page.index("<h2>Figures</h2>")

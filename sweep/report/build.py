@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import html
 from dataclasses import dataclass
 from pathlib import Path
 
 import pandas as pd
 
+from sweep.errors import InputError
 from sweep.io.atomic import write_text_atomic
-from sweep.report.common import FigureOutcome
+from sweep.report.common import FIGURE_FORMATS, FigureOutcome, figure_format
 from sweep.report.convergence_figure import delta_convergence
 from sweep.report.defect_figures import (DEFECT_FILES_GLOB, base_set, defect_force, defect_summary, defects_vs_speed,
                                          restricted)
@@ -19,11 +21,22 @@ from sweep.report.psd_figure import psd_figure
 from sweep.report.speed_figures import comparison_summary, method_comparison, stat_vs_speed
 from sweep.report.train_figures import (TRAIN_FILES_GLOB, leading, several, train_force, trains,
                                         trailing_summary, trains_vs_speed)
+from sweep.run.summary import html_table
+from sweep.run.summary import summary_table as run_summary_table
 
-# Files a report writes (removed first, so none is left over from an earlier report)
+# Files a report writes, in any of the FIGURE_FORMATS (removed first, so none is left over
+# from an earlier report)
 REPORT_FILES = ("boxplots.png", "std_vs_speed.png", "mean_vs_speed.png", "max_vs_speed.png", "psd.png",
                 "method_comparison.png", "delta_convergence.png", "report.html")
 ALONG_TRACK_GLOB = "force_along_track_*kmh.png"
+SUMMARY_INTRO = (
+    "One row per method and speed (and defect set, train and pantograph where the run has several): the cases "
+    "that finished ok and failed; over the ok realisations the mean force F_m, σ (their mean), the largest "
+    "maximum and the smallest minimum, the contact loss (mean); Δσ = 100 (σa − σb)/σb against the paired "
+    "method (tcud against ideal, rigid against tcud: the speed rows of the method comparison) with its "
+    "Student-t 95 % interval where there are at least 2 realisations; and the EN 50367 acceptance of every "
+    "case (σ, F_m + 3σ and contact loss against the limits below): pass or fail, with several realisations "
+    "the share that passes.")
 # Columns of the per-method, per-speed summary table (averaged over realisations)
 SUMMARY_COLUMNS = ("mean_N", "std_N", "stat_max_N", "stat_min_N", "max_N", "min_N",
                    "contact_loss_pct", "max_uplift_mm")
@@ -55,15 +68,32 @@ def summary_table(run: RunOutput) -> pd.DataFrame | str:
     return t[["method", "speed_kmh", "n_ok", *cols]]
 
 
-def build_report(run_dir: str | Path, out_dir: str | Path | None = None) -> Report:
-    """Write the figures and ``report.html`` of ``run_dir`` into ``out_dir``
-    (default ``run_dir/report``). `InputError` if ``run_dir`` is not a run output."""
+def _old_files(out: Path) -> list[Path]:
+    """The files an earlier report (in any figure format) left in ``out``."""
+    found = [out / "report.html"]
+    for fmt in FIGURE_FORMATS:
+        found += [(out / n).with_suffix(f".{fmt}") for n in REPORT_FILES if n != "report.html"]
+        for glob in (ALONG_TRACK_GLOB, DEFECT_FILES_GLOB, TRAIN_FILES_GLOB):
+            found += out.glob(str(Path(glob).with_suffix(f".{fmt}")))
+    return found
+
+
+def build_report(run_dir: str | Path, out_dir: str | Path | None = None, fmt: str = "png") -> Report:
+    """Write the figures (``fmt``: png, svg or pdf) and ``report.html`` of ``run_dir`` into
+    ``out_dir`` (default ``run_dir/report``). `InputError` if ``run_dir`` is not a run output
+    or ``fmt`` is not a figure format."""
+    if fmt not in FIGURE_FORMATS:
+        raise InputError(f"figure format {fmt!r}: expected one of {', '.join(FIGURE_FORMATS)}")
     full = load_run(run_dir)
     out = Path(out_dir) if out_dir is not None else full.run_dir / "report"
     out.mkdir(parents=True, exist_ok=True)
-    for old in [*(out / n for n in REPORT_FILES), *out.glob(ALONG_TRACK_GLOB), *out.glob(DEFECT_FILES_GLOB),
-                *out.glob(TRAIN_FILES_GLOB)]:
+    for old in _old_files(out):
         old.unlink(missing_ok=True)
+    with figure_format(fmt):
+        return _build(full, out)
+
+
+def _build(full: RunOutput, out: Path) -> Report:
     lead = leading(full)  # the method and defect figures: the leading pantograph of the first train
     base = base_set(full)
     run = restricted(lead, base)  # the method figures: one defect set ("none" when swept)
@@ -89,7 +119,7 @@ def build_report(run_dir: str | Path, out_dir: str | Path | None = None) -> Repo
         figures += [tv, *train_force(full, out, base)]
     note = filter_note(run)
     for f in figures:  # every figure but the PSD (of the unfiltered force) shows filtered statistics
-        if f.file is not None and f.file != "psd.png" and note:
+        if f.file is not None and Path(f.file).stem != "psd" and note:
             f.caption = f"{f.caption} {note}".strip()
     source = ("comparison.parquet" if "comparison.parquet" not in run.problems
               else "computed from cases.parquet")
@@ -107,5 +137,6 @@ def build_report(run_dir: str | Path, out_dir: str | Path | None = None) -> Repo
         tables.append(("Defect sets against the intact catenary: a (with the set) - b (none), same method, per "
                        "speed, mean over the realisations", ds))
     tables.append(("All cases (cases.parquet)", full.cases))
-    path = write_text_atomic(out / "report.html", render_html(full, figures, tables))
+    summary = f"<p>{html.escape(SUMMARY_INTRO)}</p>\n{html_table(run_summary_table(full.cases, full.comparison))}"
+    path = write_text_atomic(out / "report.html", render_html(full, figures, tables, out_dir=out, summary=summary))
     return Report(path, figures)

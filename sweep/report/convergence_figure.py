@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from matplotlib.ticker import MaxNLocator
 
 from sweep.report.common import FigureOutcome, panel_grid, save, skipped
 from sweep.report.loading import RunOutput
@@ -54,6 +55,7 @@ def delta_convergence(run: RunOutput, out_dir: Path) -> FigureOutcome | None:
         ax.set_ylim(min(shown) - pad, max(shown) + pad)
         ax.axhline(0.0, color="k", lw=0.7)
         ax.set_xlabel("realisations")
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))  # it counts realisations
         ax.set_ylabel("running mean of Δσ (%)")
         ax.set_title(labels.get(name, name))
         ax.grid(alpha=0.3)

@@ -1,4 +1,4 @@
-"""Defect sets (issue 16): statistics against speed next to the intact catenary, and the
+"""Defect sets: statistics against speed next to the intact catenary, and the
 force along the track around each set's defects."""
 
 from __future__ import annotations
@@ -9,8 +9,8 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 
 from sweep.defects.model import NO_DEFECTS
-from sweep.report.common import (MAX_FORCE_LIMIT_N, FigureOutcome, method_color, method_label, save, skipped,
-                                 speed_label)
+from sweep.report.common import (MAX_FORCE_LIMIT_N, FigureOutcome, dodge_offsets, method_color, method_label, save,
+                                 single_speed_axis, skipped, speed_label)
 from sweep.report.force_figures import filter_band
 from sweep.report.loading import RunOutput
 from sweep.report.selection import over_realisations
@@ -52,19 +52,24 @@ def defects_vs_speed(run: RunOutput, out_dir: Path) -> FigureOutcome | None:
     if NO_DEFECTS not in set(run.cases["defect_set"]):
         return skipped(title, 'the sweep has no "none" set to compare with')
     methods = run.methods()
+    speeds = run.ok["speed_kmh"]
+    # every (set, method) series of a panel a little off its speed, so that none hides another
+    offsets, spacing = dodge_offsets(2 * len(methods), speeds)
     fig, axes = plt.subplots(len(sets), len(_PANELS), figsize=(3.6 * len(_PANELS), 2.8 * len(sets)),
                              constrained_layout=True, squeeze=False)
     for row, ds in zip(axes, sets):
         for ax, (column, label) in zip(row, _PANELS):
-            for ds_shown, ls in ((ds, "-"), (NO_DEFECTS, "--")):
+            for j, (ds_shown, ls) in enumerate(((ds, "-"), (NO_DEFECTS, "--"))):
                 agg = over_realisations(run.ok[run.ok["defect_set"] == ds_shown], column)
-                for m in methods:
+                for k, m in enumerate(methods):
                     a = agg[agg["method"] == m]
                     if len(a):
-                        ax.plot(a["speed_kmh"], a["mean"], ls, marker="o", ms=3, color=method_color(m, methods),
+                        ax.plot(a["speed_kmh"] + offsets[2 * k + j], a["mean"], ls, marker="o" if j == 0 else "s",
+                                ms=3, mfc="none" if j else None, color=method_color(m, methods),
                                 label=f"{method_label(m)}{'' if ls == '-' else ' (none)'}")
             if column == "max_N":
                 ax.axhline(MAX_FORCE_LIMIT_N, color="k", ls="-.", lw=1)
+            single_speed_axis(ax, speeds, spacing)
             ax.set_title(f"{ds}: {label}", fontsize=9)
             ax.set_xlabel("speed (km/h)")
             ax.grid(alpha=0.3)
@@ -72,7 +77,8 @@ def defects_vs_speed(run: RunOutput, out_dir: Path) -> FigureOutcome | None:
     name = save(fig, out_dir, "defects_vs_speed.png")
     return FigureOutcome(title, f"Solid: with the defect set; dashed: the same method on the intact catenary "
                                 f"(means over realisations; {filter_band(run)} filtered force over the analysis "
-                                f"window). Dash-dot: the {MAX_FORCE_LIMIT_N:g} N limit.", file=name)
+                                f"window). Dash-dot: the {MAX_FORCE_LIMIT_N:g} N limit. Each series is drawn a "
+                                f"little off its speed so that none hides another.", file=name)
 
 
 def _locations_m(run: RunOutput, ds: str) -> list[float]:

@@ -8,6 +8,8 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
 
 from sweep.report.common import (FigureOutcome, method_color, method_label, panel_grid, save,
                                  skipped, speed_label)
@@ -90,6 +92,24 @@ def force_along_track(run: RunOutput, out_dir: Path) -> list[FigureOutcome]:
     return outcomes
 
 
+_FLIER = {"marker": "o", "markersize": 4, "markerfacecolor": "k"}
+
+
+def boxplot_legend_handles(art: dict) -> list:
+    """Legend entries of the boxplot's markers, styled as ``art`` (the artists of ``bxp``) drew
+    them: box, median, whiskers (Eq. 12), mean and the dots of the actual min and max."""
+    median, mean = art["medians"][0], art["means"][0]
+    return [
+        Patch(facecolor="0.8", edgecolor="k", label="box: Q1 to Q3 (colour: method)"),
+        Line2D([], [], color=median.get_color(), lw=median.get_linewidth(), label="median"),
+        Line2D([], [], color="k", lw=1, marker="|", ms=8, label="whiskers: Q1 − 1.5 IQR, Q3 + 1.5 IQR (Eq. 12)"),
+        Line2D([], [], ls="none", marker=mean.get_marker(), color=mean.get_markerfacecolor(),
+               markeredgecolor=mean.get_markeredgecolor(), label="mean"),
+        Line2D([], [], ls="none", marker=_FLIER["marker"], ms=_FLIER["markersize"], color="k",
+               label="dots: actual min and max (outside the whiskers or not)"),
+    ]
+
+
 def boxplots(run: RunOutput, out_dir: Path) -> FigureOutcome:
     """Boxes from the cases table's q1/median/q3 and Eq. (12) whiskers, one panel per speed."""
     title = "Boxplots of the contact force"
@@ -105,14 +125,14 @@ def boxplots(run: RunOutput, out_dir: Path) -> FigureOutcome:
                   "whislo": r["whisker_low_N"], "whishi": r["whisker_high_N"], "mean": r["mean_N"],
                   "fliers": np.array([v for v in (r["min_N"], r["max_N"]) if np.isfinite(v)])}
                  for _, r in at.iterrows()]
-        art = ax.bxp(stats, showmeans=True, patch_artist=True, widths=0.55,
-                     flierprops={"marker": "o", "markersize": 4, "markerfacecolor": "k"})
+        art = ax.bxp(stats, showmeans=True, patch_artist=True, widths=0.55, flierprops=_FLIER)
         for patch, m in zip(art["boxes"], at["method"]):
             patch.set_facecolor(method_color(m, methods))
             patch.set_alpha(0.45)
         ax.set_title(f"{speed_label(speed)} km/h")
         ax.set_ylabel("contact force (N)")
         ax.grid(axis="y", alpha=0.3)
+    fig.legend(handles=boxplot_legend_handles(art), loc="outside lower center", ncol=5, fontsize=8, frameon=False)
     name = save(fig, out_dir, "boxplots.png")
     caption = ("Box: Q1, median, Q3 of the filtered force; whiskers Q1 - 1.5 IQR and Q3 + 1.5 IQR "
                "(paper Eq. 12, from cases.parquet); triangle: mean; dots: actual min and max. "

@@ -1,9 +1,14 @@
-"""``report.html``: one self-contained page (inline CSS, figures as relative <img>)."""
+"""``report.html``: one self-contained page: inline CSS, PNG figures embedded as base64 data
+URIs, SVG figures inline; PDF figures (which browsers do not show inside a page) are linked
+to the files next to it."""
 
 from __future__ import annotations
 
+import base64
 import html
 import json
+import re
+from pathlib import Path
 from typing import Any
 
 import pandas as pd
@@ -16,7 +21,8 @@ body { font-family: sans-serif; max-width: 1200px; margin: 1em auto; padding: 0 
 table.data { border-collapse: collapse; font-size: 0.85em; margin: 0.5em 0 1.5em; }
 table.data th, table.data td { border: 1px solid #bbb; padding: 2px 6px; text-align: right; }
 table.data th { background: #eee; }
-figure { margin: 1em 0 2em; } figure img { max-width: 100%; }
+figure { margin: 1em 0 2em; } figure img, figure svg { max-width: 100%; height: auto; }
+table.summary td:first-child, table.summary th { text-align: left; } p.limits { font-size: 0.85em; color: #444; }
 figcaption { font-size: 0.9em; color: #444; }
 .skipped { color: #a40; } .failed { color: #b00; font-weight: bold; }
 pre { background: #f6f6f6; padding: 0.5em; overflow-x: auto; font-size: 0.8em; }
@@ -33,11 +39,41 @@ def table_html(df: pd.DataFrame) -> str:
     return df.to_html(index=False, classes="data", border=0, float_format=_fmt, na_rep="NaN", escape=True)
 
 
-def _figure_html(f: FigureOutcome) -> str:
+PDF_NOTE = ("The figures are PDF files: browsers do not show PDF inside a page, so they are linked, not "
+            "embedded; keep them next to report.html (or run `pantosweep report --format png` or svg for a page "
+            "that holds them).")
+_SVG_START = re.compile(r"<svg[\s>]")
+
+
+def inline_svg(text: str) -> str:
+    """An SVG file's markup for a page: from its ``<svg`` element on (the XML declaration and
+    DOCTYPE dropped)."""
+    m = _SVG_START.search(text)
+    if m is None:
+        raise ValueError("no <svg> element in the file")
+    return text[m.start():].strip()
+
+
+def _image_html(f: FigureOutcome, out_dir: Path | None) -> str:
+    """The figure file in the page: PNG as a data URI, SVG inline, PDF (or with no
+    ``out_dir``) a link."""
+    name, t = html.escape(f.file or ""), html.escape(f.title)
+    suffix = Path(f.file or "").suffix.lower()
+    if out_dir is not None and suffix == ".png":
+        data = base64.b64encode((out_dir / f.file).read_bytes()).decode("ascii")
+        return f'<img src="data:image/png;base64,{data}" alt="{t}" data-file="{name}">'
+    if out_dir is not None and suffix == ".svg":
+        return f'<div class="svg" data-file="{name}">{inline_svg((out_dir / f.file).read_text(encoding="utf-8"))}</div>'
+    if suffix == ".pdf":
+        return f'<p><a href="{name}">{name}</a> (PDF, linked)</p>'
+    return f'<img src="{name}" alt="{t}">'
+
+
+def _figure_html(f: FigureOutcome, out_dir: Path | None = None) -> str:
     t = html.escape(f.title)
     if f.file is None:
         return f'<p class="skipped"><b>{t}</b>: not drawn: {html.escape(f.skipped or "")}</p>'
-    return (f'<figure><img src="{html.escape(f.file)}" alt="{t}">'
+    return (f"<figure>{_image_html(f, out_dir)}"
             f"<figcaption><b>{t}.</b> {html.escape(f.caption)}</figcaption></figure>")
 
 
@@ -53,8 +89,11 @@ def _provenance_html(meta: dict[str, Any]) -> str:
     return "\n".join(parts)
 
 
-def render_html(run: RunOutput, figures: list[FigureOutcome], tables: list[tuple[str, pd.DataFrame | str]]) -> str:
-    """The report page. ``tables``: (heading, DataFrame or a sentence saying why it is absent)."""
+def render_html(run: RunOutput, figures: list[FigureOutcome], tables: list[tuple[str, pd.DataFrame | str]],
+                out_dir: Path | None = None, summary: str | None = None) -> str:
+    """The report page. ``tables``: (heading, DataFrame or a sentence saying why it is absent);
+    ``out_dir``: where the figure files are, read to embed them (None: linked);
+    ``summary``: the HTML of the section "Summary and EN 50367 acceptance"."""
     name = html.escape(run.scenario_name())
     n_ok, n_failed = len(run.ok), len(run.failed)
     out = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>pantosweep report: {name}</title>",
@@ -64,7 +103,10 @@ def render_html(run: RunOutput, figures: list[FigureOutcome], tables: list[tuple
            f"Cases: {len(run.cases)} &mdash; <b>{n_ok} ok</b>, "
            f"<span class='{'failed' if n_failed else ''}'>{n_failed} failed</span>; "
            f"methods with ok cases: {html.escape(', '.join(run.methods()) or 'none')}.</p>",
-           _provenance_html(run.meta), "<h2>Failed cases</h2>"]
+           _provenance_html(run.meta)]
+    if summary is not None:
+        out += ["<h2>Summary and EN 50367 acceptance</h2>", summary]
+    out.append("<h2>Failed cases</h2>")
     if n_failed:
         cols = [c for c in FAILED_COLUMNS if c in run.failed.columns]
         out.append(table_html(run.failed[cols]))
@@ -75,7 +117,9 @@ def render_html(run: RunOutput, figures: list[FigureOutcome], tables: list[tuple
         out += [f"<li>{html.escape(p)}</li>" for p in run.problems.values()]
         out.append("</ul>")
     out.append("<h2>Figures</h2>")
-    out += [_figure_html(f) for f in figures]
+    if any(f.file and Path(f.file).suffix.lower() == ".pdf" for f in figures):
+        out.append(f"<p>{html.escape(PDF_NOTE)}</p>")
+    out += [_figure_html(f, out_dir) for f in figures]
     out.append("<h2>Tables</h2>")
     for heading, t in tables:
         out.append(f"<h3>{html.escape(heading)}</h3>")

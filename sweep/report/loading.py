@@ -32,7 +32,7 @@ try:
 except ModuleNotFoundError:  # Python < 3.11
     import tomli as tomllib
 
-# Columns the figures and tables need; the rest of the issue-5 schema is optional here.
+# Columns the figures and tables need; the rest of the cases.parquet schema (sweep.run.store) is optional here.
 REQUIRED_CASE_COLUMNS = (
     "case_id", "speed_kmh", "method", "realisation", "status", "error",
     "mean_N", "std_N", "stat_max_N", "stat_min_N", "max_N", "min_N",
@@ -152,7 +152,7 @@ def _timeseries_dir(run_dir: Path, problems: dict[str, str]) -> Path | None:
 
 def load_run(run_dir: str | Path) -> RunOutput:
     """Load a run directory; `InputError` if it is not one (no readable cases.parquet
-    with the issue-5 columns)."""
+    with the columns of `sweep.run.store.CASE_COLUMNS`)."""
     run_dir = Path(run_dir)
     expected = "expected the output directory of `pantosweep run SCENARIO --out DIR` (with cases.parquet)"
     if not run_dir.is_dir():

@@ -9,8 +9,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from sweep.report.common import (MAX_FORCE_LIMIT_N, FigureOutcome, method_color, method_label, save,
-                                 skipped)
+from sweep.report.common import (MAX_FORCE_LIMIT_N, FigureOutcome, dodge_offsets, method_color, method_label, save,
+                                 single_speed_axis, skipped)
 from sweep.report.loading import RunOutput
 from sweep.report.selection import over_realisations
 from sweep.run.comparison import COMPARISONS
@@ -45,20 +45,23 @@ def stat_vs_speed(run: RunOutput, out_dir: Path, column: str) -> FigureOutcome:
         return skipped(title, "no case finished ok")
     methods = run.methods()
     fig, ax = plt.subplots(figsize=(7.5, 4.5), constrained_layout=True)
-    for method in methods:
+    shown = [m for m in methods if (agg["method"] == m).any()]
+    offsets, spacing = dodge_offsets(len(shown), agg["speed_kmh"])  # side by side, readable at one speed
+    for method, dx in zip(shown, offsets):
         a = agg[agg["method"] == method]
-        if a.empty:
-            continue
         color = method_color(method, methods)
-        ax.errorbar(a["speed_kmh"], a["mean"], yerr=a["sd"].fillna(0.0), marker="o", ms=4, capsize=3,
+        x = a["speed_kmh"].to_numpy(float) + dx
+        ax.errorbar(x, a["mean"], yerr=a["sd"].fillna(0.0), marker="o", ms=4, capsize=3,
                     color=color, label=method_label(method))
         if (a["n"] > 1).any():
-            ax.fill_between(a["speed_kmh"], a["min"], a["max"], color=color, alpha=0.15, lw=0)
+            ax.fill_between(x, a["min"], a["max"], color=color, alpha=0.15, lw=0)
+    single_speed_axis(ax, agg["speed_kmh"], spacing)
     extra = ""
     if column == "mean_N" and "target_mean_N" in run.ok.columns:
         tgt = run.ok.groupby("speed_kmh")["target_mean_N"].mean().dropna()
         if len(tgt):
-            ax.plot(tgt.index, tgt.to_numpy(), "k--", lw=1, label="target mean (EN 50367)")
+            ax.plot(tgt.index, tgt.to_numpy(), "k--", lw=1, marker="_" if len(tgt) == 1 else None, ms=30,
+                    label="target mean (EN 50367)")
             extra = " Dashed: the target mean force the pantograph was tuned to."
     if column == "max_N":
         ax.axhline(MAX_FORCE_LIMIT_N, color="k", ls="-.", lw=1, label=f"limit {MAX_FORCE_LIMIT_N:g} N")
@@ -68,7 +71,9 @@ def stat_vs_speed(run: RunOutput, out_dir: Path, column: str) -> FigureOutcome:
     ax.set_title(title)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    return FigureOutcome(title, _realisation_text(agg) + extra, file=save(fig, out_dir, name))
+    dodge = " The methods are drawn side by side, a little off their speed, so that none hides another."
+    return FigureOutcome(title, _realisation_text(agg) + extra + (dodge if len(shown) > 1 else ""),
+                         file=save(fig, out_dir, name))
 
 
 def comparison_summary(run: RunOutput) -> pd.DataFrame:

@@ -1,4 +1,4 @@
-"""Trains of several pantographs (issue 15): statistics against speed per pantograph, and
+"""Trains of several pantographs: statistics against speed per pantograph, and
 the force along the track of the leading and trailing heads together.
 
 The other figures of the report show one pantograph: the leading one of the sweep's first
@@ -13,7 +13,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 
 from sweep.report.common import MAX_FORCE_LIMIT_N, FigureOutcome, method_color, method_label, save, skipped, speed_label
-from sweep.report.force_figures import filter_band
+from sweep.report.force_figures import analysis_window_m, filter_band
 from sweep.report.loading import RunOutput
 from sweep.report.selection import over_realisations
 from sweep.run.comparison import TRAILING_VS_LEADING
@@ -97,6 +97,7 @@ def train_force(run: RunOutput, out_dir: Path, defect_set: str) -> list[FigureOu
         return [skipped(title, run.problems.get("timeseries", "no time series"))]
     ok = run.ok[(run.ok["defect_set"] == defect_set) & (run.ok["realisation"] == run.ok["realisation"].min())]
     everyone = replace(run, pantograph=None)
+    window = analysis_window_m(run)
     out = []
     for i, train in enumerate(multi):
         at = ok[ok["pantograph_positions_m"] == train]
@@ -116,14 +117,23 @@ def train_force(run: RunOutput, out_dir: Path, defect_set: str) -> list[FigureOu
                 ch = c[c["pantograph"] == h].sort_values("x_m")
                 ax.plot(ch["x_m"], ch["force_filtered_N"], _HEAD_STYLES[h % len(_HEAD_STYLES)], lw=0.8,
                         label=head_label(train, int(h)))
+            if window is not None:  # the statistics' stretch: shaded, its ends dashed
+                ax.axvspan(*window, color="0.85", alpha=0.35, lw=0, zorder=0,
+                           label=f"analysis window {window[0]:g}-{window[1]:g} m")
+                for x in window:
+                    ax.axvline(x, color="k", ls="--", lw=0.8, zorder=1)
             ax.set_title(f"{method_label(m)}, train {train} m, {speed_label(v)} km/h", fontsize=9)
             ax.set_ylabel(f"force, {filter_band(run)} (N)")
             ax.grid(alpha=0.3)
             ax.legend(fontsize=7, loc="upper right")
         axes[-1, 0].set_xlabel("chainage x of each pantograph (m)")
         name = save(fig, out_dir, f"train_force_{i}.png")
+        where = (f" Shaded between the dashed lines: the analysis window {window[0]:g}-{window[1]:g} m, the "
+                 "stretch every pantograph's statistics are taken over." if window is not None else
+                 " The run's metadata give no analysis window (settings.analysis.window_m), so none is marked.")
         out.append(FigureOutcome(f"{title}: train {train} m", "Each pantograph's filtered force at its own chainage; "
-                                 f"realisation {int(ok['realisation'].min())}, defect set {defect_set!r}.", file=name))
+                                 f"realisation {int(ok['realisation'].min())}, defect set {defect_set!r}.{where}",
+                                 file=name))
     return out
 
 
