@@ -20,8 +20,7 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/pantosweep irregularity data/synthetic_contact_wire_record.csv --scenario scenarios/paper.toml --out results/demo/irregularity
 	$(BIN)/pantosweep shape scenarios/paper.toml --out results/demo/shape
-	rm -rf results/demo/quick  # the demo starts over (an old run of other defaults is refused)
-	$(BIN)/pantosweep run scenarios/quick.toml --out results/demo/quick
+	$(BIN)/pantosweep run scenarios/quick.toml --out results/demo/quick --overwrite  # the demo starts over
 	$(BIN)/pantosweep report results/demo/quick
 
 test: $(STAMP)

@@ -98,3 +98,14 @@ def test_infeasible_irregularity_exits_2(tmp_path, capsys):
     assert run(["shape", str(scn), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert "dropper" in err and "chainage" in err and "compressed" in err
+
+
+def test_copied_scenario_with_a_broken_relative_record_says_why(tmp_path, capsys):
+    """A scenario copied elsewhere whose relative record path no longer points at the data:
+    exit 2, the key, the resolved path, and that paths are relative to the scenario file."""
+    scn = write(tmp_path / "copy" / "s.toml", SMALL + '[irregularity]\nsource = "record"\n'
+                'record = "../data/synthetic_contact_wire_record.csv"\n')
+    assert run(["shape", str(scn), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "irregularity.record" in err and "(paths are relative to the scenario file)" in err
+    assert not (tmp_path / "out").exists()

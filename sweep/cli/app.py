@@ -15,6 +15,7 @@ from sweep.errors import InputError
 # Sub-commands register themselves on `sweep.cli.base.app` when imported.
 from sweep.cli import irregularity as _irregularity  # noqa: E402,F401
 from sweep.cli import keys as _keys  # noqa: E402,F401
+from sweep.cli import plan as _plan  # noqa: E402,F401
 from sweep.cli import report as _report  # noqa: E402,F401
 from sweep.cli import run as _run  # noqa: E402,F401
 from sweep.cli import shape as _shape  # noqa: E402,F401

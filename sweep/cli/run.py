@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from sweep.cli.base import app
+from sweep.cli.base import VERBOSE_HELP, app
 from sweep.run.executor import DEFAULT_SCHEDULER_TIMEOUT_S
 
 
@@ -58,6 +58,15 @@ class _RichProgress:
             self.started = False
 
 
+def _print_summary(out_dir: Path) -> None:
+    """The run's summary per method and speed with the EN 50367 acceptance (stdout)."""
+    from rich.console import Console
+
+    from sweep.run.summary import rich_table, summary_from_dir
+
+    Console(width=max(Console().width, 120)).print(rich_table(summary_from_dir(out_dir)))
+
+
 @app.command()
 def run(
     scenario: Path = typer.Argument(..., help="Scenario TOML file."),
@@ -78,6 +87,7 @@ def run(
         "without it a LocalCluster is started."),
     scheduler_timeout: float = typer.Option(DEFAULT_SCHEDULER_TIMEOUT_S, "--scheduler-timeout",
                                             help="Seconds to wait for the Dask scheduler."),
+    verbose: bool = typer.Option(False, "--verbose", help=VERBOSE_HELP),
 ) -> None:
     """Run the cases speeds x realisations x trains x defect sets x methods of a scenario.
 
@@ -95,6 +105,10 @@ def run(
     SIGTERM.
     """
     from concurrent.futures.process import BrokenProcessPool
+
+    from kernels.runtime import set_verbose
+
+    set_verbose(verbose)  # before taichi is imported, here and in the workers
 
     from sweep.run.driver import run_sweep
     from sweep.run.executor import WorkerLostError
@@ -125,6 +139,7 @@ def run(
     typer.echo(f"{s.n_cases} cases: {s.n_ok} ok, {s.n_failed} failed ({s.n_computed} computed now, "
                f"{s.n_reused} from earlier parts) in {s.wall_s:.1f} s")
     typer.echo(f"  written to {s.out_dir}")
+    _print_summary(s.out_dir)
     for cid, err in s.errors[:5]:
         typer.echo(f"  failed {cid}: {err}", err=True)
     if s.n_failed:

@@ -73,10 +73,12 @@ def shape(
     from sweep.io import provenance, write_parquet_atomic, write_text_atomic
     from sweep.irregularity.pipeline import keypoint_targets
     from sweep.scenario import load_scenario
+    from sweep.scenario.loader import input_files
     from sweep.statics.plots import plot_contact_wire_height
     from sweep.statics.shape import find_shape
 
     scn = load_scenario(scenario)
+    input_files(scn)  # a missing record says that paths are relative to the scenario file
     targets = keypoint_targets(scn.catenary, scn.irregularity, scn.base_dir)
     if defects is not None:
         from sweep.run.plan import defect_set

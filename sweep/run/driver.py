@@ -220,6 +220,7 @@ def _run_locked(scn, plan: RunPlan, cases: list[Case], by_id: dict[str, Case], s
     for message in store.warnings[len(warned):]:
         _warn(progress, message)
     store.record_invocation(pending_cases=sum(len(v) for v in sharing.values()), computations=len(todo),
+                            batches=len(batches), static_states=len({b.geometry_id for b in batches}),
                             resumed_batches=len(resumable))
 
     batch_steps = {b.key: sum(_n_steps(plan, t.speed_kmh) for t in b.tasks) for b in batches}

@@ -1,0 +1,153 @@
+"""What ``pantosweep run`` would compute, before it runs (``pantosweep plan``).
+
+    p = preview("scenarios/quick.toml", workers=2)   # counts, batches, and a calibration
+    p.estimate_s, p.batch_bytes
+
+The counts come from the run's own planning (`sweep.run.plan.build_plan`,
+`sweep.run.cases.expand_cases` and `make_batches` for a fresh run with ``workers``), so they
+are the run's. The calibration is short and real: the first batch's static state is solved
+(TCUD, timed), one of its cases is prepared for a passage of `CALIBRATION_STEPS` steps and
+run twice on the scenario's backend (the second run is timed: the first may compile the
+kernels), and, on the taichi backend, the case is packed at two passage lengths, which gives
+a case's kernel memory as a fixed part plus a part per step. The time estimate scales the
+measured step time by every case's steps; it is an estimate: lanes run several cases side
+by side (shorter), a batch's start-up and its statistics add time (longer).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from sweep.pantograph.model import KMH_PER_M_S
+from sweep.run.cases import Batch, expand_cases, make_batches, run_context
+from sweep.run.plan import RunPlan, build_plan
+from sweep.run.profiles import realisation_profiles
+from sweep.scenario import load_scenario
+
+CALIBRATION_STEPS = 200
+
+
+@dataclass
+class Calibration:
+    backend: str
+    arch: str
+    steps: int  # steps of the calibration passage
+    step_s: float  # wall time per step of one case alone (second run)
+    tcud_s: float  # one static state (TCUD and defects installed)
+    case_bytes_fixed: int = 0  # taichi: a case's packed arrays, apart from ...
+    case_bytes_per_step: int = 0  # ... its per-step histories and tables
+
+
+@dataclass
+class Preview:
+    scenario: Path
+    name: str
+    backend: str
+    workers: int
+    dimensions: list[tuple[str, int, str]]  # (dimension, size, its values)
+    n_cases: int
+    n_rows: int  # rows of cases.parquet: a case per pantograph of its train
+    n_computations: int  # cases computed (the others share one: ideal over realisations)
+    n_states: int  # distinct static states (TCUD solves)
+    n_factors: int  # distinct system matrices factorised (static state x time-step settings)
+    batches: list[tuple[int, int, int]]  # per batch: cases, their steps in all, the longest case's steps
+    calibration: Calibration | None = None
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def steps_total(self) -> int:
+        return sum(b[1] for b in self.batches)
+
+    @property
+    def estimate_s(self) -> float | None:
+        """Wall time estimated: the steps over the workers at the measured step time, plus the
+        static states (each worker solves those of its batches)."""
+        c = self.calibration
+        if c is None:
+            return None
+        per_batch = [steps * c.step_s for _, steps, _ in self.batches]
+        compute = max(sum(per_batch) / self.workers, max(per_batch, default=0.0))
+        return compute + c.tcud_s * max(1.0, self.n_states / self.workers)
+
+    def batch_bytes(self) -> list[int] | None:
+        """Kernel memory of every batch (taichi): the cases' fixed parts and their steps."""
+        c = self.calibration
+        if c is None or not c.case_bytes_fixed:
+            return None
+        return [n * c.case_bytes_fixed + steps * c.case_bytes_per_step for n, steps, _ in self.batches]
+
+
+def _n_steps(plan: RunPlan, speed_kmh: float) -> int:
+    return int(round((plan.end_x_m - plan.start_x_m) / (speed_kmh / KMH_PER_M_S * plan.settings.time_step_s)))
+
+
+def _values(xs) -> str:
+    xs = list(xs)
+    text = ", ".join(str(x) for x in xs[:6])
+    return text + (f", ... ({len(xs)})" if len(xs) > 6 else "")
+
+
+def preview(scenario_path: str | Path, workers: int = 1, arch: str = "cpu", calibrate: bool = True) -> Preview:
+    scn = load_scenario(scenario_path)
+    plan = build_plan(scn)
+    cases = expand_cases(plan)
+    computed = [c for c in cases if c.computed]
+    profiles = realisation_profiles(plan, {c.realisation for c in computed if c.needs_offsets})
+    ctx = run_context(plan, arch)
+    batches = make_batches(plan, ctx, computed, profiles, workers)
+    states = {b.geometry_id for b in batches}
+    dims = [("speeds_kmh", len(plan.speeds_kmh), _values(f"{v:g}" for v in plan.speeds_kmh)),
+            ("realisations", plan.n_realisations, scn.irregularity.source),
+            ("trains", len(plan.trains), _values("[" + ", ".join(f"{p:g}" for p in t) + "]" for t in plan.trains)),
+            ("defect_sets", len(plan.defect_sets), _values(ds.name for ds in plan.defect_sets)),
+            ("methods", len(plan.methods), _values(plan.methods))]
+    p = Preview(
+        scenario=Path(scenario_path), name=scn.name, backend=plan.backend, workers=workers, dimensions=dims,
+        n_cases=len(cases), n_rows=sum(len(c.positions_m) for c in cases), n_computations=len(computed),
+        n_states=len(states), n_factors=len(states),  # one set of time-step settings per scenario
+        batches=[(len(b.tasks), sum(_n_steps(plan, t.speed_kmh) for t in b.tasks),
+                  max(_n_steps(plan, t.speed_kmh) for t in b.tasks)) for b in batches],
+        warnings=list(plan.warnings))
+    if calibrate and batches:
+        p.calibration = _calibrate(plan, batches[0])
+    return p
+
+
+def _calibrate(plan: RunPlan, batch: Batch) -> Calibration:
+    from sweep.dynamics import batch as dyn_batch
+    from sweep.run.worker import static_state
+
+    ctx = batch.context
+    t0 = time.perf_counter()
+    state = static_state(ctx, batch.geometry_id, batch.geometry_offsets, batch.defects)
+    tcud_s = time.perf_counter() - t0
+    task = batch.tasks[0]
+    dt = plan.settings.time_step_s
+    n_cal = max(1, min(CALIBRATION_STEPS, _n_steps(plan, task.speed_kmh)))
+
+    def spec(n_steps: int) -> dyn_batch.CaseSpec:
+        end = ctx.start_x_m + task.speed_kmh / KMH_PER_M_S * dt * n_steps
+        return dyn_batch.CaseSpec(task.case_id, state, task.pantograph, task.speed_kmh, ctx.start_x_m, end, task.z_r,
+                                  ctx.settings, pantograph_offsets_m=task.positions_m)
+
+    run = [spec(n_cal)]
+    dyn_batch.run_cases(run, backend=ctx.backend, arch=ctx.arch, max_batch=1)  # compiles the kernels
+    t0 = time.perf_counter()
+    dyn_batch.run_cases(run, backend=ctx.backend, arch=ctx.arch, max_batch=1)
+    step_s = (time.perf_counter() - t0) / n_cal
+    cal = Calibration(ctx.backend, ctx.arch, n_cal, step_s, tcud_s)
+    if ctx.backend == "taichi":
+        from kernels.layout import pack
+        from sweep.dynamics.linearised import prepare_all
+
+        sizes = []
+        for n in (n_cal, 2 * n_cal):
+            (pc,) = prepare_all([spec(n)])
+            arrays = pack([pc], lanes=1)
+            sizes.append((pc.n_steps, sum(arrays[k].nbytes for k in arrays.field_names())))
+        (n1, b1), (n2, b2) = sizes
+        cal.case_bytes_per_step = max(0, round((b2 - b1) / max(1, n2 - n1)))
+        cal.case_bytes_fixed = max(0, b1 - cal.case_bytes_per_step * n1)
+    return cal
