@@ -898,9 +898,10 @@ def _run_monitored(arrays: PackedBatch, part, arch, chunk_steps, monitor: Monito
             monitor.restore_failed(j, str(err))
     n_steps = [pc.n_steps for pc in part]
     try:
-        run_packed(arrays, arch, chunk_steps, k_begin=k0,
-                   on_chunk=lambda end: monitor.chunk(j, sum(min(end, n) for n in n_steps)),
-                   stop=monitor.stop_requested)
+        with monitor.hold():
+            run_packed(arrays, arch, chunk_steps, k_begin=k0,
+                       on_chunk=lambda end: monitor.chunk(j, sum(min(end, n) for n in n_steps)),
+                       stop=monitor.stop_requested)
     except StopBetweenChunks as stop:
         launched[j] = (arrays, stop.k_next)
         raise Suspended({i: snapshot(a, k) for i, (a, k) in launched.items()}) from None

@@ -16,6 +16,7 @@ start.
 from __future__ import annotations
 
 import hashlib
+from contextlib import AbstractContextManager
 from typing import Any, Protocol
 
 import numpy as np
@@ -30,6 +31,7 @@ class Monitor(Protocol):
     def restore_failed(self, part: int, reason: str) -> None: ...
     def chunk(self, part: int, steps_done: int) -> None: ...
     def stop_requested(self) -> bool: ...
+    def hold(self) -> AbstractContextManager: ...  # around the launches: a stop waits for the chunk's end
 
 
 class Suspended(BaseException):

@@ -23,8 +23,19 @@ class StartupInterrupted(BaseException):
         self.signum = int(signum)
 
 
+_received: list[int] = []  # signals seen by `_raise`: a library may swallow the exception (a bare except)
+
+
 def _raise(signum, frame):  # noqa: ANN001 - signal handler signature
+    _received.append(signum)
     raise StartupInterrupted(signum)
+
+
+def raise_if_interrupted() -> None:
+    """Raise the `StartupInterrupted` of a signal whose exception something swallowed (an
+    import's bare ``except``): a command calls it before it starts its real work."""
+    if _received:
+        raise StartupInterrupted(_received[0])
 
 
 def main() -> None:
@@ -34,6 +45,7 @@ def main() -> None:
     try:
         from sweep.cli.app import run
 
+        raise_if_interrupted()
         code = run(sys.argv[1:])
     except BaseException as stop:  # noqa: BLE001 - only the two kinds of interruption are handled
         signum = getattr(stop, "signum", None)

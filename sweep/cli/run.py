@@ -67,23 +67,23 @@ def _print_summary(out_dir: Path) -> None:
     Console(width=max(Console().width, 120)).print(rich_table(summary_from_dir(out_dir)))
 
 
-@app.command()
+@app.command(short_help="Run a scenario's sweep: every case, the tables and a summary.")
 def run(
     scenario: Path = typer.Argument(..., help="Scenario TOML file."),
-    out: Path = typer.Option(..., "--out", help="Output directory."),
-    arch: str = typer.Option("cpu", "--arch", help="Taichi arch of the taichi backend: cpu or cuda."),
+    out: Path = typer.Option(..., "--out", metavar="DIR", help="Output directory."),
+    arch: str = typer.Option("cpu", "--arch", metavar="cpu|cuda", help="Taichi arch of the taichi backend: cpu or cuda."),
     workers: int | None = typer.Option(
-        None, "--workers", help="Worker processes: of the local pool (default 1: this process) or of the "
+        None, "--workers", metavar="N", help="Worker processes: of the local pool (default 1: this process) or of the "
         "Dask LocalCluster (default: the CPU count); not with --scheduler."),
     resume: bool = typer.Option(False, "--resume", help="Continue the run in DIR: compute only the missing cases "
                                 "(a batch stopped in its middle continues where it stopped)."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Start the run in DIR over: remove its finished cases "
                                    "(how many is said). Without it or --resume, a DIR with finished cases is "
                                    "refused."),
-    executor: str = typer.Option("local", "--executor", help="Where batches run: local (process pool) or dask "
+    executor: str = typer.Option("local", "--executor", metavar="local|dask", help="Where batches run: local (process pool) or dask "
                                  "(dask.distributed)."),
     scheduler: str | None = typer.Option(
-        None, "--scheduler", help="Address of a running Dask scheduler (tcp://HOST:8786) for --executor dask; "
+        None, "--scheduler", metavar="ADDRESS", help="Address of a running Dask scheduler (tcp://HOST:8786) for --executor dask; "
         "without it a LocalCluster is started."),
     scheduler_timeout: float = typer.Option(DEFAULT_SCHEDULER_TIMEOUT_S, "--scheduler-timeout",
                                             help="Seconds to wait for the Dask scheduler."),
@@ -113,6 +113,9 @@ def run(
     from sweep.run.driver import run_sweep
     from sweep.run.executor import WorkerLostError
     from sweep.run.interrupt import RunInterrupted, exit_on_further_signals
+    from sweep.cli.entry import raise_if_interrupted
+
+    raise_if_interrupted()  # a Ctrl-C during those imports, whatever caught its exception
 
     bar = _RichProgress()
     try:

@@ -239,6 +239,7 @@ def _run_locked(scn, plan: RunPlan, cases: list[Case], by_id: dict[str, Case], s
         if close is not None:
             close()  # after an interrupt: the executor stops its workers now
 
+    store.remove_spent_suspensions()
     table = store.read_cases(cases)
     meta = provenance(
         command="run", scenario_file=str(scn.path), scenario_text=scn.text, scenario_name=scn.name, arch=arch,

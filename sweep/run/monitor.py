@@ -20,6 +20,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from sweep.run.interrupt import deferred
+
 
 @dataclass
 class Channel:
@@ -76,3 +78,8 @@ class BatchMonitor:
 
     def stop_requested(self) -> bool:
         return stop_requested()
+
+    def hold(self):
+        """While the kernels launch chunks, a signal in this process is only recorded: the
+        batch stops at the chunk's end and hands back its state."""
+        return deferred()

@@ -354,6 +354,19 @@ class RunStore:
     def remove_suspension(self, key: str) -> None:
         self._suspension_path(key).unlink(missing_ok=True)
 
+    def remove_spent_suspensions(self) -> None:
+        """Saved states of batches whose cases are all done by now (for instance resumed on
+        another arch, which forms other batches): nothing is left to continue from them."""
+        done = self.done_ids()
+        for path in self._suspension_files():
+            try:
+                with np.load(path) as z:
+                    ids = json.loads(z["meta"].tobytes().decode())["case_ids"]
+            except Exception:  # noqa: BLE001 - an unreadable one is left for --resume to move aside
+                continue
+            if set(ids) <= done:
+                path.unlink(missing_ok=True)
+
     # --- tables --------------------------------------------------------------------------
     def read_cases(self, cases: list[Case]) -> pd.DataFrame:
         frames = [pq.read_table(self._case_part(c.case_id)).to_pandas() for c in cases]

@@ -18,7 +18,6 @@ from __future__ import annotations
 import time
 import traceback
 from collections import OrderedDict
-from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -31,7 +30,6 @@ from sweep.dynamics import batch as dyn_batch
 from sweep.dynamics.cases import solve_static_state
 from kernels.suspend import Suspended
 from sweep.pantograph.model import KMH_PER_M_S
-from sweep.run import interrupt
 from sweep.run.cases import Batch, CaseTask, RunContext
 from sweep.run.monitor import BatchMonitor, BatchSuspension, stop_requested
 from sweep.statics.tcud import StaticState
@@ -121,11 +119,9 @@ def run_batch(batch: Batch) -> list[CaseOutcome] | BatchSuspension:
     monitor = BatchMonitor(batch.key, saved.parts if saved else None) if ctx.backend == "taichi" else None
     before_s = saved.wall_s if saved else 0.0
     t_run = time.perf_counter()
-    try:
-        # taichi: a signal in this process stops the kernels at the end of a chunk
-        with interrupt.deferred() if monitor is not None else nullcontext():
-            results = dyn_batch.run_cases(specs, backend=ctx.backend, arch=ctx.arch, max_batch=max(1, len(specs)),
-                                          monitor=monitor)
+    try:  # taichi: a signal in this process stops the kernels at the end of a chunk (`BatchMonitor.hold`)
+        results = dyn_batch.run_cases(specs, backend=ctx.backend, arch=ctx.arch, max_batch=max(1, len(specs)),
+                                      monitor=monitor)
     except Suspended as stop:
         return BatchSuspension(batch.key, batch.case_ids, stop.parts, before_s + time.perf_counter() - t_run)
     except Exception as err:  # noqa: BLE001 - a backend error fails this batch, the run goes on
