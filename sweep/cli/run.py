@@ -113,7 +113,7 @@ def run(
     from sweep.run.driver import run_sweep
     from sweep.run.executor import WorkerLostError
     from sweep.run.interrupt import RunInterrupted, exit_on_further_signals
-    from sweep.cli.entry import raise_if_interrupted
+    from sweep.cli.startup import raise_if_interrupted
 
     raise_if_interrupted()  # a Ctrl-C during those imports, whatever caught its exception
 
