@@ -116,7 +116,7 @@ def test_interrupt_in_the_middle_of_a_batch_resumes_bitwise(tmp_path, uninterrup
 
     again = Sink()
     s = run_sweep(scn, out, progress=again, resume=True, workers=workers)
-    assert s.n_ok == 4
+    assert s.n_ok == 4 and s.n_continued == stop.value.saved_batches
     start = again.events[0]
     assert start[0] == "start" and 0 < start[4] < start[3]  # resumed from the saved steps
     assert not [e for e in again.events if e[0] == "warn"]  # every saved state was used

@@ -139,8 +139,10 @@ def run(
         raise typer.Exit(stop.exit_code) from None
     finally:
         bar.stop()
+    continued = (f"; {s.n_continued} batch{'es' if s.n_continued != 1 else ''} with a saved state to continue "
+                 "from" if s.n_continued else "")
     typer.echo(f"{s.n_cases} cases: {s.n_ok} ok, {s.n_failed} failed ({s.n_computed} computed now, "
-               f"{s.n_reused} from earlier parts) in {s.wall_s:.1f} s")
+               f"{s.n_reused} from earlier parts{continued}) in {s.wall_s:.1f} s")
     typer.echo(f"  written to {s.out_dir}")
     _print_summary(s.out_dir)
     for cid, err in s.errors[:5]:

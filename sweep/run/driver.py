@@ -71,6 +71,7 @@ class RunSummary:
     n_reused: int  # cases already done before it
     wall_s: float
     errors: list[tuple[str, str]] = field(default_factory=list)  # (case_id, error) of failed cases
+    n_continued: int = 0  # batches that had a state saved by a stopped run to continue from
 
 
 def _n_steps(plan: RunPlan, speed_kmh: float) -> int:
@@ -257,4 +258,4 @@ def _run_locked(scn, plan: RunPlan, cases: list[Case], by_id: dict[str, Case], s
     per_case = table[table["pantograph"] == 0]  # a row per case and pantograph; the status is the case's
     bad = per_case[per_case["status"] != "ok"]
     return RunSummary(store.dir, len(per_case), int((per_case["status"] == "ok").sum()), len(bad), len(todo),
-                      n_reused, wall, list(zip(bad["case_id"], bad["error"])))
+                      n_reused, wall, list(zip(bad["case_id"], bad["error"])), len(resumable))
