@@ -172,3 +172,16 @@ def test_sigint_during_start_up_exits_130_without_traceback(tmp_path, delay_s):
     assert "Traceback" not in err and "Aborted" not in err
     lines = [ln for ln in err.splitlines() if ln.strip() and "━" not in ln]
     assert lines and lines[0].startswith("interrupted (SIGINT)")
+
+
+def test_the_bar_moves_within_a_batch_of_the_numpy_backend(tmp_path):
+    """The numpy twin runs a batch case by case: each case's steps are reported as it ends,
+    before the batch's cases are written."""
+    from helpers import tiny_scenario
+
+    scn = write(tmp_path / "s.toml", tiny_scenario((250, 300), ("ideal", "rigid")))
+    sink = Sink()
+    run_sweep(scn, tmp_path / "out", progress=sink)
+    kinds = [e[0] for e in sink.events]
+    assert kinds[:kinds.index("advance")].count("steps") == 4  # one batch of four cases
+    assert sum(e[1] for e in sink.events if e[0] == "steps") == sink.events[0][3]

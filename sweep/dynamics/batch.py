@@ -36,15 +36,15 @@ def _reference_one(spec: CaseSpec) -> CaseOutput:
 def run_cases(specs: list[CaseSpec], backend: str = "taichi", arch: str = "cpu",
               max_batch: int = 64, monitor=None) -> list[CaseResult]:
     """Run ``specs`` with ``backend`` (see the module docstring); results in input order.
-    ``monitor`` (`kernels.suspend.Monitor`, taichi only): told of every chunk of the time
-    loop, may stop the batch between chunks (`kernels.suspend.Suspended`) and continue one
-    stopped earlier."""
+    ``monitor`` (`kernels.suspend.Monitor`): taichi: told of every chunk of the time loop,
+    may stop the batch between chunks (`kernels.suspend.Suspended`) and continue one stopped
+    earlier; numpy and reference: told of every case done."""
     if backend not in BACKENDS:
         raise ValueError(f"unknown dynamics backend {backend!r}: one of {BACKENDS}")
     if backend == "reference":
-        return one_at_a_time(specs, _reference_one, backend)
+        return one_at_a_time(specs, _reference_one, backend, monitor=monitor)
     from sweep.dynamics import linearised
 
     if backend == "numpy":
-        return linearised.run_numpy(specs)
+        return linearised.run_numpy(specs, monitor=monitor)
     return linearised.run_taichi(specs, arch=arch, max_batch=max_batch, monitor=monitor)

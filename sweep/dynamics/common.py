@@ -49,13 +49,15 @@ def dynamic_free_mask(state: StaticState) -> np.ndarray:
     return free
 
 
-def one_at_a_time(specs, fn, backend: str, inputs=None) -> list[CaseResult]:
+def one_at_a_time(specs, fn, backend: str, inputs=None, monitor=None) -> list[CaseResult]:
     """``fn(input)`` -> `CaseOutput` case by case, `CASE_ERRORS` reported as failures.
 
     inputs : one per spec (default: the specs themselves); a ``str`` is the error text of a
-        case that already failed (in its preparation) and is reported as such."""
+        case that already failed (in its preparation) and is reported as such.
+    monitor : told after every case of the steps it ran (`kernels.suspend.Monitor.chunk`,
+        one part per case); these backends are not stopped between cases by it."""
     out = []
-    for s, x in zip(specs, specs if inputs is None else inputs):
+    for i, (s, x) in enumerate(zip(specs, specs if inputs is None else inputs)):
         if isinstance(x, str):
             out.append(CaseResult(s.case_id, "failed", x, None, 0.0, backend))
             continue
@@ -65,4 +67,6 @@ def one_at_a_time(specs, fn, backend: str, inputs=None) -> list[CaseResult]:
             out.append(CaseResult(s.case_id, "ok", "", o, time.perf_counter() - t0, backend))
         except CASE_ERRORS as err:
             out.append(CaseResult(s.case_id, "failed", error_text(err), None, time.perf_counter() - t0, backend))
+        if monitor is not None:  # the case's steps, as many as it was planned for (a failed one too)
+            monitor.chunk(i, monitor.case_steps(i))
     return out

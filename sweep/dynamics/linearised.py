@@ -651,8 +651,8 @@ def prepare_all(specs: list[CaseSpec]):
     return out
 
 
-def run_numpy(specs: list[CaseSpec]) -> list[CaseResult]:
-    return one_at_a_time(specs, run_prepared_numpy, "numpy", prepare_all(specs))
+def run_numpy(specs: list[CaseSpec], monitor=None) -> list[CaseResult]:
+    return one_at_a_time(specs, run_prepared_numpy, "numpy", prepare_all(specs), monitor=monitor)
 
 
 def run_prepared_taichi(prepared: list[PreparedCase], arch: str = "cpu", chunk_steps: int | None = None,

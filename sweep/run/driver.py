@@ -36,7 +36,6 @@ from typing import Protocol
 from sweep.io.parquet import provenance, write_parquet_atomic
 from sweep.pantograph.tuning import target_mean_force_N
 from sweep.errors import InputError
-from sweep.pantograph.model import KMH_PER_M_S
 from sweep.run.cases import Case, batch_key, expand_cases, make_batches, run_context
 from sweep.run.comparison import comparison_table
 from sweep.run.interrupt import RunInterrupted, raise_if_pending, stop_on_signals
@@ -72,11 +71,6 @@ class RunSummary:
     wall_s: float
     errors: list[tuple[str, str]] = field(default_factory=list)  # (case_id, error) of failed cases
     n_continued: int = 0  # batches that had a state saved by a stopped run to continue from
-
-
-def _n_steps(plan: RunPlan, speed_kmh: float) -> int:
-    """Time steps of a case's passage (as `sweep.dynamics.common.passage_grid` counts them)."""
-    return int(round((plan.end_x_m - plan.start_x_m) / (speed_kmh / KMH_PER_M_S * plan.settings.time_step_s)))
 
 
 class _Steps:
@@ -224,7 +218,7 @@ def _run_locked(scn, plan: RunPlan, cases: list[Case], by_id: dict[str, Case], s
                             batches=len(batches), static_states=len({b.geometry_id for b in batches}),
                             resumed_batches=len(resumable))
 
-    batch_steps = {b.key: sum(_n_steps(plan, t.speed_kmh) for t in b.tasks) for b in batches}
+    batch_steps = {b.key: sum(t.n_steps for t in b.tasks) for b in batches}
     steps_done = {k: _saved_steps(s, batch_steps[k]) for k, s in resumable.items()}
     steps = _Steps(progress, batch_steps, steps_done)
     steps.key_of = {t.case_id: b.key for b in batches for t in b.tasks}

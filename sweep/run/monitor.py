@@ -10,7 +10,8 @@ reports nothing and is never asked to stop.
 
 `BatchMonitor` is the kernels' `kernels.suspend.Monitor` for one batch: it adds up the steps
 done over the batch's launch parts, forwards them with the batch's key, and hands the
-kernels the snapshots of a batch that was stopped before (`Batch.checkpoint`).
+kernels the snapshots of a batch that was stopped before (`Batch.checkpoint`). The numpy
+and reference backends, which run a batch case by case, report each case as it ends.
 A stopped batch comes back from `sweep.run.worker.run_batch` as a `BatchSuspension`,
 which the parent writes (`sweep.run.store.RunStore.write_suspension`).
 """
@@ -56,6 +57,7 @@ class BatchSuspension:
 class BatchMonitor:
     key: str
     checkpoint: dict[int, dict] | None = None  # the snapshots of an earlier, stopped run
+    steps_of_case: tuple[int, ...] = ()  # planned steps of each case (numpy, reference: a part per case)
     warnings: list[str] = field(default_factory=list)
     _parts: int = 0
     _steps: dict[int, int] = field(default_factory=dict)
@@ -78,6 +80,9 @@ class BatchMonitor:
 
     def stop_requested(self) -> bool:
         return stop_requested()
+
+    def case_steps(self, i: int) -> int:
+        return self.steps_of_case[i] if i < len(self.steps_of_case) else 0
 
     def hold(self):
         """While the kernels launch chunks, a signal in this process is only recorded: the

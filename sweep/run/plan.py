@@ -103,6 +103,12 @@ class RunPlan:
     def rigid_profile(self) -> str:
         return self.scenario.irregularity.rigid_profile
 
+    def passage_steps(self, speed_kmh: float) -> int:
+        """Time steps of a case's passage at ``speed_kmh`` (as
+        `sweep.dynamics.common.passage_grid` counts them): the progress bar's and the plan's
+        unit of work."""
+        return int(round((self.end_x_m - self.start_x_m) / (speed_kmh / KMH_PER_M_S * self.settings.time_step_s)))
+
     def pantograph_at(self, speed_kmh: float) -> Pantograph:
         return tune_uplift(self.pantograph, speed_kmh, self.mean_force_target)
 

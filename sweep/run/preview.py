@@ -79,10 +79,6 @@ class Preview:
         return [n * c.case_bytes_fixed + steps * c.case_bytes_per_step for n, steps, _ in self.batches]
 
 
-def _n_steps(plan: RunPlan, speed_kmh: float) -> int:
-    return int(round((plan.end_x_m - plan.start_x_m) / (speed_kmh / KMH_PER_M_S * plan.settings.time_step_s)))
-
-
 def _values(xs) -> str:
     xs = list(xs)
     text = ", ".join(str(x) for x in xs[:6])
@@ -107,8 +103,8 @@ def preview(scenario_path: str | Path, workers: int = 1, arch: str = "cpu", cali
         scenario=Path(scenario_path), name=scn.name, backend=plan.backend, workers=workers, dimensions=dims,
         n_cases=len(cases), n_rows=sum(len(c.positions_m) for c in cases), n_computations=len(computed),
         n_states=len(states), n_factors=len(states),  # one set of time-step settings per scenario
-        batches=[(len(b.tasks), sum(_n_steps(plan, t.speed_kmh) for t in b.tasks),
-                  max(_n_steps(plan, t.speed_kmh) for t in b.tasks)) for b in batches],
+        batches=[(len(b.tasks), sum(t.n_steps for t in b.tasks),
+                  max(t.n_steps for t in b.tasks)) for b in batches],
         warnings=list(plan.warnings))
     if calibrate and batches:
         p.calibration = _calibrate(plan, batches[0])
@@ -125,7 +121,7 @@ def _calibrate(plan: RunPlan, batch: Batch) -> Calibration:
     tcud_s = time.perf_counter() - t0
     task = batch.tasks[0]
     dt = plan.settings.time_step_s
-    n_cal = max(1, min(CALIBRATION_STEPS, _n_steps(plan, task.speed_kmh)))
+    n_cal = max(1, min(CALIBRATION_STEPS, plan.passage_steps(task.speed_kmh)))
 
     def spec(n_steps: int) -> dyn_batch.CaseSpec:
         end = ctx.start_x_m + task.speed_kmh / KMH_PER_M_S * dt * n_steps

@@ -116,7 +116,7 @@ def run_batch(batch: Batch) -> list[CaseOutcome] | BatchSuspension:
                            ctx.settings, pantograph_offsets_m=t.positions_m)
         for t in batch.tasks
     ]
-    monitor = BatchMonitor(batch.key, saved.parts if saved else None) if ctx.backend == "taichi" else None
+    monitor = BatchMonitor(batch.key, saved.parts if saved else None, tuple(t.n_steps for t in batch.tasks))
     before_s = saved.wall_s if saved else 0.0
     t_run = time.perf_counter()
     try:  # taichi: a signal in this process stops the kernels at the end of a chunk (`BatchMonitor.hold`)
