@@ -26,7 +26,7 @@ from helpers import small_design  # noqa: E402
 from sweep.catenary.mesh import build_mesh  # noqa: E402
 from sweep.dynamics import DynamicsSettings, LinearisedSettings, linear_model  # noqa: E402
 from sweep.dynamics.batch import CaseSpec, run_cases  # noqa: E402
-from sweep.dynamics.cases import UniformProfile  # noqa: E402
+from sweep.dynamics.methods import UniformProfile  # noqa: E402
 from sweep.pantograph import faiveley_cx, tune_uplift  # noqa: E402
 from sweep.statics.tcud import solve_tcud  # noqa: E402
 

@@ -48,7 +48,7 @@ def main() -> None:
     for m in (int(v) for v in args.cases.split(",")):
         prepared = prepare_all([spec] * m)
         n_max = prepared[0].n_steps
-        nb.run_batch(prepared[:1], chunk_steps=50)  # compile
+        nb.run_prepared_batch(prepared[:1], chunk_steps=50)  # compile
         configs = [(f"chunks of ~{default_target:g} s", None, default_target), ("chunks of ~1 s", None, 1.0),
                    ("one launch", n_max, default_target)]
         walls: dict[str, list[float]] = {}

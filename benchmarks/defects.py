@@ -23,7 +23,7 @@ from sweep_runs import REPO, fmt, run_or_read, source_phrase
 
 from sweep.defects.install import height_change, install
 from sweep.defects.model import NO_DEFECTS
-from sweep.dynamics.cases import StaticsOptions, method_inputs, solve_static_state
+from sweep.dynamics.methods import StaticsOptions, method_inputs, solve_static_state
 from sweep.report.common import MAX_FORCE_LIMIT_N
 from sweep.run.plan import build_plan
 from sweep.scenario.loader import load_scenario

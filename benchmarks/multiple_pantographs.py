@@ -42,7 +42,7 @@ def _cost(scenario: Path) -> list[tuple[str, int, float]]:
     """``(train, steps, wall s)`` of one ideal case at 300 km/h per train of the scenario:
     the best of `COST_REPS` timings, the trains taken in turn."""
     from sweep.dynamics.batch import CaseSpec, run_cases
-    from sweep.dynamics.cases import StaticsOptions, solve_static_state
+    from sweep.dynamics.methods import StaticsOptions, solve_static_state
     from sweep.run.cases import train_label
     from sweep.run.plan import build_plan
     from sweep.scenario.loader import load_scenario

@@ -32,7 +32,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from sweep.dynamics.types import MAX_PANTOGRAPH_MASSES, MAX_PANTOGRAPHS
+from kernels.contract import MAX_PANTOGRAPH_MASSES, MAX_PANTOGRAPHS
 
 # Lanes per group: 1 by default, because wider groups lost on the realistic mix.
 # benchmarks/throughput.py --batches 1 --lane-widths 1,4,8 --json (2026-12-15, this 2-core
@@ -53,7 +53,6 @@ U, V, A, H, R, UB, ZA, ZB, T, RN, UC, RN2, UL, UP, Y = range(15)
 # Then, with one pantograph, rows 15..22: S^-1 g_d of recently slack droppers (a cache of
 # NSLOT slots, least recently used replaced).
 SLOT0, NSLOT = 15, 8
-N_ROWS = SLOT0 + NSLOT
 # Several pantographs (a batch of `PackedBatch.heads` heads per case): head h's two
 # S^-1 e rows are ZA_ROWS[h] and ZA_ROWS[h] + 1 (head 0: ZA, ZB; the others from row 15),
 # its cache columns in lstate LS_ZA_COLS[h] and + 1; the slots follow (`slot_row0`), NSLOT
@@ -101,7 +100,7 @@ NP = MAX_PANTOGRAPH_MASSES  # pantograph masses (padded)
 PS_W, PS_WD, PS_WDD, PS_WB = 0, NP, 2 * NP, 3 * NP
 # Per-lane loop state (lstate): the contact-wire DOFs whose S^-1 e sit in rows ZA, ZB
 # (-2: none), the status code and the failing step; then the other heads' pairs of DOFs.
-LS_ZA, LS_ZB, LS_CODE, LS_STEP = range(4)
+LS_ZA, LS_CODE, LS_STEP = 0, 2, 3  # column 1: the DOF of row ZB (LS_ZA + 1)
 LS_ZA_COLS = (LS_ZA,) + tuple(LS_STEP + 1 + 2 * h for h in range(MAX_PANTOGRAPHS - 1))
 # Per-head values: the other heads' reference heights follow case_f's columns (head 0's is
 # F_ZP0_M); pstate holds a block of PS_BLOCK per head; the per-step tables elem, Nj_s and

@@ -11,7 +11,7 @@ chunks one after another (about 1 s each, so that a signal is handled promptly);
 lives in the arrays between launches, so the result is bitwise that of one launch.
 
 The algorithm is, step for step and operation for operation, the one of the numpy twin
-`sweep.dynamics.linearised.run_prepared_numpy` (its module docstring writes it out). The
+`sweep.dynamics.twin.run_prepared_numpy` (its module docstring writes it out). The
 step is staged in named functions, each the twin's function of the same name:
 `columns` (S^-1 e of the contact-wire nodes under the head and the contact compliance),
 `rhs` (Newmark right-hand side and predictor), `pantograph_rhs`, `remainder` (the cables'
@@ -30,7 +30,7 @@ count), slack droppers, iteration counts and failure. The iteration counters of 
 shared (every lane starts a step's iterations together); per-lane masks say which lanes
 take part in an operation, and a lane outside the mask keeps its state: its loops run, in
 its own order, exactly the operations it would run alone. A lane that fails stops alone
-with a code and the step (`sweep.dynamics.types.FAILURE_TEXT`); the others go on.
+with a code and the step (`kernels.contract.FAILURE_TEXT`); the others go on.
 
 Updates of arrays are written ``a[i] = a[i] + x``, never ``a[i] += x``: Taichi compiles an
 augmented assignment to a global array as an atomic add (a compare-and-swap loop for f64
@@ -54,7 +54,7 @@ from kernels.layout import (A, C_GEOM, C_JAC, C_MAX_SLACK, C_MAX_SOLVES, C_STEPS
                             P_DOF, P_K, P_L, P_N, P_ND, P_NSA, P_PTR, P_SA, P_U, PS_W, PS_WB, PS_WD, PS_WDD, R, RN,
                             RN2, SLOT0, UB, UC, UL, UP, ZA, PackedBatch, T, U, V, Y,
                             choose_lanes, pack)
-from sweep.dynamics.types import CONTACT_NOT_SETTLED, NON_FINITE, NOT_CONVERGED, NOT_CONVERGED_GEOMETRIC, OK, TOO_LARGE
+from kernels.contract import CONTACT_NOT_SETTLED, NON_FINITE, NOT_CONVERGED, NOT_CONVERGED_GEOMETRIC, OK, TOO_LARGE
 
 i32_1 = ti.types.ndarray(dtype=ti.i32, ndim=1)
 i32_2 = ti.types.ndarray(dtype=ti.i32, ndim=2)
@@ -65,8 +65,9 @@ f64_2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
 @ti.dataclass
 class Offsets:
     """A group's offsets: its pattern's (``n``, DOF-level, row pointers, L, U, K, droppers,
-    contact wire, steady arms, cables) and its lane values' (``v*``: DOF-level, L, U, K,
-    droppers, cables; ``wo``: in a row of work (the DOF-level offset), steps, steady arms)."""
+    contact wire, steady arms, cables) and its lane values' (``v*``: L, U, K, droppers,
+    cables; ``wo``: the DOF-level offset, of mass/U_diag/S_diag and within a row of work;
+    steps, steady arms)."""
 
     n: ti.i32
     do: ti.i32
@@ -80,7 +81,6 @@ class Offsets:
     sao: ti.i32
     nsa: ti.i32
     co: ti.i32
-    vo: ti.i32
     vl: ti.i32
     vu: ti.i32
     vk: ti.i32
@@ -146,7 +146,7 @@ def solve(B: ti.template(), work: ti.template(), src: ti.i32, dst: ti.template()
         i = n - 1 - ii
         s = _row_minus(B, work, o, i, U_ptr, U_idx, o.uo, U_val, o.vu)
         for b in ti.static(range(B)):
-            work[T * o.ws + (wo + i) * B + b] = s[b] / U_diag[(o.vo + i) * B + b]
+            work[T * o.ws + (wo + i) * B + b] = s[b] / U_diag[(o.wo + i) * B + b]
     for i in range(n):
         pi = perm[o.do + i]
         for b in range(B):
@@ -255,7 +255,7 @@ def rhs(B: ti.template(), work: ti.template(), cf: ti.template(), o: ti.template
                 ky[b] += K_val[(o.vk + p) * B + b] * work[(Y) * o.ws + (wo + j) * B + b]
         for b in ti.static(range(B)):
             x = (wo + i) * B + b
-            work[(H) * o.ws + x] = mass[(o.vo + i) * B + b] * (cf[F_A0, b] * work[(U) * o.ws + x] + cf[F_A2, b] * work[(V) * o.ws + x]
+            work[(H) * o.ws + x] = mass[(o.wo + i) * B + b] * (cf[F_A0, b] * work[(U) * o.ws + x] + cf[F_A2, b] * work[(V) * o.ws + x]
                                                      + cf[F_A3, b] * work[(A) * o.ws + x] + cf[F_ALPHA_1_S, b] * work[(Y) * o.ws + x]) \
                 + cf[F_BETA_S, b] * ky[b]
 
@@ -554,7 +554,7 @@ def geometric(B: ti.template(), NH: ti.template(), work: ti.template(), chk: ti.
             if chk[b] != 0:
                 x = (wo + i) * B + b
                 if ci[C_JAC, b] == 1:
-                    est[b] = ti.max(est[b], ti.abs(work[(RN2) * o.ws + x] - work[(RN) * o.ws + x]) / S_diag[(o.vo + i) * B + b])
+                    est[b] = ti.max(est[b], ti.abs(work[(RN2) * o.ws + x] - work[(RN) * o.ws + x]) / S_diag[(o.wo + i) * B + b])
                 else:  # stiffness-dominated S: the change between two actual solves
                     est[b] = ti.max(est[b], ti.abs(work[(UC) * o.ws + x] - work[(UL) * o.ws + x]))
                     work[(UL) * o.ws + x] = work[(UC) * o.ws + x]
@@ -681,7 +681,7 @@ def _run(B: ti.template(), NH: ti.template(), n_rhs: ti.template(), n_rem: ti.te
         p = grp_i[g, G_PAT]
         o = Offsets(n=pat_i[p, P_N], do=pat_i[p, P_DOF], po=pat_i[p, P_PTR], lo=pat_i[p, P_L], uo=pat_i[p, P_U],
                     ko=pat_i[p, P_K], dd=pat_i[p, P_D], nd=pat_i[p, P_ND], cwo=pat_i[p, P_CW],
-                    sao=pat_i[p, P_SA], nsa=pat_i[p, P_NSA], co=pat_i[p, P_C], vo=grp_i[g, G_DOF],
+                    sao=pat_i[p, P_SA], nsa=pat_i[p, P_NSA], co=pat_i[p, P_C],
                     vl=grp_i[g, G_L], vu=grp_i[g, G_U], vk=grp_i[g, G_K], vd=grp_i[g, G_D], vc=grp_i[g, G_C],
                     wo=grp_i[g, G_DOF], so=grp_i[g, G_STEP], gsa=grp_i[g, G_SA],
                     ws=work.shape[0] // (SLOT0 + 2 * (NH - 1) + NSLOT * NH))  # `kernels.layout.n_rows`
@@ -853,9 +853,9 @@ def run_packed(arrays: PackedBatch, arch: str = "cpu", chunk_steps: int | None =
     return launches
 
 
-def run_batch(prepared, arch: str = "cpu", chunk_steps: int | None = None,
-              lanes: int | None = None, monitor: Monitor | None = None) -> list[tuple]:
-    """Run a batch of `sweep.dynamics.linearised.PreparedCase`; per case ``(status code,
+def run_prepared_batch(prepared, arch: str = "cpu", chunk_steps: int | None = None,
+                       lanes: int | None = None, monitor: Monitor | None = None) -> list[tuple]:
+    """Run a batch of `sweep.dynamics.prepare.PreparedCase`; per case ``(status code,
     failing step, histories)``, histories None for a failed case, else a dict of the
     (n_t,) arrays ``contact_force_N``, ``head_displacement_m``, ``contact_wire_uplift_m``,
     ``solves``, ``slack_droppers`` (step 0 left for the caller: the start-up), the (n_sa,)

@@ -102,3 +102,44 @@ lead_m = 15
 timeseries_decimation = 2
 {extra}
 """
+
+
+# The reference run of `test_cli_run` and `test_run_reliability` (`full_run` in conftest.py):
+# 4 speeds x 3 methods, one case per batch: parts arrive one by one (the kill test needs that).
+SPEEDS = (240, 260, 280, 300)
+
+# The kernel tests' cases (`spec`): the run and, within it, the window of the statistics.
+RUN_M = (20.0, 120.0)
+WINDOW_M = (40.0, 110.0)
+
+FIELDS = ("contact_force_N", "head_displacement_m", "contact_wire_uplift_m", "steady_arm_max_uplift_m")
+
+# Kernel vs twin on the mixed batch, about 10x what is observed here (2026-12-15): forces
+# 9.7e-8 N (slack tolerance 1e-7 N) and 1.3e-7 N (1e-9 N), displacements 6.5e-12 m, solve
+# counts identical at every step.
+TWIN_FORCE_BOUND_N = 1e-6
+TWIN_DISPLACEMENT_BOUND_M = 1e-10
+TWIN_SOLVES_DIFFERING_MAX = 0.01  # share of steps whose solve counts may differ
+
+# Linearised model against the reference solver: RMS of the force difference, a share of
+# the reference's standard deviation.
+REF_RMS_OF_SIGMA = 0.01
+
+
+def spec(state, speed_kmh=300.0, name="c", pantograph=None, z_r=None, **settings):
+    """A `CaseSpec` over ``RUN_M`` with the tuned ``pantograph`` (default Faiveley CX)."""
+    from sweep.dynamics.batch import CaseSpec
+    from sweep.pantograph import faiveley_cx, tune_uplift
+
+    p = tune_uplift(pantograph or faiveley_cx(), speed_kmh)
+    return CaseSpec(name, state, p, speed_kmh, *RUN_M, z_r, settings_of(**settings))
+
+
+def settings_of(**kw):
+    """DynamicsSettings with ``kw`` (the `LinearisedSettings` names routed there)."""
+    from dataclasses import fields
+
+    from sweep.dynamics import DynamicsSettings, LinearisedSettings
+
+    lin = {k: kw.pop(k) for k in list(kw) if k in {f.name for f in fields(LinearisedSettings)}}
+    return DynamicsSettings(**kw, linearised=LinearisedSettings(**lin))

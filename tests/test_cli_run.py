@@ -19,7 +19,7 @@ import pandas as pd
 import pyarrow.dataset as ds
 import pytest
 
-from helpers import assert_same_tables, write
+from helpers import SPEEDS, assert_same_tables, write
 from helpers import tiny_scenario as scenario
 from helpers import run_tables as tables
 from sweep.cli.app import run
@@ -28,18 +28,7 @@ from sweep.io.parquet import read_provenance
 REPO = Path(__file__).resolve().parents[1]
 
 
-# 4 speeds x 3 methods, one case per batch: parts arrive one by one (the kill test needs that).
-SPEEDS = (240, 260, 280, 300)
-
-
-@pytest.fixture(scope="module")
-def full_run(tmp_path_factory):
-    """An uninterrupted in-process run of the reference scenario."""
-    d = tmp_path_factory.mktemp("full")
-    scn = write(d / "s.toml", scenario(SPEEDS, batch_cases=1))
-    out = d / "out"
-    assert run(["run", str(scn), "--out", str(out)]) == 0
-    return scn, out
+# The reference run (`full_run`, conftest.py): helpers.SPEEDS, 3 methods, one case per batch.
 
 
 CASE_COLUMNS = [
@@ -350,7 +339,7 @@ def test_directory_of_another_scenario_or_bad_options_exit_2(full_run, tmp_path,
 def test_cuda_without_a_gpu_exits_2_before_any_case(tmp_path, capsys):
     """--arch cuda with the taichi backend where CUDA cannot be used: exit 2 naming --arch,
     nothing written (skipped where a CUDA device is present)."""
-    from sweep.dynamics.backends import probe_cuda
+    from sweep.run.backend_setup import probe_cuda
     from sweep.errors import InputError
 
     try:

@@ -8,8 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import scipy.sparse.linalg as spla
-from helpers import small_design, tiny_scenario
-from test_kernels import FIELDS, REF_RMS_OF_SIGMA, TWIN_DISPLACEMENT_BOUND_M, TWIN_FORCE_BOUND_N
+from helpers import FIELDS, REF_RMS_OF_SIGMA, TWIN_DISPLACEMENT_BOUND_M, TWIN_FORCE_BOUND_N, small_design, tiny_scenario
 
 from sweep.catenary.mesh import build_mesh
 from sweep.cli.app import run
@@ -125,7 +124,7 @@ def test_point_mass_shows_as_a_local_force_peak(intact, x0):
 def every_kind(intact):
     """One set with every kind (the height fault built into the TCUD targets)."""
     design, st = intact
-    from sweep.dynamics.cases import method_inputs
+    from sweep.dynamics.methods import method_inputs
     faults = (Defect("height_fault", x_m=90.0, amplitude_m=-0.01, length_m=25.0),)
     geometry, _ = method_inputs("ideal", None, None, faults, design.keypoints()["x_m"])
     faulted = solve_tcud(build_mesh(design, 0.25, None, geometry.x_m, geometry.z_m))
@@ -248,7 +247,7 @@ def test_shape_reports_the_height_change_of_a_defect_set(tmp_path, capsys):
 def test_height_faults_go_into_the_targets_or_into_z_r(intact):
     """ideal and tcud build a height fault into the TCUD key-point targets (added to the
     irregularity), rigid adds it to z_r; the other methods' z_r stay 0."""
-    from sweep.dynamics.cases import LinearProfile, method_inputs
+    from sweep.dynamics.methods import LinearProfile, method_inputs
     from sweep.defects.model import height_fault_m
 
     design, _ = intact

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+from sweep.defects.model import NO_DEFECTS
 from sweep.run.cases import expand_cases
 from sweep.run.plan import build_plan
 from sweep.scenario import load_scenario
@@ -24,14 +25,43 @@ def test_the_shipped_scenarios_are_there():
             "paper_record_14_spans.toml", "defects.toml"} <= names
 
 
+def check_sharing(cases, n_realisations: int) -> None:
+    """`sweep.run.cases`' sharing rules (its docstring): the ideal cases of realisations > 0
+    share the computation of realisation 0 (same speed, train and defect set), every other
+    case computes itself; one geometry per method and defect set, whatever the speed and
+    train, tcud's one per realisation (all different), ideal's and rigid's the same for every
+    realisation and, without defects, the same nominal one."""
+    by = {(c.speed_kmh, c.method, c.realisation, c.defect_set, c.positions_m): c for c in cases}
+    assert len(by) == len(cases)
+    for c in cases:
+        if c.method == "ideal" and c.realisation > 0:
+            rep = by[(c.speed_kmh, "ideal", 0, c.defect_set, c.positions_m)]
+            assert c.compute_id == rep.case_id != c.case_id and not c.computed, c
+        else:
+            assert c.compute_id == c.case_id and c.computed, c
+    geometry: dict[tuple, set[str]] = {}
+    for c in cases:
+        geometry.setdefault((c.method, c.defect_set, c.realisation if c.method == "tcud" else 0), set()).add(
+            c.geometry_id)
+    assert all(len(g) == 1 for g in geometry.values()), geometry
+    one = {k: next(iter(g)) for k, g in geometry.items()}
+    for ds in {c.defect_set for c in cases}:
+        tcud = {one[k] for k in one if k[:2] == ("tcud", ds)}
+        assert len(tcud) in (0, n_realisations)
+        if ds == NO_DEFECTS and ("ideal", ds, 0) in one and ("rigid", ds, 0) in one:
+            assert one["ideal", ds, 0] == one["rigid", ds, 0]
+            assert not tcud & {one["ideal", ds, 0]}
+
+
 @pytest.mark.parametrize("path", SCENARIOS, ids=[p.stem for p in SCENARIOS])
 def test_every_scenario_plans(path):
-    """Loads, plans and expands into cases with unique ids; below the wave speed."""
+    """Loads, plans and expands into cases (one per speed, realisation, method, defect set
+    and train) that share computations and geometries as `sweep.run.cases` documents."""
     plan = build_plan(load_scenario(path))
     cases = expand_cases(plan)
     assert len(cases) == (len(plan.speeds_kmh) * plan.n_realisations * len(plan.methods) * len(plan.defect_sets)
                           * len(plan.trains))
-    assert len({c.case_id for c in cases}) == len(cases)
+    check_sharing(cases, plan.n_realisations)
 
 
 def _cuda_here() -> bool:

@@ -1,5 +1,6 @@
-"""The import graph of ``sweep/`` and ``kernels/`` has no cycle, and every module imports
-on its own (no hidden dependence on what was imported before it)."""
+"""The import graph of ``sweep/`` and ``kernels/`` has no cycle, ``kernels`` imports nothing
+from ``sweep``, and every module imports on its own (no hidden dependence on what was
+imported before it)."""
 
 from __future__ import annotations
 
@@ -82,8 +83,17 @@ def test_no_import_cycle():
         if m not in state:
             walk(m, [m])
     assert not cycles, "import cycles:\n" + "\n".join(" -> ".join(c) for c in cycles)
-    # the kernels know the dynamics' types only
-    assert {m for m in graph["kernels.newmark_batch"] if m.startswith("sweep")} <= {"sweep.dynamics.types"}
+
+
+def test_kernels_import_nothing_from_sweep():
+    """One direction between the packages: `sweep` may import `kernels`, never the other
+    way round (what both need is in `kernels.contract`)."""
+    mods = modules()
+    graph = {name: imports_of(path, name, set(mods)) for name, path in mods.items()}
+    kernel_mods = [m for m in graph if m == "kernels" or m.startswith("kernels.")]
+    assert "kernels.newmark_batch" in kernel_mods and "kernels.layout" in kernel_mods
+    bad = {m: sorted(i for i in graph[m] if i == "sweep" or i.startswith("sweep.")) for m in kernel_mods}
+    assert not {m: i for m, i in bad.items() if i}, bad
 
 
 def test_every_module_imports_on_its_own():

@@ -1,5 +1,5 @@
 """The kernel against its numpy twin stage by stage: the kernel runs one step per launch,
-and every stage of the twin (`sweep.dynamics.linearised`: `rhs`, `pantograph_rhs`,
+and every stage of the twin (`sweep.dynamics.twin`: `rhs`, `pantograph_rhs`,
 `columns`, `remainder`, `contact`, `slack`, `geometric`, `update`, `step`) is evaluated at the
 kernel's own state before the step and compared with what the kernel's stage of the same
 name left in its rows (`kernels.layout.PackedBatch.row`). A stage that goes wrong shows
@@ -9,12 +9,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_kernels import spec, states  # noqa: F401  (the module's fixture)
+from helpers import spec
 
 from kernels import newmark_batch, runtime
 from kernels.layout import A, G_D, H, PS_W, PS_WB, PS_WD, PS_WDD, RN, RN2, U, UB, UP, ZA, ZB, V, pack
-from sweep.dynamics import linearised as tw
-from sweep.dynamics.linearised import Head, TwinState, prepare_all
+from sweep.dynamics import twin as tw
+from sweep.dynamics.prepare import prepare_all
+from sweep.dynamics.twin import Head, TwinState
 from sweep.pantograph import dsa380_like
 
 # Observed on these cases (2026-12-15, this machine); each bound about 10x that, relative to
@@ -33,7 +34,7 @@ def _rel(a, b) -> float:
 
 
 @pytest.fixture(scope="module")
-def stepped(states):  # noqa: F811
+def stepped(states):
     """Two lanes of one group (ideal at 300 km/h, tcud with the DSA pantograph at 340), the
     kernel launched one step at a time; per case and step the state before and the rows
     after."""

@@ -11,35 +11,26 @@ from __future__ import annotations
 import functools
 import subprocess
 import sys
-from dataclasses import fields, replace
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import small_design
+from helpers import (FIELDS, REF_RMS_OF_SIGMA, TWIN_DISPLACEMENT_BOUND_M, TWIN_FORCE_BOUND_N,
+                     TWIN_SOLVES_DIFFERING_MAX, WINDOW_M, settings_of, small_design, spec)
 
 from sweep.catenary.mesh import build_mesh
 from sweep.dynamics import DynamicsSettings, LinearisedSettings
 from sweep.dynamics.batch import CaseSpec, run_cases
-from sweep.dynamics.cases import UniformProfile, prepare_case
+from sweep.dynamics.methods import UniformProfile, prepare_case
 from sweep.irregularity.keypoints import keypoint_frame
 from sweep.pantograph import dsa380_like, faiveley_cx, tune_uplift
 from sweep.stats.contact import force_statistics, lowpass_force
 from sweep.statics.tcud import solve_tcud
 
-RUN_M = (20.0, 120.0)
-WINDOW_M = (40.0, 110.0)
-
-
-@pytest.fixture(scope="module")
-def states():
-    design = small_design(spans=(50.0, 50.0, 50.0))
-    ideal = solve_tcud(build_mesh(design, 0.5))
-    kp = keypoint_frame(design)
-    offsets = kp.assign(offset_m=0.004 * np.sin(2 * np.pi * kp["x_m"].to_numpy() / 37.0))
-    tcud = prepare_case(design, offsets, "tcud", 0.5)[0]
-    _, z_r = prepare_case(design, offsets, "rigid", 0.5, ideal_state=ideal)
-    return design, ideal, tcud, z_r
+# `states` (the three-span catenary's ideal and tcud states and rigid z_r) is in conftest.py;
+# `spec` (over helpers.RUN_M), `settings_of`, WINDOW_M and the bounds FIELDS, TWIN_* and REF_RMS_OF_SIGMA
+# in helpers.py.
 
 
 def dense_profile(length_m: float = 150.0) -> UniformProfile:
@@ -47,17 +38,6 @@ def dense_profile(length_m: float = 150.0) -> UniformProfile:
     a 0.1 m grid with content between the key points (8 m and 37 m wavelengths)."""
     x = np.arange(0.0, length_m + 0.05, 0.1)
     return UniformProfile(0.0, 0.1, 0.002 * np.sin(2 * np.pi * x / 8.0) + 0.003 * np.sin(2 * np.pi * x / 37.0))
-
-
-def spec(state, speed_kmh=300.0, name="c", pantograph=None, z_r=None, **settings):
-    p = tune_uplift(pantograph or faiveley_cx(), speed_kmh)
-    return CaseSpec(name, state, p, speed_kmh, *RUN_M, z_r, settings_of(**settings))
-
-
-def settings_of(**kw) -> DynamicsSettings:
-    """DynamicsSettings with ``kw`` (the `LinearisedSettings` names routed there)."""
-    lin = {k: kw.pop(k) for k in list(kw) if k in {f.name for f in fields(LinearisedSettings)}}
-    return DynamicsSettings(**kw, linearised=LinearisedSettings(**lin))
 
 
 def mixed_batch(states):
@@ -71,14 +51,6 @@ def mixed_batch(states):
     ]
 
 
-FIELDS = ("contact_force_N", "head_displacement_m", "contact_wire_uplift_m", "steady_arm_max_uplift_m")
-
-# Kernel vs twin on the mixed batch, about 10x what is observed here (2026-12-15): forces
-# 9.7e-8 N (slack tolerance 1e-7 N) and 1.3e-7 N (1e-9 N), displacements 6.5e-12 m, solve
-# counts identical at every step.
-TWIN_FORCE_BOUND_N = 1e-6
-TWIN_DISPLACEMENT_BOUND_M = 1e-10
-TWIN_SOLVES_DIFFERING_MAX = 0.01  # share of steps whose solve counts may differ
 
 
 @pytest.mark.parametrize("tolerance_N", [None, 1e-9])
@@ -165,7 +137,6 @@ def test_iteration_caps_are_separate(states, caps, reason):
 # Observed (tcud / rigid-filtered, 2026-12-15): filtered-force RMS difference 0.32 / 0.23 %
 # of sigma, mean -0.007 / -0.005 %, sigma +0.018 / -0.003 %, steady-arm uplift 2.9e-4 /
 # 1.7e-4 of the largest. The RMS bound is the kernels' acceptance criterion (1 %); the others ~10x.
-REF_RMS_OF_SIGMA = 0.01
 REF_MEAN_REL = 1e-3
 REF_STD_REL = 2e-3
 REF_UPLIFT_REL = 3e-3

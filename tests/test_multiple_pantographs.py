@@ -9,13 +9,12 @@ import numpy as np
 import pandas as pd
 import pytest
 from helpers import small_design, tiny_scenario
-from test_kernels import states  # noqa: F401 - a fixture
 
 from sweep.catenary.mesh import build_mesh
 from sweep.cli.app import run
 from sweep.dynamics import DynamicsSettings, LinearisedSettings
 from sweep.dynamics.batch import CaseSpec, run_cases
-from sweep.dynamics.cases import UniformProfile
+from sweep.dynamics.methods import UniformProfile
 from sweep.dynamics.reference import simulate
 from sweep.errors import ScenarioError
 from sweep.pantograph import faiveley_cx, tune_uplift
@@ -34,12 +33,27 @@ def state():
 
 
 def test_one_offset_is_the_single_pantograph_bitwise(state):
+    """The reference has one code path for any number of heads (`CoupledSystem` stacks k
+    pantograph blocks, `simulate` records k histories), so there is no separate one-head
+    path to compare with: what is checked is that with k = 1 it reduces to the
+    one-pantograph output: no trailing heads, ``head(0)`` the run's own histories, the
+    chainage not run on by an offset, and the sweep's entry point (`run_cases`, offsets
+    spelled out) bit-identical to `simulate`. (Comparing with a far-behind second head
+    cannot be bitwise: its static force and the longitudinal waves reach the leading head.)"""
     p = tune_uplift(faiveley_cx(), 300.0)
     a = simulate(state, p, 300.0, 60.0, 70.0, S)
-    b = simulate(state, p, 300.0, 60.0, 70.0, S, pantograph_offsets_m=(0.0,))
-    for f in ("contact_force_N", "head_displacement_m", "contact_wire_uplift_m", "steady_arm_max_uplift_m"):
+    assert a.trailing == () and a.n_pantographs == 1
+    with pytest.raises(IndexError):
+        a.head(1)
+    fields = ("x_m", "contact_force_N", "head_displacement_m", "contact_wire_uplift_m", "steady_arm_max_uplift_m")
+    for f in fields:
+        np.testing.assert_array_equal(getattr(a.head(0), f), getattr(a, f))
+    assert a.x_m[0] == 60.0 and a.x_m[-1] == pytest.approx(70.0, abs=300.0 / 3.6 * S.time_step_s)
+    assert a.contact_force_N[0] == pytest.approx(a.static_contact_force_N, abs=1e-9)
+    b = run_cases([CaseSpec("b", state, p, 300.0, 60.0, 70.0, None, S, pantograph_offsets_m=(0.0,))],
+                  backend="reference")[0].output
+    for f in fields:
         np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
-    assert b.trailing == () and b.n_pantographs == 1
 
 
 def test_two_heads_each_start_at_the_static_force(state):
@@ -68,11 +82,33 @@ def test_bad_offsets_are_refused(state, offsets, words):
 
 
 def test_one_offset_is_the_single_pantograph_twin_bitwise(state):
+    """The twin has two paths: one head steps by `step` (its scalar contact), several by
+    `step_heads` (each head its columns, the contacts solved together by `contact_heads`);
+    `run_prepared_numpy` takes the second only with trailing heads. Here the one-head case
+    is stepped by both from the same start, step for step: forces, displacements and
+    pantograph states bit-identical, so the several-head path with k = 1 is the one-head
+    one. The one-head run through `run_cases` is the `step` path's own output. (The
+    kernel's batches hold one number of heads, so its k = 1 always runs the one-head
+    branch; a far-behind second head is no bitwise oracle: its static force and the
+    longitudinal waves reach the leading head.)"""
+    from sweep.dynamics.linearised import TwinState, prepare_all, step, step_heads
+
     p = tune_uplift(faiveley_cx(), 300.0)
-    a = run_cases([CaseSpec("a", state, p, 300.0, 60.0, 80.0, None, S)], backend="numpy")[0].output
-    b = run_cases([CaseSpec("b", state, p, 300.0, 60.0, 80.0, None, S, pantograph_offsets_m=(0.0,))],
-                  backend="numpy")[0].output
-    np.testing.assert_array_equal(a.contact_force_N, b.contact_force_N)
+    spec = CaseSpec("a", state, p, 300.0, 60.0, 80.0, None, S, pantograph_offsets_m=(0.0,))
+    pc = prepare_all([spec])[0]
+    assert len(pc.tracks) == 1 and pc.trailing == ()
+    one, heads = TwinState.start(pc), TwinState.start(pc)
+    f_one = np.zeros(pc.n_steps)
+    for k in range(1, pc.n_steps + 1):
+        f, solves = step(pc, one, k)
+        fh, solves_h = step_heads(pc, heads, k)
+        assert fh.shape == (1,) and fh[0] == f and solves_h == solves, k
+        for name in ("u", "v", "a", "w", "wd", "wdd", "sigma"):
+            np.testing.assert_array_equal(getattr(heads, name), getattr(one, name), err_msg=f"{name} at step {k}")
+        f_one[k - 1] = f
+    a = run_cases([spec], backend="numpy")[0].output
+    np.testing.assert_array_equal(a.contact_force_N[1:], f_one)
+    assert a.trailing == () and a.n_pantographs == 1
 
 
 # Twin against the reference with two heads 40 m apart, per head, as the one-head bound

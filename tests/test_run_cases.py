@@ -13,11 +13,11 @@ from helpers import write
 from scipy import stats
 
 from sweep.dynamics.batch import BACKENDS
-from sweep.dynamics.cases import METHODS
+from sweep.dynamics.methods import METHODS
 from sweep.dynamics.types import DynamicsSettings
 from sweep.errors import ScenarioError
 from sweep.pantograph.presets import PRESETS as PANTOGRAPHS
-from sweep.dynamics.cases import LinearProfile, UniformProfile
+from sweep.dynamics.methods import LinearProfile, UniformProfile
 from sweep.run.cases import expand_cases, make_batches, run_context
 from sweep.run.comparison import comparison_table
 from sweep.run.plan import build_plan

@@ -3,7 +3,7 @@ quickly and --resume completes it; a run directory is locked; damaged parts are 
 and recomputed; speeds at or above the wave speed are refused; random SIGKILLs and resumes
 give the uninterrupted tables.
 
-The runs are the tiny numpy-backend scenario of `test_cli_run` (12 cases, one per batch);
+The runs are the tiny numpy-backend scenario of `test_cli_run` (`full_run` in conftest.py; 12 cases, one per batch);
 one test runs the taichi backend to check that a kernel launch does not hold a signal up.
 """
 
@@ -20,8 +20,8 @@ from pathlib import Path
 
 import pyarrow.parquet as pq
 import pytest
-from helpers import assert_same_tables, write
-from test_cli_run import SPEEDS, full_run, scenario  # noqa: F401 - full_run is a fixture
+from helpers import SPEEDS, assert_same_tables, write
+from helpers import tiny_scenario as scenario
 
 from sweep.cli.app import run
 from sweep.run.lock import LOCK_FILE, RunLock

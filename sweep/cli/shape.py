@@ -20,7 +20,7 @@ def _defect_report(scn, res, targets, chosen, out: Path) -> None:
     import numpy as np
 
     from sweep.defects.install import height_change, install
-    from sweep.dynamics.cases import StaticsOptions, keypoint_profile, method_inputs, solve_static_state
+    from sweep.dynamics.methods import StaticsOptions, keypoint_profile, method_inputs, solve_static_state
     from sweep.io import write_parquet_atomic, write_text_atomic
 
     state = res.state

@@ -7,7 +7,7 @@ Backends
     ``"taichi"``    the batched kernels (`kernels.newmark_batch`) of the linearised model
                     (`sweep.dynamics.linear_model`): many cases per launch, ``arch`` cpu/cuda
     ``"numpy"``     the numpy/scipy twin of that same algorithm, one case at a time
-                    (`sweep.dynamics.linearised`); the kernels are tested against it
+                    (`sweep.dynamics.twin`); the kernels are tested against it
     ``"reference"`` the full nonlinear reference solver (`sweep.dynamics.reference`), one case
                     at a time; the linearised model is tested against it
 
@@ -43,8 +43,10 @@ def run_cases(specs: list[CaseSpec], backend: str = "taichi", arch: str = "cpu",
         raise ValueError(f"unknown dynamics backend {backend!r}: one of {BACKENDS}")
     if backend == "reference":
         return one_at_a_time(specs, _reference_one, backend, monitor=monitor)
-    from sweep.dynamics import linearised
-
     if backend == "numpy":
-        return linearised.run_numpy(specs, monitor=monitor)
-    return linearised.run_taichi(specs, arch=arch, max_batch=max_batch, monitor=monitor)
+        from sweep.dynamics.twin import run_numpy
+
+        return run_numpy(specs, monitor=monitor)
+    from sweep.dynamics.taichi_dispatch import run_taichi
+
+    return run_taichi(specs, arch=arch, max_batch=max_batch, monitor=monitor)

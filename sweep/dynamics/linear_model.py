@@ -6,7 +6,7 @@ What changes against `sweep.dynamics.reference` (which the tests compare it with
       element's equivalent bar (`cable_remainder`), which is what an uplift of 5-10 cm
       changes (without it the contact force differed from the reference by ~1 % RMS of
       sigma, with it 0.3 %: docs/convergence_kernel.md). The remainder goes to the
-      right-hand side and is iterated with full solves (`sweep.dynamics.linearised`);
+      right-hand side and is iterated with full solves (`sweep.dynamics.twin`);
     * droppers stay nonlinear where it matters: tension-only. A dropper acts along its
       static direction with its axial stiffness, ``T = T0 + k g.u`` (``g = dL/dx``); the
       geometric term ``T0/L`` of its tangent (~50 N/m against k ~ 1e6 N/m) is left out.
@@ -27,7 +27,7 @@ pair per geometric iteration (1.4 on average at the defaults), plus one per new
 contact-wire node reached and one per dropper that first goes slack.
 
 Everything here is plain numpy/scipy and builds the arrays both the numpy twin
-(`sweep.dynamics.linearised`) and the Taichi kernels (`kernels.newmark_batch`) consume.
+(`sweep.dynamics.twin`) and the Taichi kernels (`kernels.newmark_batch`) consume.
 Boundary conditions, mass lumping, Rayleigh damping, steady arms and the start-up are as in
 the reference solver (see its docstring).
 """

@@ -11,6 +11,9 @@ from typing import Callable
 
 import numpy as np
 
+# The pantograph limits and failure codes are the kernels' (`kernels.contract`), re-exported.
+from kernels.contract import (CONTACT_NOT_SETTLED, FAILURE_TEXT, MAX_PANTOGRAPH_MASSES, MAX_PANTOGRAPHS,  # noqa: F401
+                              NON_FINITE, NOT_CONVERGED, NOT_CONVERGED_GEOMETRIC, OK, TOO_LARGE)
 from sweep.dynamics.newmark import NewtonSettings
 from sweep.errors import ConvergenceError
 from sweep.pantograph.model import Pantograph
@@ -179,10 +182,6 @@ class CaseResult:
         return self.status == "ok"
 
 
-MAX_PANTOGRAPH_MASSES = 4
-MAX_PANTOGRAPHS = 4  # heads on one train
-
-
 def check_offsets(state: StaticState, offsets_m, start_x_m: float) -> tuple[float, ...]:
     """``offsets_m`` as floats, checked: 1 to `MAX_PANTOGRAPHS` distinct values, sorted, the
     first 0, and the last head's start ``start_x_m - offset`` inside the anchors (the
@@ -197,13 +196,3 @@ def check_offsets(state: StaticState, offsets_m, start_x_m: float) -> tuple[floa
         raise ValueError(f"the last pantograph ({off[-1]:g} m behind) starts at {start_x_m - off[-1]:.1f} m, outside "
                          f"the anchor at {lo:.1f} m")
     return off
-
-# Failure codes shared with the kernels.
-OK, NON_FINITE, TOO_LARGE, NOT_CONVERGED, NOT_CONVERGED_GEOMETRIC, CONTACT_NOT_SETTLED = 0, 1, 2, 3, 4, 5
-FAILURE_TEXT = {
-    NON_FINITE: "non-finite value",
-    TOO_LARGE: "catenary displacement exceeds max_displacement_m",
-    NOT_CONVERGED: "slack-dropper iteration did not converge",
-    NOT_CONVERGED_GEOMETRIC: "geometric (cable remainder) iteration did not converge",
-    CONTACT_NOT_SETTLED: "the pantographs' contact active set did not settle",
-}

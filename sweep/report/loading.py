@@ -26,6 +26,7 @@ from sweep.io.parquet import read_provenance
 from sweep.run.comparison import COLUMNS as COMPARISON_COLUMNS
 from sweep.defects.model import NO_DEFECTS
 from sweep.run.comparison import comparison_table
+from sweep.run.store import PSD_COLUMNS, TIMESERIES_COLUMNS
 
 try:
     import tomllib
@@ -39,8 +40,11 @@ REQUIRED_CASE_COLUMNS = (
     "q1_N", "median_N", "q3_N", "whisker_low_N", "whisker_high_N",
 )
 METHOD_ORDER = ("ideal", "tcud", "rigid")
-TIMESERIES_COLUMNS = ("case_id", "x_m", "force_filtered_N")
-PSD_COLUMNS = ("case_id", "frequency_per_m", "psd")  # (runs before defect sets have no defect_set)
+# The columns of the run's time series and PSD (`sweep.run.store`'s schema) the report reads.
+TIMESERIES_READ = ("case_id", "x_m", "force_filtered_N")
+PSD_READ = ("case_id", "frequency_per_m", "psd")  # (runs before defect sets have no defect_set)
+if not (set(TIMESERIES_READ) <= set(TIMESERIES_COLUMNS) and set(PSD_READ) <= set(PSD_COLUMNS)):
+    raise ImportError("sweep.report.loading reads columns the run does not write (sweep.run.store)")
 
 
 @dataclass
@@ -92,7 +96,7 @@ class RunOutput:
         dataset = ds.dataset(self.timeseries_dir, format="parquet", partitioning="hive")
         where = ds.field("case_id").isin(case_ids)
         if "pantograph" not in dataset.schema.names:
-            return dataset.to_table(columns=list(TIMESERIES_COLUMNS), filter=where).to_pandas() \
+            return dataset.to_table(columns=list(TIMESERIES_READ), filter=where).to_pandas() \
                 .assign(pantograph=0)[columns]
         if self.pantograph is not None:
             where = where & (ds.field("pantograph") == self.pantograph)
@@ -143,7 +147,7 @@ def _timeseries_dir(run_dir: Path, problems: dict[str, str]) -> Path | None:
     except Exception as err:  # noqa: BLE001
         problems["timeseries"] = f"timeseries/ could not be read ({type(err).__name__}: {err})"
         return None
-    missing = [c for c in TIMESERIES_COLUMNS if c not in names]
+    missing = [c for c in TIMESERIES_READ if c not in names]
     if missing:
         problems["timeseries"] = f"timeseries/ lacks the columns {missing}"
         return None
@@ -178,7 +182,7 @@ def load_run(run_dir: str | Path) -> RunOutput:
     cases["case_id"] = cases["case_id"].astype(str)
     cases["error"] = cases["error"].fillna("").astype(str)
     problems: dict[str, str] = {}
-    psd = _read_optional_table(run_dir / "psd.parquet", PSD_COLUMNS, problems)
+    psd = _read_optional_table(run_dir / "psd.parquet", PSD_READ, problems)
     if psd is not None:
         psd = psd.astype({"case_id": str})
         if "pantograph" not in psd.columns:

@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING
 
 from sweep.catenary.design import CatenaryDesign
 from sweep.defects.model import NO_DEFECTS, DefectSet
-from sweep.dynamics.cases import LinearProfile, Profile, StaticsOptions, method_inputs
+from sweep.dynamics.methods import LinearProfile, Profile, StaticsOptions, method_inputs
 from sweep.dynamics.types import DynamicsSettings
 from sweep.io.hashing import sha256_hex
 from sweep.pantograph.model import Pantograph

@@ -20,7 +20,7 @@ reports reach the parent through a queue.
 
 `DaskExecutor` runs the batches as tasks on dask.distributed: a `LocalCluster` of worker
 processes (one thread each) when no scheduler address is given, else the cluster of that
-scheduler. A backend that needs a set-up in every worker (`sweep.dynamics.backends`:
+scheduler. A backend that needs a set-up in every worker (`sweep.run.backend_setup`:
 Taichi's runtime for the run's arch) gets a worker plugin that runs it once per worker
 process (also on workers that join later), on a thread of its own that then runs the
 worker's batches (Taichi compiles only on the thread that initialised it); this module
@@ -42,9 +42,9 @@ from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, CancelledError, ProcessPoolExecutor, ThreadPoolExecutor, wait
 from typing import Any
 
-from sweep.dynamics.backends import check_arch, worker_setup
 from sweep.errors import InputError
 from sweep.run import monitor
+from sweep.run.backend_setup import check_arch, worker_setup
 from sweep.run.interrupt import (children_ignore_sigint, deferred, ignore_interrupts_in_worker, raise_if_pending,
                                  stop_pending)
 
@@ -183,7 +183,7 @@ def _terminate_workers(pool: ProcessPoolExecutor) -> None:
 # One batch at a time per worker process, whatever its thread count: the worker's cache of
 # static states is per process and not meant for concurrent use.
 _TASK_LOCK = threading.Lock()
-# A backend's worker set-up (`sweep.dynamics.backends.worker_setup`; Taichi: its runtime)
+# A backend's worker set-up (`sweep.run.backend_setup.worker_setup`; Taichi: its runtime)
 # must run on the thread that then runs the batches, and Dask runs tasks on threads of its
 # own pool: a worker process with a set-up runs its batches on one dedicated thread, started
 # (and the set-up run on it) by the worker plugin.
@@ -191,7 +191,7 @@ _setup_thread: ThreadPoolExecutor | None = None
 _setup_done: str | None = None  # name of the set-up that ran
 
 
-def _start_setup_thread(setup) -> None:  # noqa: ANN001 - sweep.dynamics.backends.WorkerSetup
+def _start_setup_thread(setup) -> None:  # noqa: ANN001 - sweep.run.backend_setup.WorkerSetup
     global _setup_thread, _setup_done
     if _setup_thread is None:
         _setup_thread = ThreadPoolExecutor(max_workers=1, thread_name_prefix="pantosweep-worker")
@@ -206,7 +206,7 @@ def _run_serialised(fn: Callable[[Any], Any], batch: Any) -> Any:
         return fn(batch)
 
 
-def _worker_plugin(ws):  # noqa: ANN001 - sweep.dynamics.backends.WorkerSetup
+def _worker_plugin(ws):  # noqa: ANN001 - sweep.run.backend_setup.WorkerSetup
     """A `distributed.WorkerPlugin` whose set-up starts this worker's batch thread and runs
     the backend's set-up ``ws`` on it, once per worker process (again: a no-op where it is
     idempotent, as Taichi's for the same arch is)."""
@@ -231,7 +231,7 @@ class DaskExecutor:
 
     scheduler_address : ``tcp://HOST:PORT`` of a running scheduler; None starts a
         `LocalCluster` of ``n_workers`` processes (default: the CPU count), one thread each
-    worker_setup : the backend's set-up for every worker (`sweep.dynamics.backends.worker_setup`;
+    worker_setup : the backend's set-up for every worker (`sweep.run.backend_setup.worker_setup`;
         None: nothing to set up)
     timeout_s : how long to wait for the scheduler
     """

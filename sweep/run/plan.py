@@ -364,7 +364,7 @@ def _trains(scn: Scenario, start_x_m: float, end_x_m: float) -> tuple[tuple[floa
 
 
 def _check_backend(file: Path, backend: str) -> None:
-    needs = {"numpy": "sweep.dynamics.linearised", "taichi": "kernels.newmark_batch"}.get(backend)
+    needs = {"numpy": "sweep.dynamics.twin", "taichi": "kernels.newmark_batch"}.get(backend)
     if needs is None:
         return
     try:

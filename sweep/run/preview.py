@@ -136,7 +136,7 @@ def _calibrate(plan: RunPlan, batch: Batch) -> Calibration:
     cal = Calibration(ctx.backend, ctx.arch, n_cal, step_s, tcud_s)
     if ctx.backend == "taichi":
         from kernels.layout import pack
-        from sweep.dynamics.linearised import prepare_all
+        from sweep.dynamics.prepare import prepare_all
 
         sizes = []
         for n in (n_cal, 2 * n_cal):

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sweep.dynamics.cases import ZERO_PROFILE, LinearProfile, Profile, UniformProfile, keypoint_profile
+from sweep.dynamics.methods import ZERO_PROFILE, LinearProfile, Profile, UniformProfile, keypoint_profile
 from sweep.irregularity.keypoints import keypoint_frame
 from sweep.irregularity.pipeline import IrregularityResult, StochasticIrregularity, analyse_record
 from sweep.run.plan import RunPlan

@@ -27,7 +27,7 @@ import pandas as pd
 from sweep.defects.install import install
 from sweep.defects.model import DefectSet
 from sweep.dynamics import batch as dyn_batch
-from sweep.dynamics.cases import solve_static_state
+from sweep.dynamics.methods import solve_static_state
 from kernels.suspend import Suspended
 from sweep.pantograph.model import KMH_PER_M_S
 from sweep.run.cases import Batch, CaseTask, RunContext

@@ -34,7 +34,7 @@ NonNegativeInt = Annotated[int, Field(ge=0)]
 
 # Keep in step with sweep.catenary.presets.PRESETS (a test checks it).
 PresetName = Literal["paper", "en50318", "benchmark2015"]
-# Keep in step with sweep.pantograph.presets.PRESETS, sweep.dynamics.cases.METHODS and
+# Keep in step with sweep.pantograph.presets.PRESETS, sweep.dynamics.methods.METHODS and
 # sweep.dynamics.batch.BACKENDS (tests/test_run_cases.py checks them).
 PantographPresetName = Literal["faiveley_cx", "en50318", "dsa380_like"]
 MethodName = Literal["ideal", "tcud", "rigid"]

@@ -23,7 +23,7 @@ import pandas as pd
 
 from sweep.catenary.design import CatenaryDesign
 from sweep.dynamics.batch import CaseResult, CaseSpec, run_cases
-from sweep.dynamics.cases import solve_static_state
+from sweep.dynamics.methods import solve_static_state
 from sweep.dynamics.types import DynamicsSettings
 from sweep.pantograph.tuning import tune_uplift
 from sweep.statics.tcud import StaticState

@@ -1,0 +1,238 @@
+"""Cases on the linearised model (`sweep.dynamics.linear_model`) prepared for a run: every
+head's contact tables (`Track`), the pantograph's matrices and the static start-up (the
+slack droppers under the pantographs' static force), in a `PreparedCase`; `prepare_all`
+shares the linear systems between the cases of a batch. The numpy twin
+(`sweep.dynamics.twin`) and the Taichi kernels (`sweep.dynamics.taichi_dispatch`,
+`kernels.layout.pack`) run what this module prepares.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sweep.dynamics.common import passage_grid
+from sweep.dynamics.linear_model import LinearCatenary, build_linear_catenary, remainder_window, system_key
+from sweep.dynamics.types import CASE_ERRORS, MAX_PANTOGRAPH_MASSES, CaseSpec, check_offsets, error_text
+from sweep.errors import ConvergenceError
+
+
+@dataclass(frozen=True)
+class Track:
+    """One pantograph's path (per step k = 0..n): chainage, contact-wire element, its second
+    shape function, static wire height + z_r under the head, and the head's reference
+    height (`PreparedCase` holds the leading one's in its own fields)."""
+
+    offset_m: float
+    x_m: np.ndarray
+    element: np.ndarray
+    N_j: np.ndarray
+    zref_m: np.ndarray
+    z_p0_m: float
+
+
+@dataclass
+class PreparedCase:
+    """Everything one case needs on top of its `LinearCatenary` (arrays per step k = 0..n)."""
+
+    spec: CaseSpec
+    cat: LinearCatenary
+    n_steps: int
+    x_m: np.ndarray
+    element: np.ndarray  # (n_t,) contact-wire element under the head
+    N_j: np.ndarray  # (n_t,) its second shape function
+    zref_m: np.ndarray  # (n_t,) static wire height + z_r under the head
+    c_lo: np.ndarray  # (n_t,) cable elements c_lo:c_hi (sorted by chainage) near the head
+    c_hi: np.ndarray
+    Mp: np.ndarray
+    Cp: np.ndarray
+    Sp_inv: np.ndarray
+    f_static_N: float
+    z_p0_m: float
+    u0: np.ndarray
+    sigma0: np.ndarray
+    trailing: tuple[Track, ...] = ()  # the other pantographs of the train
+
+    @property
+    def settings(self):
+        return self.spec.settings
+
+    @property
+    def tracks(self) -> tuple[Track, ...]:
+        """Every head's track, the leading one first."""
+        return (Track(0.0, self.x_m, self.element, self.N_j, self.zref_m, self.z_p0_m),) + self.trailing
+
+    @property
+    def initial_sa_uplift_m(self) -> np.ndarray:
+        """(n_sa,) steady-arm uplift of the static start-up ``u0``."""
+        return sa_uplift(self.cat, self.u0)
+
+
+def _contact_shape(cat: LinearCatenary, x_m: np.ndarray):
+    """Element and N_j of every chainage (as `sweep.dynamics.contact.locate`)."""
+    cx = cat.cw_x_m
+    if x_m.min() < cx[0] or x_m.max() > cx[-1]:
+        raise ValueError(f"contact point outside the contact wire {cx[0]:.3f}..{cx[-1]:.3f} m")
+    e = np.clip(np.searchsorted(cx, x_m, side="right") - 1, 0, len(cx) - 2)
+    return e.astype(np.int32), (x_m - cx[e]) / (cx[e + 1] - cx[e])
+
+
+def _node_vector(cat: LinearCatenary, dof: int) -> np.ndarray:
+    b = np.zeros(cat.n)
+    if dof >= 0:
+        b[dof] = 1.0
+    return b
+
+
+def _scatter_droppers(cat: LinearCatenary, sigma: np.ndarray) -> np.ndarray:
+    out = np.zeros(cat.n)
+    dof = cat.dropper_dof
+    ok = dof >= 0
+    np.add.at(out, dof[ok], (sigma[:, None] * cat.dropper_g)[ok])
+    return out
+
+
+def _dropper_vector(cat: LinearCatenary, d: int) -> np.ndarray:
+    """(n,) ``g_d`` of dropper d scattered to the free DOFs."""
+    out = np.zeros(cat.n)
+    ok = cat.dropper_dof[d] >= 0
+    out[cat.dropper_dof[d][ok]] = cat.dropper_g[d][ok]
+    return out
+
+
+def _uz(vec: np.ndarray, di: int, dj: int, Ni: float, Nj: float) -> float:
+    """``N . vec`` at the contact-wire z DOFs ``di``, ``dj`` under the head (-1: held, 0)."""
+    return Ni * (vec[di] if di >= 0 else 0.0) + Nj * (vec[dj] if dj >= 0 else 0.0)
+
+
+def sa_uplift(cat: LinearCatenary, u: np.ndarray) -> np.ndarray:
+    """(n_sa,) vertical displacement of every steady arm (0 where held)."""
+    return np.where(cat.sa_dof >= 0, u[np.maximum(cat.sa_dof, 0)], 0.0)
+
+
+def _dropper_tension(cat: LinearCatenary, u: np.ndarray) -> np.ndarray:
+    dof = cat.dropper_dof
+    du = np.where(dof >= 0, u[np.maximum(dof, 0)], 0.0)
+    return cat.dropper_T0_N + cat.dropper_k_N_m * np.einsum("mi,mi->m", cat.dropper_g, du)
+
+
+STARTUP_STEPS = 50  # Jacobi steps of the start-up's slack droppers, then as many Newton steps at most
+
+
+def _static_slack_step(cat: LinearCatenary, Klu, zs: dict, T: np.ndarray, r: np.ndarray,
+                       sigma: np.ndarray) -> np.ndarray:
+    """A Newton step of the start-up's slack-dropper forces (residual r = min(T, 0) - sigma):
+    a taut dropper's force goes to 0, the slack ones' solve together
+    ``ds_d - k_d sum_e (g_d . K^-1 g_e) ds_e = r_d``, with the coupling through every dropper
+    that moves. One slack dropper alone: ``ds = r / (1 - k g.K^-1 g)``, the Jacobi step."""
+    move = np.flatnonzero((T < 0.0) | (sigma != 0.0))
+    for d in move:
+        if d not in zs:
+            zs[d] = Klu.solve(_dropper_vector(cat, d))
+    ds = np.where(T < 0.0, 0.0, r)
+    sl = move[T[move] < 0.0]
+    if len(sl):
+        taut = move[T[move] >= 0.0]
+        k = cat.dropper_k_N_m[sl]
+        G = np.array([[float(_dropper_vector(cat, d) @ zs[e]) for e in sl] for d in sl])
+        rhs = r[sl] + k * np.array([sum(float(_dropper_vector(cat, d) @ zs[e]) * ds[e] for e in taut) for d in sl])
+        ds[sl] = rhs[0] / (1.0 - k[0] * G[0, 0]) if len(sl) == 1 and not len(taut) else np.linalg.solve(
+            np.eye(len(sl)) - k[:, None] * G, rhs)
+    return ds
+
+
+def prepare(spec: CaseSpec, cat: LinearCatenary) -> PreparedCase:
+    """Contact tables, pantograph matrices and the static start-up of one case."""
+    s = spec.settings
+    offsets = check_offsets(cat.state, spec.pantograph_offsets_m, spec.start_x_m)
+    _, n_steps, x = passage_grid(cat.state, spec.speed_kmh, spec.start_x_m, spec.end_x_m + offsets[-1],
+                                 s.time_step_s)
+    p = spec.pantograph
+    if p.n_masses > MAX_PANTOGRAPH_MASSES:
+        raise ValueError(f"pantograph {p.name}: at most {MAX_PANTOGRAPH_MASSES} masses in the kernels")
+    paths = []  # (x, element, N_j, zref) of every head
+    for off in offsets:
+        xh = x - off if off else x
+        e, Nj = _contact_shape(cat, xh)
+        zref = (1.0 - Nj) * cat.cw_z_m[e] + Nj * cat.cw_z_m[e + 1]
+        if spec.z_r is not None:
+            zref = zref + np.asarray(spec.z_r(xh), float)
+        paths.append((xh, e, Nj, zref))
+    _, e, Nj, zref = paths[0]
+
+    f_s = p.static_contact_force_N(spec.speed_kmh)
+    # Static start-up with the pantographs pressing at their start (slack droppers iterated on K).
+    Klu = cat.static_lu()
+    di, dj = cat.cw_dof[e[0]], cat.cw_dof[e[0] + 1]
+    load = f_s * ((1.0 - Nj[0]) * _node_vector(cat, di) + Nj[0] * _node_vector(cat, dj))
+    for _, eh, Njh, _ in paths[1:]:
+        load = load + f_s * ((1.0 - Njh[0]) * _node_vector(cat, cat.cw_dof[eh[0]])
+                             + Njh[0] * _node_vector(cat, cat.cw_dof[eh[0] + 1]))
+    sigma = np.zeros(len(cat.dropper_T0_N))
+    # Jacobi steps first (each slack dropper alone, with its own compliance): what every case
+    # ran before several pantographs existed, kept so that their start-ups stay bitwise; then
+    # Newton steps (`_static_slack_step`), which settle the coupled droppers that several
+    # loads compress, where the Jacobi steps crawl.
+    c_static: dict[int, float] = {}  # g^T K^-1 g of droppers slack under the static force (rare)
+    zs: dict[int, np.ndarray] = {}  # K^-1 g_d of the droppers the Newton steps move
+    for it in range(2 * STARTUP_STEPS):
+        u0 = Klu.solve(load + _scatter_droppers(cat, sigma))
+        T = _dropper_tension(cat, u0)
+        r = np.minimum(T, 0.0) - sigma
+        if np.max(np.abs(r), initial=0.0) <= s.linearised.slack_tolerance_N:
+            break
+        if it >= STARTUP_STEPS:
+            sigma = sigma + _static_slack_step(cat, Klu, zs, T, r, sigma)
+            continue
+        for d in np.flatnonzero(T < 0.0):
+            if d not in c_static:
+                g = _dropper_vector(cat, d)
+                c_static[d] = float(g @ Klu.solve(g))
+        scale = np.array([max(1.0 - cat.dropper_k_N_m[d] * c_static[d], 1e-3) if T[d] < 0.0 else 1.0
+                          for d in range(len(sigma))])
+        sigma = sigma + r / scale
+    else:
+        raise ConvergenceError(
+            f"start-up: the static slack-dropper iteration did not converge in {STARTUP_STEPS} Jacobi and "
+            f"{STARTUP_STEPS} Newton steps with the pantographs pressing {f_s:.1f} N at x = {x[0]:.2f} m "
+            f"({int(np.sum(T < 0.0))} droppers in compression, largest residual {np.max(np.abs(r)):.3g} N): the static "
+            "state cannot carry this load there")
+    z_p0 = zref[0] + _uz(u0, di, dj, 1.0 - Nj[0], Nj[0]) + f_s / s.contact_stiffness_N_m
+    trailing = tuple(
+        Track(off, xh, eh, Njh, zh, zh[0] + _uz(u0, cat.cw_dof[eh[0]], cat.cw_dof[eh[0] + 1], 1.0 - Njh[0], Njh[0])
+              + f_s / s.contact_stiffness_N_m)
+        for off, (xh, eh, Njh, zh) in zip(offsets[1:], paths[1:]))
+
+    Mp, Cp, Kp = p.matrices()
+    co = cat.coefficients
+    Sp = Kp + co.a0 * np.diag(Mp) + co.a1 * Cp
+    c_lo, c_hi = remainder_window(cat, x, s.linearised.geometric_window_m)
+    for xh, _, _, _ in paths[1:]:  # the window covers every head
+        lo, hi = remainder_window(cat, xh, s.linearised.geometric_window_m)
+        c_lo, c_hi = np.minimum(c_lo, lo), np.maximum(c_hi, hi)
+    return PreparedCase(spec, cat, n_steps, x, e, Nj, zref, c_lo, c_hi, Mp, Cp, np.linalg.inv(Sp), f_s, z_p0,
+                        u0, sigma, trailing)
+
+
+# --- preparation of many cases -------------------------------------------------------------
+def prepare_all(specs: list[CaseSpec]):
+    """Systems shared by state and `system_key`; returns ``(prepared or error text)`` per spec."""
+    systems: dict[tuple, LinearCatenary | str] = {}
+    out = []
+    for spec in specs:
+        key = (id(spec.state),) + system_key(spec.settings)
+        if key not in systems:
+            try:
+                systems[key] = build_linear_catenary(spec.state, spec.settings)
+            except CASE_ERRORS as err:
+                systems[key] = error_text(err)
+        cat = systems[key]
+        if isinstance(cat, str):
+            out.append(cat)
+            continue
+        try:
+            out.append(prepare(spec, cat))
+        except CASE_ERRORS as err:
+            out.append(error_text(err))
+    return out

@@ -1,0 +1,63 @@
+"""The Taichi kernels (`kernels.newmark_batch`) on cases of the linearised model: prepared
+cases (`sweep.dynamics.prepare`) packed and launched, the kernels' histories turned into
+`CaseOutput` objects as the numpy twin (`sweep.dynamics.twin`) records them, failure codes
+into the twin's error texts (`kernels.contract.FAILURE_TEXT`). Taichi is imported when a
+batch runs, not with this module.
+"""
+
+from __future__ import annotations
+
+import time
+
+from sweep.dynamics.prepare import PreparedCase, prepare_all
+from sweep.dynamics.twin import initial_record, output_of, with_trailing
+from sweep.dynamics.types import FAILURE_TEXT, OK, CaseOutput, CaseResult, CaseSpec
+
+
+def run_prepared_taichi(prepared: list[PreparedCase], arch: str = "cpu", chunk_steps: int | None = None,
+                        lanes: int | None = None, monitor=None) -> list[tuple[int, int, CaseOutput | None]]:
+    """The kernels on prepared cases: ``(status code, failing step, CaseOutput or None)``
+    each, the start-up (step 0) recorded here as the twin records it; ``lanes``: the lane
+    width (None: `kernels.layout.choose_lanes`); ``monitor``: `kernels.suspend.Monitor`."""
+    from kernels import newmark_batch
+
+    out = []
+    batch = newmark_batch.run_prepared_batch(prepared, arch=arch, chunk_steps=chunk_steps, lanes=lanes, monitor=monitor)
+    for pc, (code, step, h) in zip(prepared, batch):
+        if h is None:
+            out.append((code, step, None))
+            continue
+        slack = h["slack_droppers"]
+        f0, w0, z0, slack[0] = initial_record(pc, every_head=True)
+        for (fc, w, zc), a, b, c in zip(h["heads"], f0, w0, z0):
+            fc[0], w[0], zc[0] = a, b, c
+        fc, w, zc = h["heads"][0]
+        o = output_of(pc, fc, w, zc, h["steady_arm_max_uplift_m"], h["solves"], slack)
+        out.append((code, step, with_trailing(pc, o, h["heads"][1:]) if pc.trailing else o))
+    return out
+
+
+def run_taichi(specs: list[CaseSpec], arch: str = "cpu", max_batch: int = 64, monitor=None) -> list[CaseResult]:
+    """The kernels on ``specs``, ``max_batch`` cases per launch; ``monitor``
+    (`kernels.suspend.Monitor`): chunk reports, stop between chunks, continuing a stopped run."""
+    prepared = prepare_all(specs)
+    results: list[CaseResult | None] = [None] * len(specs)
+    todo = [i for i, pc in enumerate(prepared) if not isinstance(pc, str)]
+    for i, pc in enumerate(prepared):
+        if isinstance(pc, str):
+            results[i] = CaseResult(specs[i].case_id, "failed", pc, None, 0.0, "taichi")
+    for b in range(0, len(todo), max_batch):
+        idx = todo[b: b + max_batch]
+        t0 = time.perf_counter()
+        outs = run_prepared_taichi([prepared[i] for i in idx], arch=arch, monitor=monitor)
+        wall = (time.perf_counter() - t0) / max(len(idx), 1)
+        for i, (status, fail_step, o) in zip(idx, outs):
+            if status == OK:
+                results[i] = CaseResult(specs[i].case_id, "ok", "", o, wall, f"taichi-{arch}")
+            else:
+                pc = prepared[i]
+                x = pc.x_m[min(fail_step, pc.n_steps)]
+                results[i] = CaseResult(specs[i].case_id, "failed",
+                                        f"ConvergenceError: {FAILURE_TEXT[status]} at step {fail_step} (x = {x:.3f} m)",
+                                        None, wall, f"taichi-{arch}")
+    return results
