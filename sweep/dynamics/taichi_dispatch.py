@@ -11,7 +11,8 @@ import time
 
 from sweep.dynamics.prepare import PreparedCase, prepare_all
 from sweep.dynamics.twin import initial_record, output_of, with_trailing
-from sweep.dynamics.types import FAILURE_TEXT, OK, CaseOutput, CaseResult, CaseSpec
+from sweep.dynamics.types import OK, CaseOutput, CaseResult, CaseSpec, error_text, failure_message
+from sweep.errors import ConvergenceError
 
 
 def run_prepared_taichi(prepared: list[PreparedCase], arch: str = "cpu", chunk_steps: int | None = None,
@@ -58,6 +59,6 @@ def run_taichi(specs: list[CaseSpec], arch: str = "cpu", max_batch: int = 64, mo
                 pc = prepared[i]
                 x = pc.x_m[min(fail_step, pc.n_steps)]
                 results[i] = CaseResult(specs[i].case_id, "failed",
-                                        f"ConvergenceError: {FAILURE_TEXT[status]} at step {fail_step} (x = {x:.3f} m)",
+                                        error_text(ConvergenceError(failure_message(status, fail_step, x))),
                                         None, wall, f"taichi-{arch}")
     return results

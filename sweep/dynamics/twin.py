@@ -47,8 +47,8 @@ from sweep.dynamics.common import one_at_a_time
 from sweep.dynamics.linear_model import LinearCatenary, cable_remainder
 from sweep.dynamics.prepare import (PreparedCase, Track, _dropper_tension, _dropper_vector, _node_vector,
                                     _scatter_droppers, _uz, prepare_all, sa_uplift)
-from sweep.dynamics.types import (CONTACT_NOT_SETTLED, FAILURE_TEXT, NON_FINITE, NOT_CONVERGED, NOT_CONVERGED_GEOMETRIC,
-                                  TOO_LARGE, CaseOutput, CaseResult, CaseSpec, HeadHistory)
+from sweep.dynamics.types import (CONTACT_NOT_SETTLED, NON_FINITE, NOT_CONVERGED, NOT_CONVERGED_GEOMETRIC,
+                                  TOO_LARGE, CaseOutput, CaseResult, CaseSpec, HeadHistory, failure_message)
 from sweep.errors import ConvergenceError
 
 
@@ -168,7 +168,7 @@ def slack(pc: PreparedCase, st: TwinState, k: int, hd: Head, wb: np.ndarray, col
             break
         ub = _slack_update(pc, st, T, r, ub)
         fc = contact(pc, k, hd, wb, c, ub)
-    raise ConvergenceError(f"{FAILURE_TEXT[NOT_CONVERGED]} at step {k} (x = {pc.x_m[k]:.3f} m)")
+    raise ConvergenceError(failure_message(NOT_CONVERGED, k, pc.x_m[k]))
 
 
 def _slack_update(pc: PreparedCase, st: TwinState, T: np.ndarray, r: np.ndarray, ub: np.ndarray) -> np.ndarray:
@@ -202,9 +202,9 @@ def update(pc: PreparedCase, st: TwinState, k: int, u_new: np.ndarray, w_new: np
     co = pc.cat.coefficients
     umax = float(np.max(np.abs(u_new)))
     if not (np.isfinite(umax) and np.isfinite(fc)):
-        raise ConvergenceError(f"{FAILURE_TEXT[NON_FINITE]} at step {k} (x = {pc.x_m[k]:.3f} m)")
+        raise ConvergenceError(failure_message(NON_FINITE, k, pc.x_m[k]))
     if umax > pc.settings.max_displacement_m:
-        raise ConvergenceError(f"{FAILURE_TEXT[TOO_LARGE]} ({umax:.3g} m) at step {k} (x = {pc.x_m[k]:.3f} m)")
+        raise ConvergenceError(failure_message(TOO_LARGE, k, pc.x_m[k], f"{umax:.3g} m"))
     a_new = co.a0 * (u_new - st.u) - co.a2 * st.v - co.a3 * st.a
     st.v = st.v + co.dt * ((1.0 - co.gamma) * st.a + co.gamma * a_new)
     st.u, st.a = u_new, a_new
@@ -248,7 +248,7 @@ def _solves(pc: PreparedCase, st: TwinState, k: int, h: np.ndarray, predictor: n
         if geometric(pc, solves, rn, rn_new, u, u_last):
             break
         if solves == lin.max_solves:
-            raise ConvergenceError(f"{FAILURE_TEXT[NOT_CONVERGED_GEOMETRIC]} at step {k} (x = {pc.x_m[k]:.3f} m)")
+            raise ConvergenceError(failure_message(NOT_CONVERGED_GEOMETRIC, k, pc.x_m[k]))
         u_last, rn = u, rn_new
     return fc, u, solves
 
@@ -324,7 +324,7 @@ def contact_heads(pc: PreparedCase, k: int, heads: list[Head], wbs: list[np.ndar
                     act[h] = enter = True
         if not enter:
             return np.array(f)
-    raise ConvergenceError(f"{FAILURE_TEXT[CONTACT_NOT_SETTLED]} at step {k} (x = {pc.x_m[k]:.3f} m)")
+    raise ConvergenceError(failure_message(CONTACT_NOT_SETTLED, k, pc.x_m[k]))
 
 
 def _u_heads(ub: np.ndarray, f: np.ndarray, heads: list[Head], cols: list) -> np.ndarray:
@@ -376,7 +376,7 @@ def step_heads(pc: PreparedCase, st: TwinState, k: int) -> tuple[np.ndarray, int
                 break
             ub = _slack_update(pc, st, T, r, ub)
             f, u = at(ub)
-        raise ConvergenceError(f"{FAILURE_TEXT[NOT_CONVERGED]} at step {k} (x = {pc.x_m[k]:.3f} m)")
+        raise ConvergenceError(failure_message(NOT_CONVERGED, k, pc.x_m[k]))
 
     f, u, solves = _solves(pc, st, k, h, predictor, contact_at)
     update(pc, st, k, u, wbs[0] - f[0] * pc.Sp_inv[:, 0], float(np.max(np.abs(f))))

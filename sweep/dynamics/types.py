@@ -87,6 +87,13 @@ def error_text(err: BaseException) -> str:
     return f"{type(err).__name__}: {err}"
 
 
+def failure_message(code: int, step: int, x_m: float, detail: str = "") -> str:
+    """The one text of a lane's failure ``code`` at ``step`` (chainage ``x_m``): the twin's
+    `ConvergenceError` and the kernels' status say the same (``detail``: what only the twin
+    knows, e.g. the displacement that was too large)."""
+    return f"{FAILURE_TEXT[code]}{f' ({detail})' if detail else ''} at step {step} (x = {x_m:.3f} m)"
+
+
 @dataclass(frozen=True)
 class CaseSpec:
     """One pantograph passage.
