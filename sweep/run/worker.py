@@ -130,7 +130,7 @@ def run_batch(batch: Batch) -> list[CaseOutcome] | BatchSuspension:
     outcomes = [evaluate(ctx, task, r) for task, r in zip(batch.tasks, results)]
     for o in outcomes:  # the time the batch had taken before it was stopped, shared as run_cases shares it
         o.wall_s += before_s / len(outcomes)
-    if monitor is not None and monitor.warnings:
+    if monitor.warnings:
         outcomes[0].notes.extend(monitor.warnings)
     return outcomes
 
