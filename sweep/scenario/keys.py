@@ -18,10 +18,9 @@ import difflib
 import inspect
 import json
 import math
-import types
 import typing
 from dataclasses import dataclass
-from typing import Any, Literal, Union
+from typing import Any, Literal
 
 import annotated_types
 from pydantic import BaseModel
@@ -29,6 +28,9 @@ from pydantic.fields import FieldInfo
 from pydantic_core import PydanticUndefined
 
 from sweep.errors import InputError
+from sweep.scenario.annotations import constraints as _unwrap
+from sweep.scenario.annotations import strip as _strip
+from sweep.scenario.annotations import union_members as _members
 
 BEGIN = "<!-- keys:begin -->"
 END = "<!-- keys:end -->"
@@ -115,30 +117,10 @@ def _is_model(a: Any) -> bool:
     return inspect.isclass(a) and issubclass(a, BaseModel)
 
 
-def _strip(ann: Any) -> Any:
-    while typing.get_origin(ann) is typing.Annotated:
-        ann = typing.get_args(ann)[0]
-    return ann
 
 
-def _members(ann: Any) -> list[Any]:
-    """The members of a union other than None ([] when ``ann`` is no union)."""
-    if typing.get_origin(ann) in (Union, types.UnionType):
-        return [a for a in typing.get_args(ann) if a is not type(None)]
-    return []
 
 
-def _unwrap(ann: Any, metadata: list[Any]) -> tuple[Any, list[Any]]:
-    """``ann`` without ``Annotated`` and the constraint objects of both."""
-    found: list[Any] = []
-    for m in metadata:
-        found.extend(m.metadata if isinstance(m, FieldInfo) else [m])
-    while typing.get_origin(ann) is typing.Annotated:
-        base, *extra = typing.get_args(ann)
-        for m in extra:
-            found.extend(m.metadata if isinstance(m, FieldInfo) else [m])
-        ann = base
-    return ann, found
 
 
 _NOUNS = {float: "number", int: "integer", str: "string", bool: "boolean"}

@@ -15,11 +15,10 @@ from __future__ import annotations
 import dataclasses
 import inspect
 import sys
-import types
 import typing
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal, Union
+from typing import Any, Literal
 
 import annotated_types
 from pydantic import BaseModel, ValidationError
@@ -28,6 +27,9 @@ from pydantic.fields import FieldInfo
 from sweep.catenary.design import CatenaryDesign
 from sweep.catenary.presets import PRESET_RULES, PRESETS, DropperLayoutRule
 from sweep.errors import InputError, ScenarioError, UnknownKeyError
+from sweep.scenario.annotations import constraints as _constraints
+from sweep.scenario.annotations import strip as _strip
+from sweep.scenario.annotations import union_members as _union_members
 from sweep.scenario.schema import (
     AnalysisSection,
     CatenarySection,
@@ -273,35 +275,14 @@ def _expected(info: FieldInfo) -> str:
     return f"{text} ({info.description})" if info.description else text
 
 
-def _strip(ann: Any) -> Any:
-    """Remove ``Annotated`` wrappers (constraints are read separately)."""
-    while typing.get_origin(ann) is typing.Annotated:
-        ann = typing.get_args(ann)[0]
-    return ann
 
 
-def _union_members(ann: Any) -> list[Any]:
-    """Members of a union other than None ([] when ``ann`` is not a union)."""
-    if typing.get_origin(ann) in (Union, types.UnionType):
-        return [a for a in typing.get_args(ann) if a is not type(None)]
-    return []
 
 
 def _is_sequence(ann: Any) -> bool:
     return typing.get_origin(_strip(ann)) in (list, tuple)
 
 
-def _constraints(ann: Any, metadata: list[Any]) -> tuple[Any, list[Any]]:
-    """Unwrap ``Annotated`` and collect annotated-types constraints (from FieldInfo too)."""
-    found = []
-    for m in metadata:
-        found.extend(m.metadata if isinstance(m, FieldInfo) else [m])
-    while typing.get_origin(ann) is typing.Annotated:
-        base, *extra = typing.get_args(ann)
-        for m in extra:
-            found.extend(m.metadata if isinstance(m, FieldInfo) else [m])
-        ann = base
-    return ann, found
 
 
 def _describe(ann: Any, metadata: list[Any] | None = None, plural: bool = False) -> str:
