@@ -46,8 +46,9 @@ def test_plan_counts_are_the_runs(tmp_path, capsys):
 
 
 def test_plan_calibrates_time_and_memory(tmp_path, capsys):
-    """A taichi scenario: a measured step time, an estimate that grows with the steps, the
-    kernel memory of a batch as a fixed part per case plus a part per step."""
+    """A taichi scenario: a measured step time and an estimate at least the steps at that
+    rate; the memory estimate (from two short passages) equals the packed arrays of the
+    whole case, packed here."""
     scn = write(tmp_path / "s.toml", tiny_scenario((250,), ("ideal",)).replace('backend = "numpy"',
                                                                                'backend = "taichi"'))
     p = preview(scn)
@@ -55,10 +56,53 @@ def test_plan_calibrates_time_and_memory(tmp_path, capsys):
     assert c.backend == "taichi" and c.step_s > 0 and c.steps > 0
     assert c.case_bytes_fixed > 0 and c.case_bytes_per_step > 0
     assert p.estimate_s >= p.steps_total * c.step_s
-    assert p.batch_bytes() == [c.case_bytes_fixed + p.steps_total * c.case_bytes_per_step]
+    assert p.batch_bytes() == [_packed_bytes(scn)]
     assert run(["plan", str(scn)]) == 0
     out = capsys.readouterr().out
     assert "estimate      about" in out and "an estimate" in out and "memory" in out
+
+
+def _batches(scn):
+    from sweep.run.cases import expand_cases, make_batches, run_context
+    from sweep.run.plan import build_plan
+    from sweep.run.profiles import realisation_profiles
+    from sweep.scenario import load_scenario
+
+    plan = build_plan(load_scenario(scn))
+    cases = [c for c in expand_cases(plan) if c.computed]
+    profiles = realisation_profiles(plan, {c.realisation for c in cases if c.needs_offsets})
+    return make_batches(plan, run_context(plan, "cpu"), cases, profiles)
+
+
+def _prepared(batch):
+    """The batch's cases prepared as the worker prepares them (`sweep.run.worker.run_batch`)."""
+    from sweep.dynamics.batch import CaseSpec
+    from sweep.dynamics.prepare import prepare_all
+    from sweep.run.worker import static_state
+
+    ctx = batch.context
+    state = static_state(ctx, batch.geometry_id, batch.geometry_offsets, batch.defects)
+    return prepare_all([CaseSpec(t.case_id, state, t.pantograph, t.speed_kmh, ctx.start_x_m, ctx.end_x_m, t.z_r,
+                                 ctx.settings, pantograph_offsets_m=t.positions_m) for t in batch.tasks])
+
+
+def _packed_bytes(scn) -> int:
+    from kernels.layout import pack
+
+    (batch,) = _batches(scn)
+    arrays = pack(_prepared(batch), lanes=1)
+    return sum(arrays[k].nbytes for k in arrays.field_names())
+
+
+def test_planned_steps_are_the_backends_steps(tmp_path):
+    """The steps the plan and the progress bar count per case are the steps the backends
+    run, for one pantograph and for a train (whose leading pantograph runs on by the
+    largest position)."""
+    text = tiny_scenario((250, 300), ("ideal",), sweep="pantograph_positions_m = [[0], [0, 10]]")
+    (batch,) = _batches(write(tmp_path / "s.toml", text))
+    planned = [t.n_steps for t in batch.tasks]
+    assert [pc.n_steps for pc in _prepared(batch)] == planned
+    assert len(set(planned)) == 4  # two speeds x two trains: the train runs longer
 
 
 def test_plan_bad_input_exits_2(tmp_path, capsys):

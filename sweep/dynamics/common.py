@@ -15,6 +15,12 @@ from sweep.pantograph.model import KMH_PER_M_S
 from sweep.statics.tcud import StaticState
 
 
+def passage_steps(speed_kmh: float, start_x_m: float, end_x_m: float, dt: float) -> int:
+    """Time steps of a passage at constant speed from ``start_x_m`` to ``end_x_m`` (the last
+    step nearest the end): `passage_grid`'s count, also the sweep's unit of work."""
+    return int(round((end_x_m - start_x_m) / (speed_kmh / KMH_PER_M_S * dt)))
+
+
 def passage_grid(state: StaticState, speed_kmh: float, start_x_m: float, end_x_m: float,
                  dt: float) -> tuple[float, int, np.ndarray]:
     """``(v, n_steps, x)`` of a passage at constant speed: ``v`` in m/s and the chainages
@@ -28,7 +34,7 @@ def passage_grid(state: StaticState, speed_kmh: float, start_x_m: float, end_x_m
     v = speed_kmh / KMH_PER_M_S
     if v <= 0:
         raise ValueError("speed_kmh must be positive")
-    n_steps = int(round((end_x_m - start_x_m) / (v * dt)))
+    n_steps = passage_steps(speed_kmh, start_x_m, end_x_m, dt)
     return v, n_steps, start_x_m + v * dt * np.arange(n_steps + 1)
 
 

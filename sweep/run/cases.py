@@ -236,7 +236,7 @@ def make_batches(plan: RunPlan, context: RunContext, cases: list[Case], profiles
         geo, _ = inputs(chunk[0])  # one geometry per batch (its id includes the built-in defects)
         installed = DefectSet(chunk[0].defect_set, sets[chunk[0].defect_set].installation)
         tasks = tuple(CaseTask(c.case_id, c.method, c.speed_kmh, plan.pantograph_at(c.speed_kmh), inputs(c)[1],
-                               c.positions_m, plan.passage_steps(c.speed_kmh))
+                               c.positions_m, plan.passage_steps(c.speed_kmh, c.positions_m))
                       for c in chunk)
         batches.append(Batch(context, chunk[0].geometry_id, geo, tasks, installed,
                              key=batch_key(context, (c.case_id for c in chunk))))

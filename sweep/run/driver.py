@@ -74,16 +74,18 @@ class RunSummary:
 
 
 class _Steps:
-    """Chunk reports (steps done per running batch) turned into the progress sink's steps."""
+    """Chunk reports (steps done per running batch, `sweep.run.monitor`) turned into the
+    progress sink's steps; ``batch_steps`` the planned steps of each batch, ``done`` those
+    done before (saved batches), ``key_of`` each case's batch."""
 
-    def __init__(self, progress: Progress | None, batch_steps: dict[str, int], done: dict[str, int]):
-        self.progress, self.batch_steps, self.done = progress, batch_steps, dict(done)
-        self.key_of: dict[str, str] = {}  # case id -> its batch's key
+    def __init__(self, progress: Progress | None, batch_steps: dict[str, int], done: dict[str, int],
+                 key_of: dict[str, str]):
+        self.progress, self.batch_steps, self.done, self.key_of = progress, batch_steps, dict(done), key_of
 
     def report(self, key: str, steps: int) -> None:
         last = self.done.get(key, 0)
         if steps > last and self.progress is not None:
-            self.progress.steps(min(steps, self.batch_steps.get(key, steps)) - last)
+            self.progress.steps(steps - last)
         self.done[key] = max(last, steps)
 
     def finish(self, key: str) -> None:
@@ -152,13 +154,6 @@ def run_sweep(scenario_path: str | Path, out_dir: str | Path, arch: str = "cpu",
                 ex.close()
 
 
-def _saved_steps(s: BatchSuspension, total: int) -> int:
-    """Steps a saved batch had done: its parts' next steps, as a share of its own steps (the
-    cases of a part run side by side), an estimate for the bar only."""
-    return min(total, sum(max(0, int(p["k_next"]) - 1) for p in s.parts.values()) * len(s.case_ids)
-               // max(1, len(s.parts)))
-
-
 def _warn(progress: Progress | None, message: str) -> None:
     if progress is not None and hasattr(progress, "warn"):
         progress.warn(message)
@@ -219,9 +214,8 @@ def _run_locked(scn, plan: RunPlan, cases: list[Case], by_id: dict[str, Case], s
                             resumed_batches=len(resumable))
 
     batch_steps = {b.key: sum(t.n_steps for t in b.tasks) for b in batches}
-    steps_done = {k: _saved_steps(s, batch_steps[k]) for k, s in resumable.items()}
-    steps = _Steps(progress, batch_steps, steps_done)
-    steps.key_of = {t.case_id: b.key for b in batches for t in b.tasks}
+    steps_done = {k: s.steps_done for k, s in resumable.items()}
+    steps = _Steps(progress, batch_steps, steps_done, {t.case_id: b.key for b in batches for t in b.tasks})
     if progress is not None:
         progress.start(len(cases), len(done), sum(batch_steps.values()), sum(steps_done.values()))
     written: set[str] = set()

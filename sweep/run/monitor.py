@@ -44,13 +44,15 @@ def stop_requested() -> bool:
 
 @dataclass
 class BatchSuspension:
-    """A batch stopped between chunks: ``parts`` (part -> `kernels.suspend.snapshot`) and
-    the compute time it had taken (``wall_s``, all its cases together)."""
+    """A batch stopped between chunks: ``parts`` (part -> `kernels.suspend.snapshot`), the
+    compute time it had taken (``wall_s``) and the steps it had done (``steps_done``), all
+    its cases together."""
 
     key: str
     case_ids: tuple[str, ...]
     parts: dict[int, dict]
     wall_s: float
+    steps_done: int = 0  # the batch's steps done, all its cases together (the bar resumes there)
 
 
 @dataclass
@@ -80,6 +82,9 @@ class BatchMonitor:
 
     def stop_requested(self) -> bool:
         return stop_requested()
+
+    def steps_done(self) -> int:
+        return sum(self._steps.values())
 
     def case_steps(self, i: int) -> int:
         return self.steps_of_case[i] if i < len(self.steps_of_case) else 0

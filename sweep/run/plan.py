@@ -45,6 +45,7 @@ import numpy as np
 from sweep.catenary.design import CatenaryDesign
 from sweep.catenary.presets import PRESETS
 from sweep.defects.model import NO_DEFECTS, Defect, DefectError, DefectSet, check, location_m
+from sweep.dynamics.common import passage_steps
 from sweep.dynamics.types import DynamicsSettings, LinearisedSettings
 from sweep.errors import ScenarioError
 from sweep.io.hashing import file_sha256, sha256_hex
@@ -103,11 +104,11 @@ class RunPlan:
     def rigid_profile(self) -> str:
         return self.scenario.irregularity.rigid_profile
 
-    def passage_steps(self, speed_kmh: float) -> int:
-        """Time steps of a case's passage at ``speed_kmh`` (as
-        `sweep.dynamics.common.passage_grid` counts them): the progress bar's and the plan's
-        unit of work."""
-        return int(round((self.end_x_m - self.start_x_m) / (speed_kmh / KMH_PER_M_S * self.settings.time_step_s)))
+    def passage_steps(self, speed_kmh: float, positions_m: tuple[float, ...] = (0.0,)) -> int:
+        """Time steps of a case's passage at ``speed_kmh`` with a train of ``positions_m``
+        (the leading pantograph runs on by the largest position), as the backends count them
+        (`sweep.dynamics.common.passage_steps`): the progress bar's and the plan's unit of work."""
+        return passage_steps(speed_kmh, self.start_x_m, self.end_x_m + positions_m[-1], self.settings.time_step_s)
 
     def pantograph_at(self, speed_kmh: float) -> Pantograph:
         return tune_uplift(self.pantograph, speed_kmh, self.mean_force_target)

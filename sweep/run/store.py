@@ -319,6 +319,7 @@ class RunStore:
         if not s.parts:
             return
         meta = {"fingerprint": self.fingerprint, "key": s.key, "case_ids": list(s.case_ids), "wall_s": s.wall_s,
+                "steps_done": s.steps_done,
                 "parts": {str(j): {k: v for k, v in snap.items() if k != "arrays"} for j, snap in s.parts.items()}}
         arrays = {f"p{j}__{name}": a for j, snap in s.parts.items() for name, a in snap["arrays"].items()}
         buf = io.BytesIO()
@@ -348,7 +349,8 @@ class RunStore:
                 self.warnings.append(f"damaged saved batch {path} ({type(err).__name__}: {err}): moved to {dst}; "
                                      "its cases are computed from their start")
                 continue
-            out[path.stem] = BatchSuspension(path.stem, tuple(meta["case_ids"]), parts, float(meta["wall_s"]))
+            out[path.stem] = BatchSuspension(path.stem, tuple(meta["case_ids"]), parts, float(meta["wall_s"]),
+                                             int(meta["steps_done"]))
         return out
 
     def remove_suspension(self, key: str) -> None:

@@ -123,7 +123,8 @@ def run_batch(batch: Batch) -> list[CaseOutcome] | BatchSuspension:
         results = dyn_batch.run_cases(specs, backend=ctx.backend, arch=ctx.arch, max_batch=max(1, len(specs)),
                                       monitor=monitor)
     except Suspended as stop:
-        return BatchSuspension(batch.key, batch.case_ids, stop.parts, before_s + time.perf_counter() - t_run)
+        return BatchSuspension(batch.key, batch.case_ids, stop.parts, before_s + time.perf_counter() - t_run,
+                               monitor.steps_done())
     except Exception as err:  # noqa: BLE001 - a backend error fails this batch, the run goes on
         msg = f"backend {ctx.backend}: {dyn_batch.error_text(err)}{_where(err)}"
         return [failed(t.case_id, msg, ctx.backend, n_pantographs=len(t.positions_m)) for t in batch.tasks]
