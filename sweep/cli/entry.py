@@ -25,9 +25,11 @@ def main() -> None:
         startup.raise_if_interrupted()
         code = run(sys.argv[1:])
     except BaseException as stop:  # noqa: BLE001 - only the two kinds of interruption are handled
-        signum = getattr(stop, "signum", None)
-        if signum is None or type(stop).__name__ not in ("StartupInterrupted", "RunInterrupted"):
+        from sweep.run.interrupt import RunInterrupted  # light; already imported where it was raised
+
+        if not isinstance(stop, (startup.StartupInterrupted, RunInterrupted)):
             raise
+        signum = stop.signum
         for s in startup.SIGNALS:  # a further signal while we say so ends the process at once
             signal.signal(s, signal.SIG_DFL)
         sys.stderr.write(f"interrupted ({signal.Signals(signum).name}): stopped before the command finished (every "

@@ -62,7 +62,7 @@ def plan(
                + (f", {shared} sharing a computation (ideal over realisations)" if shared else ""))
     typer.echo(f"  static states {p.n_states} TCUD solve{'s' if p.n_states != 1 else ''}, "
                f"{p.n_factors} factorised system{'s' if p.n_factors != 1 else ''}")
-    sizes = sorted({n for n, _, _ in p.batches})
+    sizes = sorted({n for n, _ in p.batches})
     typer.echo(f"  batches       {len(p.batches)} for {workers} worker{'s' if workers != 1 else ''} "
                f"({', '.join(map(str, sizes))} cases each), {p.steps_total} time steps in all")
     c = p.calibration

@@ -7,7 +7,7 @@ The counts come from the run's own planning (`sweep.run.plan.build_plan`,
 `sweep.run.cases.expand_cases` and `make_batches` for a fresh run with ``workers``), so they
 are the run's. The calibration is short and real: the first batch's static state is solved
 (TCUD, timed), one of its cases is prepared for a passage of `CALIBRATION_STEPS` steps and
-run twice on the scenario's backend (the second run is timed: the first may compile the
+run on the scenario's backend (taichi: twice, the second timed, as the first compiles the
 kernels), and, on the taichi backend, the case is packed at two passage lengths, which gives
 a case's kernel memory as a fixed part plus a part per step. The time estimate scales the
 measured step time by every case's steps; it is an estimate: lanes run several cases side
@@ -34,7 +34,7 @@ class Calibration:
     backend: str
     arch: str
     steps: int  # steps of the calibration passage
-    step_s: float  # wall time per step of one case alone (second run)
+    step_s: float  # wall time per step of one case alone (taichi: its second run)
     tcud_s: float  # one static state (TCUD and defects installed)
     case_bytes_fixed: int = 0  # taichi: a case's packed arrays, apart from ...
     case_bytes_per_step: int = 0  # ... its per-step histories and tables
@@ -51,10 +51,15 @@ class Preview:
     n_rows: int  # rows of cases.parquet: a case per pantograph of its train
     n_computations: int  # cases computed (the others share one: ideal over realisations)
     n_states: int  # distinct static states (TCUD solves)
-    n_factors: int  # distinct system matrices factorised (static state x time-step settings)
-    batches: list[tuple[int, int, int]]  # per batch: cases, their steps in all, the longest case's steps
+    batches: list[tuple[int, int]]  # per batch: its cases and their steps in all
     calibration: Calibration | None = None
     warnings: list[str] = field(default_factory=list)
+
+    @property
+    def n_factors(self) -> int:
+        """System matrices factorised: one per static state and time-step settings, which a
+        scenario has one set of."""
+        return self.n_states
 
     @property
     def steps_total(self) -> int:
@@ -67,7 +72,7 @@ class Preview:
         c = self.calibration
         if c is None:
             return None
-        per_batch = [steps * c.step_s for _, steps, _ in self.batches]
+        per_batch = [steps * c.step_s for _, steps in self.batches]
         compute = max(sum(per_batch) / self.workers, max(per_batch, default=0.0))
         return compute + c.tcud_s * max(1.0, self.n_states / self.workers)
 
@@ -76,7 +81,7 @@ class Preview:
         c = self.calibration
         if c is None or not c.case_bytes_fixed:
             return None
-        return [n * c.case_bytes_fixed + steps * c.case_bytes_per_step for n, steps, _ in self.batches]
+        return [n * c.case_bytes_fixed + steps * c.case_bytes_per_step for n, steps in self.batches]
 
 
 def _values(xs) -> str:
@@ -102,9 +107,8 @@ def preview(scenario_path: str | Path, workers: int = 1, arch: str = "cpu", cali
     p = Preview(
         scenario=Path(scenario_path), name=scn.name, backend=plan.backend, workers=workers, dimensions=dims,
         n_cases=len(cases), n_rows=sum(len(c.positions_m) for c in cases), n_computations=len(computed),
-        n_states=len(states), n_factors=len(states),  # one set of time-step settings per scenario
-        batches=[(len(b.tasks), sum(t.n_steps for t in b.tasks),
-                  max(t.n_steps for t in b.tasks)) for b in batches],
+        n_states=len(states),
+        batches=[(len(b.tasks), sum(t.n_steps for t in b.tasks)) for b in batches],
         warnings=list(plan.warnings))
     if calibrate and batches:
         p.calibration = _calibrate(plan, batches[0])
@@ -121,7 +125,7 @@ def _calibrate(plan: RunPlan, batch: Batch) -> Calibration:
     tcud_s = time.perf_counter() - t0
     task = batch.tasks[0]
     dt = plan.settings.time_step_s
-    n_cal = max(1, min(CALIBRATION_STEPS, plan.passage_steps(task.speed_kmh)))
+    n_cal = max(1, min(CALIBRATION_STEPS, task.n_steps))
 
     def spec(n_steps: int) -> dyn_batch.CaseSpec:
         end = ctx.start_x_m + task.speed_kmh / KMH_PER_M_S * dt * n_steps
@@ -129,7 +133,8 @@ def _calibrate(plan: RunPlan, batch: Batch) -> Calibration:
                                   ctx.settings, pantograph_offsets_m=task.positions_m)
 
     run = [spec(n_cal)]
-    dyn_batch.run_cases(run, backend=ctx.backend, arch=ctx.arch, max_batch=1)  # compiles the kernels
+    if ctx.backend == "taichi":  # the first launch compiles the kernels: not timed
+        dyn_batch.run_cases(run, backend=ctx.backend, arch=ctx.arch, max_batch=1)
     t0 = time.perf_counter()
     dyn_batch.run_cases(run, backend=ctx.backend, arch=ctx.arch, max_batch=1)
     step_s = (time.perf_counter() - t0) / n_cal

@@ -9,7 +9,7 @@ Three checks on the statistics of the filtered contact force over the analysis w
 
 A case passes when all three hold (a limit is inclusive: a value equal to it passes).
 
-The limits of `EN50367_AC` are the values commonly quoted for AC lines (σ < 0.3 F_m,
+The limits of `EN50367_AC` are the values commonly quoted for AC lines (σ ≤ 0.3 F_m,
 F_m + 3σ ≤ 350 N above 200 km/h and ≤ 300 N at or below, no contact loss); they are
 **unverified**: the standard's text is not available to the project (docs/model.md,
 section "EN 50367 acceptance"). `AcceptanceLimits.verified` says so and every report
