@@ -22,7 +22,7 @@ from sweep.report.speed_figures import comparison_summary, method_comparison, st
 from sweep.report.train_figures import (TRAIN_FILES_GLOB, leading, several, train_force, trains,
                                         trailing_summary, trains_vs_speed)
 from sweep.run.summary import html_table
-from sweep.run.summary import summary_table as run_summary_table
+from sweep.run.summary import summary_table
 
 # Files a report writes, in any of the FIGURE_FORMATS (removed first, so none is left over
 # from an earlier report)
@@ -37,9 +37,6 @@ SUMMARY_INTRO = (
     "Student-t 95 % interval where there are at least 2 realisations; and the EN 50367 acceptance of every "
     "case (σ, F_m + 3σ and contact loss against the limits below): pass or fail, with several realisations "
     "the share that passes.")
-# Columns of the per-method, per-speed summary table (averaged over realisations)
-SUMMARY_COLUMNS = ("mean_N", "std_N", "stat_max_N", "stat_min_N", "max_N", "min_N",
-                   "contact_loss_pct", "max_uplift_mm")
 
 
 @dataclass
@@ -54,18 +51,6 @@ class Report:
     @property
     def skipped(self) -> list[FigureOutcome]:
         return [f for f in self.figures if f.file is None]
-
-
-def summary_table(run: RunOutput) -> pd.DataFrame | str:
-    """Mean over realisations of the statistics per method and speed, with n_ok."""
-    if run.ok.empty:
-        return "No case finished ok."
-    cols = [c for c in SUMMARY_COLUMNS if c in run.ok.columns]
-    g = run.ok.groupby(["method", "speed_kmh"])
-    t = g[cols].mean().join(g.size().rename("n_ok")).reset_index()
-    t["method"] = pd.Categorical(t["method"], categories=run.methods(), ordered=True)
-    t = t.sort_values(["method", "speed_kmh"]).astype({"method": str})
-    return t[["method", "speed_kmh", "n_ok", *cols]]
 
 
 def _old_files(out: Path) -> list[Path]:
@@ -124,7 +109,6 @@ def _build(full: RunOutput, out: Path) -> Report:
     source = ("comparison.parquet" if "comparison.parquet" not in run.problems
               else "computed from cases.parquet")
     tables: list[tuple[str, pd.DataFrame | str]] = [
-        ("Statistics per method and speed (mean over realisations)", summary_table(run)),
         (f"Method comparison ({source}): paired differences a - b per speed, mean over the realisations",
          comp if not comp.empty else "No method pair has ok cases at a common speed and realisation."),
     ]
@@ -137,6 +121,6 @@ def _build(full: RunOutput, out: Path) -> Report:
         tables.append(("Defect sets against the intact catenary: a (with the set) - b (none), same method, per "
                        "speed, mean over the realisations", ds))
     tables.append(("All cases (cases.parquet)", full.cases))
-    summary = f"<p>{html.escape(SUMMARY_INTRO)}</p>\n{html_table(run_summary_table(full.cases, full.comparison))}"
+    summary = f"<p>{html.escape(SUMMARY_INTRO)}</p>\n{html_table(summary_table(full.cases, full.comparison))}"
     path = write_text_atomic(out / "report.html", render_html(full, figures, tables, out_dir=out, summary=summary))
     return Report(path, figures)
