@@ -33,7 +33,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 CASE_COLUMNS = [
     "case_id", "speed_kmh", "method", "defect_set", "pantograph_positions_m", "pantograph", "pantograph_offset_m",
-    "realisation", "seed", "status", "error", "target_mean_N", "mean_N", "std_N",
+    "realisation", "seed", "point", "sample", "status", "error", "target_mean_N", "mean_N", "std_N",
     "stat_max_N", "stat_min_N", "max_N", "min_N", "q1_N", "median_N", "q3_N", "whisker_low_N", "whisker_high_N",
     "contact_loss_pct", "max_uplift_mm", "wall_s",
 ]
@@ -52,6 +52,7 @@ def test_tables_schema_and_provenance(full_run):
     assert list(cases["method"][:3]) == ["ideal", "tcud", "rigid"]
     assert set(cases["speed_kmh"]) == {float(v) for v in SPEEDS}
     assert (cases["realisation"] == 0).all() and (cases["seed"] == -1).all()
+    assert (cases["point"] == 0).all() and (cases["sample"] == -1).all()  # no parameter study
     assert (cases["defect_set"] == "none").all()
     assert (cases["pantograph_positions_m"] == "0").all() and (cases["pantograph"] == 0).all()
     np.testing.assert_allclose(cases["target_mean_N"], 0.00097 * cases["speed_kmh"] ** 2 + 70)
@@ -80,7 +81,7 @@ def test_tables_schema_and_provenance(full_run):
         assert (out / "timeseries" / f"method={c.method}" / f"speed_kmh={c.speed_kmh:g}" / f"{c.case_id}.parquet").exists()
 
     psd = pd.read_parquet(out / "psd.parquet")
-    assert list(psd.columns) == ["case_id", "defect_set", "pantograph", "frequency_per_m", "psd"]
+    assert list(psd.columns) == ["case_id", "defect_set", "point", "sample", "pantograph", "frequency_per_m", "psd"]
     assert set(psd["case_id"]) == set(cases["case_id"]) and (psd["psd"] >= 0).all()
 
     comp = pd.read_parquet(out / "comparison.parquet")

@@ -55,8 +55,12 @@ def plan(
     typer.echo(f"plan of {p.scenario} ({p.name!r}, backend {p.backend})")
     size = " x ".join(str(n) for _, n, _ in p.dimensions)
     typer.echo(f"  dimensions    {size} = {p.n_cases} cases")
+    width = max(13, *(len(name) for name, _, _ in p.dimensions))
     for name, n, values in p.dimensions:
-        typer.echo(f"    {name:<13} {n:>4}  {values}")
+        typer.echo(f"    {name:<{width}} {n:>4}  {values}")
+    if p.n_points > 1:
+        typer.echo(f"  points        {p.n_points} parameter points (the grid's product times the samples); "
+                   "cases.parquet has a row per point")
     shared = p.n_cases - p.n_computations
     typer.echo(f"  cases         {p.n_cases} ({p.n_rows} rows of cases.parquet), {p.n_computations} computed"
                + (f", {shared} sharing a computation (ideal over realisations)" if shared else ""))

@@ -21,7 +21,8 @@ class _RichProgress:
         from rich.progress import (BarColumn, Progress, TaskProgressColumn, TextColumn, TimeElapsedColumn,
                                    TimeRemainingColumn)
 
-        self.bar = Progress(TextColumn("cases {task.fields[cases]}/{task.fields[total_cases]}"), BarColumn(),
+        self.bar = Progress(TextColumn("cases {task.fields[cases]}/{task.fields[total_cases]}"),
+                            TextColumn("{task.fields[states]}"), BarColumn(),
                             TaskProgressColumn(), TextColumn("{task.fields[failed]} failed"), TimeElapsedColumn(),
                             TextColumn("ETA"), TimeRemainingColumn(), console=Console(stderr=True),
                             speed_estimate_period=60.0)
@@ -35,7 +36,11 @@ class _RichProgress:
         self.started = True
         self.cases = completed
         self.task = self.bar.add_task("steps", total=max(steps_total, 1), completed=steps_done, failed=0,
-                                      cases=completed, total_cases=total)
+                                      cases=completed, total_cases=total, states="")
+
+    def static_states(self, n: int) -> None:
+        """The static states (TCUD solves) the computations need, shown with the cases."""
+        self.bar.update(self.task, states=f"({n} static state{'s' if n != 1 else ''})")
 
     def steps(self, n: int) -> None:
         self.bar.update(self.task, advance=n)
@@ -141,8 +146,11 @@ def run(
         bar.stop()
     continued = (f"; {s.n_continued} batch{'es' if s.n_continued != 1 else ''} with a saved state to continue "
                  "from" if s.n_continued else "")
-    typer.echo(f"{s.n_cases} cases: {s.n_ok} ok, {s.n_failed} failed ({s.n_computed} computed now, "
-               f"{s.n_reused} from earlier parts{continued}) in {s.wall_s:.1f} s")
+    points = f" of {s.n_points} parameter points" if s.n_points > 1 else ""
+    states = (f"; {s.n_static_states} static state{'s' if s.n_static_states != 1 else ''} (TCUD) solved for them"
+              if s.n_computed else "")
+    typer.echo(f"{s.n_cases} cases{points}: {s.n_ok} ok, {s.n_failed} failed ({s.n_computed} computed now, "
+               f"{s.n_reused} from earlier parts{continued}{states}) in {s.wall_s:.1f} s")
     typer.echo(f"  written to {s.out_dir}")
     _print_summary(s.out_dir)
     for cid, err in s.errors[:5]:

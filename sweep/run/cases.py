@@ -62,6 +62,7 @@ class Case:
     geometry_id: str  # the static state it runs on
     defect_set: str = NO_DEFECTS
     positions_m: tuple[float, ...] = SINGLE  # the train's pantographs, behind the leading one
+    point: int = 0  # the parameter study's point (`sweep.study.points`; 0 without a study)
 
     @property
     def train(self) -> str:
@@ -108,13 +109,15 @@ def case_params(settings: dict, irregularity: dict, method: str, speed_kmh: floa
     return p
 
 
-def expand_cases(plan: RunPlan) -> list[Case]:
+def expand_cases(plan: RunPlan, realisations: tuple[int, ...] | None = None, point: int = 0) -> list[Case]:
+    """The cases of ``plan`` (of its ``realisations`` only where given: a sample paired
+    with its realisation), as cases of the study's ``point``."""
     settings = plan.settings_dict()
     irr = {m: plan.irregularity_dict(m) for m in plan.methods}
     out = []
     for v in plan.speeds_kmh:
         ideal_rep: dict[tuple, str] = {}
-        for k in range(plan.n_realisations):
+        for k in (range(plan.n_realisations) if realisations is None else realisations):
             for train in plan.trains:
                 for ds in plan.defect_sets:
                     for m in plan.methods:
@@ -124,7 +127,7 @@ def expand_cases(plan: RunPlan) -> list[Case]:
                         else:
                             compute = cid
                         out.append(Case(cid, float(v), m, k, plan.seed, compute,
-                                        geometry_id(settings, irr[m], m, k, ds), ds.name, train))
+                                        geometry_id(settings, irr[m], m, k, ds), ds.name, train, point))
     ids = [c.case_id for c in out]
     if len(set(ids)) != len(ids):  # 64 bits: a collision means a bug in case_params
         raise RuntimeError("duplicate case ids")
@@ -143,6 +146,7 @@ class CaseTask:
     z_r: Profile | None  # rigid: z_r (`RealisationProfiles.rigid`)
     positions_m: tuple[float, ...] = SINGLE  # the train's pantographs (each with this tuned uplift)
     n_steps: int = 0  # planned time steps (`RunPlan.passage_steps`): the progress bar's unit
+    settings: DynamicsSettings | None = None  # where not the batch's (a study's contact stiffness)
 
 
 @dataclass(frozen=True)
@@ -201,43 +205,81 @@ def run_context(plan: RunPlan, arch: str) -> RunContext:
     )
 
 
+@dataclass(frozen=True)
+class PointRun:
+    """What the batches need of a study point (`sweep.study.points.Point`): its plan, its
+    batch context and the irregularity profiles of its realisations; ``share`` names what
+    its batches may share with other points' (`share_key`)."""
+
+    plan: RunPlan
+    context: RunContext
+    profiles: dict[int, RealisationProfiles]
+    share: str = ""
+
+
+def share_key(plan: RunPlan) -> str:
+    """Points whose cases may run in one batch on one static state and one factorised
+    system: everything but the pantograph, the mean-force target and the contact stiffness
+    (each case carries those) must be equal (the geometry id says the static state is)."""
+    s = plan.settings_dict()
+    s.pop("pantograph")
+    s.pop("mean_force_target")
+    s["dynamics"] = {k: v for k, v in s["dynamics"].items() if k != "contact_stiffness_N_m"}
+    return sha256_hex(s)
+
+
 def make_batches(plan: RunPlan, context: RunContext, cases: list[Case], profiles: dict[int, RealisationProfiles],
                  workers: int = 1, fixed: list[tuple[str, ...]] = ()) -> list[Batch]:
-    """Batches of the computed ``cases``, grouped by geometry, at most ``batch_cases`` each;
-    with several workers small enough that every worker gets work. ``profiles``: the
-    irregularity of each realisation that a case needs (`sweep.run.profiles`). ``fixed``:
-    case-id tuples that form batches as they are (batches stopped in their middle, which
-    continue from their saved state), first; each must lie in ``cases`` and share a geometry."""
+    """Batches of the computed ``cases`` of one plan (`make_study_batches` with one point)."""
+    single = PointRun(plan, context, profiles)
+    return make_study_batches(lambda c: single, cases, plan.batch_cases, workers, fixed)
+
+
+def make_study_batches(run_of, cases: list[Case], batch_cases: int, workers: int = 1,
+                       fixed: list[tuple[str, ...]] = ()) -> list[Batch]:
+    """Batches of the computed ``cases``, grouped by geometry (and, in a study, by
+    `share_key`), at most ``batch_cases`` each; with several workers small enough that
+    every worker gets work. ``run_of(case)``: its point's `PointRun`. ``fixed``: case-id
+    tuples that form batches as they are (batches stopped in their middle, which continue
+    from their saved state), first; each must lie in ``cases`` and share a geometry."""
     by_id = {c.case_id: c for c in cases}
     chunks: list[list[Case]] = []
     taken: set[str] = set()
     for ids in fixed:
         chunks.append([by_id[i] for i in ids])
         taken.update(ids)
-    groups: OrderedDict[str, list[Case]] = OrderedDict()
+    groups: OrderedDict[tuple[str, str], list[Case]] = OrderedDict()
     for c in cases:
         if c.case_id not in taken:
-            groups.setdefault(c.geometry_id, []).append(c)
-    size = plan.batch_cases
+            groups.setdefault((c.geometry_id, run_of(c).share), []).append(c)
+    size = batch_cases
     if workers > 1:
         size = max(1, min(size, math.ceil(len(cases) / workers)))
     batches = []
-    sets = {ds.name: ds for ds in plan.defect_sets}
-    keypoint_x_m = plan.design.keypoints()["x_m"]
+    keypoint_x_m: dict[int, object] = {}  # per plan: the catenary's key points
 
     def inputs(c: Case):
-        p = profiles[c.realisation] if c.needs_offsets else None
-        return method_inputs(c.method, p.keypoints if p else None, p.rigid(plan.rigid_profile) if p else None,
-                             sets[c.defect_set].height_faults, keypoint_x_m)
+        run = run_of(c)
+        sets = {ds.name: ds for ds in run.plan.defect_sets}
+        p = run.profiles[c.realisation] if c.needs_offsets else None
+        kx = keypoint_x_m.setdefault(id(run.plan), run.plan.design.keypoints()["x_m"])
+        return method_inputs(c.method, p.keypoints if p else None, p.rigid(run.plan.rigid_profile) if p else None,
+                             sets[c.defect_set].height_faults, kx)
 
     for group in groups.values():
         chunks.extend(group[i: i + size] for i in range(0, len(group), size))
     for chunk in chunks:
+        first = run_of(chunk[0])
+        context = first.context
         geo, _ = inputs(chunk[0])  # one geometry per batch (its id includes the built-in defects)
+        sets = {ds.name: ds for ds in first.plan.defect_sets}
         installed = DefectSet(chunk[0].defect_set, sets[chunk[0].defect_set].installation)
-        tasks = tuple(CaseTask(c.case_id, c.method, c.speed_kmh, plan.pantograph_at(c.speed_kmh), inputs(c)[1],
-                               c.positions_m, plan.passage_steps(c.speed_kmh, c.positions_m))
-                      for c in chunk)
-        batches.append(Batch(context, chunk[0].geometry_id, geo, tasks, installed,
+        tasks = []
+        for c in chunk:
+            plan = run_of(c).plan
+            own = plan.settings if plan.settings != context.settings else None
+            tasks.append(CaseTask(c.case_id, c.method, c.speed_kmh, plan.pantograph_at(c.speed_kmh), inputs(c)[1],
+                                  c.positions_m, plan.passage_steps(c.speed_kmh, c.positions_m), own))
+        batches.append(Batch(context, chunk[0].geometry_id, geo, tuple(tasks), installed,
                              key=batch_key(context, (c.case_id for c in chunk))))
     return batches

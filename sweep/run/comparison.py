@@ -97,6 +97,17 @@ def _pairs(cases: pd.DataFrame):
 
 
 def comparison_table(cases: pd.DataFrame) -> pd.DataFrame:
+    """The comparison of a cases table; in a parameter study (a ``point`` column,
+    `sweep.study.tables`) the pairs lie within each point and the rows carry ``point``."""
+    if "point" not in cases.columns:
+        return _comparison(cases)
+    parts = [_comparison(group).assign(point=np.int64(p)) for p, group in cases.groupby("point", sort=True)]
+    if not parts:
+        return _comparison(cases).assign(point=np.int64(0))
+    return pd.concat(parts, ignore_index=True)
+
+
+def _comparison(cases: pd.DataFrame) -> pd.DataFrame:
     if "defect_set" not in cases.columns:  # a table of a run before defect sets existed
         cases = cases.assign(defect_set=NO_DEFECTS)
     if "pantograph" not in cases.columns:  # before trains (schema version 1): one pantograph

@@ -34,19 +34,20 @@ from pathlib import Path
 from typing import Protocol
 
 from sweep.io.parquet import provenance, write_parquet_atomic
-from sweep.pantograph.tuning import target_mean_force_N
 from sweep.errors import InputError
-from sweep.run.cases import Case, batch_key, expand_cases, make_batches, run_context
+from sweep.run.cases import Case, batch_key, make_study_batches
 from sweep.run.comparison import comparison_table
 from sweep.run.interrupt import RunInterrupted, raise_if_pending, stop_on_signals
 from sweep.run.monitor import BatchSuspension
 from sweep.run.executor import (DEFAULT_SCHEDULER_TIMEOUT_S, DaskExecutor, LocalExecutor, check_executor_options,
                                 make_executor)
-from sweep.run.plan import RunPlan, build_plan
-from sweep.run.profiles import realisation_profiles
+from sweep.run.plan import build_plan
 from sweep.run.store import SCHEMA_VERSION, RunStore, now_utc
 from sweep.run.worker import run_batch
 from sweep.scenario import load_scenario
+from sweep.run.study_run import StudyRun
+from sweep.study.points import build_study
+from sweep.study.tables import comparison_with_points, timeseries_columns, timeseries_dtypes, with_points
 
 
 class Progress(Protocol):
@@ -71,6 +72,8 @@ class RunSummary:
     wall_s: float
     errors: list[tuple[str, str]] = field(default_factory=list)  # (case_id, error) of failed cases
     n_continued: int = 0  # batches that had a state saved by a stopped run to continue from
+    n_static_states: int = 0  # static states (TCUD, defects) the computed cases needed
+    n_points: int = 1  # parameter-study points (1 without a study)
 
 
 class _Steps:
@@ -92,7 +95,7 @@ class _Steps:
         self.report(key, self.batch_steps.get(key, 0))
 
 
-def _write_results(results, sharing: dict[str, list[Case]], store: RunStore, plan: RunPlan,
+def _write_results(results, sharing: dict[str, list[Case]], store: RunStore, target_mean_N,
                    progress: Progress | None, written: set[str], steps: _Steps, saved: list[str]) -> None:
     """Each computed case's parts as soon as its batch arrives (every case sharing it too);
     a stopped batch's state (`BatchSuspension`). A signal recorded meanwhile is raised
@@ -112,7 +115,7 @@ def _write_results(results, sharing: dict[str, list[Case]], store: RunStore, pla
             written.add(o.case_id)
             group = sharing[o.case_id]
             for c in group:
-                store.write_case(c, o, target_mean_force_N(c.speed_kmh, plan.mean_force_target))
+                store.write_case(c, o, target_mean_N(c))
             key = steps.key_of.get(o.case_id, key)
             if progress is not None:
                 progress.advance(len(group), len(group) if o.status != "ok" else 0)
@@ -139,16 +142,16 @@ def run_sweep(scenario_path: str | Path, out_dir: str | Path, arch: str = "cpu",
     if executor is None:  # bad options fail before the scenario is read
         check_executor_options(executor_kind, workers, scheduler, arch, scheduler_timeout_s)
     scn = load_scenario(scenario_path)
-    plan = build_plan(scn)
-    cases = expand_cases(plan)
-    by_id = {c.case_id: c for c in cases}
-    for message in plan.warnings:
+    study = build_study(scn, build_plan)
+    run = StudyRun.of(scn, study)
+    for message in run.warnings:
         _warn(progress, message)
     with stop_on_signals():
         own = executor is None
-        ex = executor or make_executor(executor_kind, workers, scheduler, arch, plan.backend, scheduler_timeout_s)
+        ex = executor or make_executor(executor_kind, workers, scheduler, arch, run.plan.backend,
+                                       scheduler_timeout_s)
         try:
-            return _run(scn, plan, cases, by_id, out_dir, arch, resume, overwrite, progress, ex, t0)
+            return _run(scn, run, out_dir, arch, resume, overwrite, progress, ex, t0)
         finally:
             if own:
                 ex.close()
@@ -161,19 +164,20 @@ def _warn(progress: Progress | None, message: str) -> None:
         warnings.warn(message, stacklevel=3)
 
 
-def _run(scn, plan: RunPlan, cases: list[Case], by_id: dict[str, Case], out_dir, arch: str, resume: bool,
-         overwrite: bool, progress: Progress | None, ex, t0: float) -> RunSummary:
+def _run(scn, run: StudyRun, out_dir, arch: str, resume: bool, overwrite: bool, progress: Progress | None, ex,
+         t0: float) -> RunSummary:
     where = ex.describe()
     store = RunStore(out_dir)
-    done = store.open(plan.fingerprint, str(scn.path), scn.name, resume,
+    store.set_study_columns(timeseries_columns(run.study, run.entries), timeseries_dtypes(run.study))
+    done = store.open(run.fingerprint, str(scn.path), scn.name, resume,
                       {"started_utc": now_utc(), "arch": arch, "resume": resume, "overwrite": overwrite, **where},
-                      timeseries=plan.timeseries, overwrite=overwrite)
+                      timeseries=run.plan.timeseries, overwrite=overwrite)
     saved: list[str] = []
     try:
-        return _run_locked(scn, plan, cases, by_id, store, done, arch, progress, ex, t0, where, saved)
+        return _run_locked(scn, run, store, done, arch, progress, ex, t0, where, saved)
     except RunInterrupted as stop:
         store.remove_temporaries()
-        stop.kept_cases, stop.total_cases = len(store.done_ids() & set(by_id)), len(cases)
+        stop.kept_cases, stop.total_cases = len(store.done_ids() & set(run.by_id)), len(run.cases)
         stop.saved_batches = len(saved)
         store.record_invocation(interrupted=stop.signal_name, finished_utc=now_utc())
         raise
@@ -181,8 +185,9 @@ def _run(scn, plan: RunPlan, cases: list[Case], by_id: dict[str, Case], out_dir,
         store.close()
 
 
-def _run_locked(scn, plan: RunPlan, cases: list[Case], by_id: dict[str, Case], store: RunStore, done: set[str],
-                arch: str, progress: Progress | None, ex, t0: float, where: dict, saved: list[str]) -> RunSummary:
+def _run_locked(scn, run: StudyRun, store: RunStore, done: set[str], arch: str, progress: Progress | None, ex,
+                t0: float, where: dict, saved: list[str]) -> RunSummary:
+    cases, by_id, plan = run.cases, run.by_id, run.plan
     workers = where["workers"]
     warned = list(store.warnings)
     for message in warned:
@@ -199,29 +204,32 @@ def _run_locked(scn, plan: RunPlan, cases: list[Case], by_id: dict[str, Case], s
         if c.case_id not in done:
             sharing.setdefault(c.compute_id, []).append(c)
     todo = [by_id[cid] for cid in sharing]
-    profiles = realisation_profiles(plan, {c.realisation for c in todo if c.needs_offsets})
-    context = run_context(plan, arch)
+    runs = run.point_runs(todo, arch)
+    run_of = (lambda c: runs[c.point])
     # Batches stopped in their middle continue from their saved state, as they were formed.
     todo_ids = {c.case_id for c in todo}
     resumable = {k: s for k, s in store.suspensions().items()
-                 if set(s.case_ids) <= todo_ids and batch_key(context, s.case_ids) == k}
-    batches = make_batches(plan, context, todo, profiles, workers, fixed=[s.case_ids for s in resumable.values()])
+                 if set(s.case_ids) <= todo_ids and batch_key(run_of(by_id[s.case_ids[0]]).context, s.case_ids) == k}
+    batches = make_study_batches(run_of, todo, plan.batch_cases, workers,
+                                 fixed=[s.case_ids for s in resumable.values()])
     batches = [dataclasses.replace(b, checkpoint=resumable.get(b.key)) for b in batches]
     for message in store.warnings[len(warned):]:
         _warn(progress, message)
+    n_states = len({b.geometry_id for b in batches})
     store.record_invocation(pending_cases=sum(len(v) for v in sharing.values()), computations=len(todo),
-                            batches=len(batches), static_states=len({b.geometry_id for b in batches}),
-                            resumed_batches=len(resumable))
+                            batches=len(batches), static_states=n_states, resumed_batches=len(resumable))
 
     batch_steps = {b.key: sum(t.n_steps for t in b.tasks) for b in batches}
     steps_done = {k: s.steps_done for k, s in resumable.items()}
     steps = _Steps(progress, batch_steps, steps_done, {t.case_id: b.key for b in batches for t in b.tasks})
     if progress is not None:
         progress.start(len(cases), len(done), sum(batch_steps.values()), sum(steps_done.values()))
+        if hasattr(progress, "static_states"):
+            progress.static_states(n_states)
     written: set[str] = set()
     results = ex.map_batches(run_batch, batches, on_progress=steps.report)
     try:
-        _write_results(results, sharing, store, plan, progress, written, steps, saved)
+        _write_results(results, sharing, store, run.target_mean_N, progress, written, steps, saved)
         raise_if_pending()
     finally:
         close = getattr(results, "close", None)
@@ -229,21 +237,25 @@ def _run_locked(scn, plan: RunPlan, cases: list[Case], by_id: dict[str, Case], s
             close()  # after an interrupt: the executor stops its workers now
 
     store.remove_spent_suspensions()
-    table = store.read_cases(cases)
+    table = with_points(store.read_cases(cases), run.entries, run.study)
+    psd = with_points(store.read_psd(cases), run.entries, run.study, after="defect_set")
+    comparison = comparison_with_points(comparison_table(table), run.study)
     meta = provenance(
         command="run", scenario_file=str(scn.path), scenario_text=scn.text, scenario_name=scn.name, arch=arch,
-        workers=workers, executor=where["executor"], scheduler=where.get("scheduler"), fingerprint=plan.fingerprint,
+        workers=workers, executor=where["executor"], scheduler=where.get("scheduler"), fingerprint=run.fingerprint,
         settings=plan.settings_dict(), irregularity=plan.irregularity_dict(), speeds_kmh=list(plan.speeds_kmh),
         methods=list(plan.methods), defect_sets=plan.defects_dict(), n_realisations=plan.n_realisations,
         pantograph_positions_m=[list(t) for t in plan.trains], schema_version=SCHEMA_VERSION,
-        invocations=store.info["invocations"],
+        invocations=store.info["invocations"], study=run.study.describe(),
     )
     write_parquet_atomic(table, store.dir / "cases.parquet", meta)
-    write_parquet_atomic(store.read_psd(cases), store.dir / "psd.parquet", meta)
-    write_parquet_atomic(comparison_table(table), store.dir / "comparison.parquet", meta)
+    write_parquet_atomic(psd, store.dir / "psd.parquet", meta)
+    write_parquet_atomic(comparison, store.dir / "comparison.parquet", meta)
     wall = time.perf_counter() - t0
     store.record_invocation(finished_utc=now_utc(), wall_s=round(wall, 3))
-    per_case = table[table["pantograph"] == 0]  # a row per case and pantograph; the status is the case's
+    per_case = store.read_cases(cases)
+    per_case = per_case[per_case["pantograph"] == 0]  # a row per case and pantograph; the status is the case's
     bad = per_case[per_case["status"] != "ok"]
     return RunSummary(store.dir, len(per_case), int((per_case["status"] == "ok").sum()), len(bad), len(todo),
-                      n_reused, wall, list(zip(bad["case_id"], bad["error"])), len(resumable))
+                      n_reused, wall, list(zip(bad["case_id"], bad["error"])), len(resumable), n_states,
+                      len(run.study.points))

@@ -181,10 +181,7 @@ def build_plan(scn: Scenario) -> RunPlan:
     irr = scn.irregularity
     stochastic = irr.source == "stochastic"
     files = _input_files(scn)
-    fingerprint = sha256_hex({
-        "scenario": scn.raw.model_dump(mode="json", exclude={"name", "description"}),
-        "files": files,
-    })
+    fingerprint = scenario_fingerprint(scn, files)
     return RunPlan(
         scenario=scn, speeds_kmh=speeds, methods=tuple(scn.sweep.methods), defect_sets=_defect_sets(scn),
         trains=_trains(scn, start, end),
@@ -196,6 +193,17 @@ def build_plan(scn: Scenario) -> RunPlan:
         timeseries_decimation=scn.output.timeseries_decimation, input_files_sha256=files,
         fingerprint=fingerprint, warnings=warnings,
     )
+
+
+def scenario_fingerprint(scn: Scenario, files: dict[str, str] | None = None) -> str:
+    """sha256 of the validated scenario (its study too) and its input files' contents: what
+    a run directory belongs to."""
+    return sha256_hex({
+        # a scenario without a study keeps the fingerprint it had before studies existed
+        "scenario": scn.raw.model_dump(mode="json", exclude={"name": True, "description": True, "sweep": {
+            k for k in ("grid", "sample") if getattr(scn.sweep, k) is None}}),
+        "files": _input_files(scn) if files is None else files,
+    })
 
 
 def _speeds(scn: Scenario) -> tuple[float, ...]:

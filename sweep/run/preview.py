@@ -21,10 +21,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from sweep.pantograph.model import KMH_PER_M_S
-from sweep.run.cases import Batch, expand_cases, make_batches, run_context
+from sweep.run.cases import Batch, make_study_batches
 from sweep.run.plan import RunPlan, build_plan
-from sweep.run.profiles import realisation_profiles
+from sweep.run.study_run import StudyRun
 from sweep.scenario import load_scenario
+from sweep.study.points import build_study
 
 CALIBRATION_STEPS = 200
 
@@ -48,18 +49,15 @@ class Preview:
     workers: int
     dimensions: list[tuple[str, int, str]]  # (dimension, size, its values)
     n_cases: int
-    n_rows: int  # rows of cases.parquet: a case per pantograph of its train
+    n_rows: int  # rows of cases.parquet: a case per pantograph of its train and per study point
     n_computations: int  # cases computed (the others share one: ideal over realisations)
     n_states: int  # distinct static states (TCUD solves)
+    n_factors: int  # system matrices factorised: per static state and settings that change them
+    n_points: int  # parameter-study points (1 without a study)
     batches: list[tuple[int, int]]  # per batch: its cases and their steps in all
     calibration: Calibration | None = None
     warnings: list[str] = field(default_factory=list)
 
-    @property
-    def n_factors(self) -> int:
-        """System matrices factorised: one per static state and time-step settings, which a
-        scenario has one set of."""
-        return self.n_states
 
     @property
     def steps_total(self) -> int:
@@ -92,24 +90,33 @@ def _values(xs) -> str:
 
 def preview(scenario_path: str | Path, workers: int = 1, arch: str = "cpu", calibrate: bool = True) -> Preview:
     scn = load_scenario(scenario_path)
-    plan = build_plan(scn)
-    cases = expand_cases(plan)
+    study = build_study(scn, build_plan)
+    run = StudyRun.of(scn, study)
+    plan, cases = run.plan, run.cases
     computed = [c for c in cases if c.computed]
-    profiles = realisation_profiles(plan, {c.realisation for c in computed if c.needs_offsets})
-    ctx = run_context(plan, arch)
-    batches = make_batches(plan, ctx, computed, profiles, workers)
+    runs = run.point_runs(computed, arch)
+    batches = make_study_batches(lambda c: runs[c.point], computed, plan.batch_cases, workers)
     states = {b.geometry_id for b in batches}
+    point_of = {c.case_id: c.point for c in computed}
+    factors = {(b.geometry_id, runs[point_of[b.tasks[0].case_id]].share) for b in batches}
     dims = [("speeds_kmh", len(plan.speeds_kmh), _values(f"{v:g}" for v in plan.speeds_kmh)),
             ("realisations", plan.n_realisations, scn.irregularity.source),
             ("trains", len(plan.trains), _values("[" + ", ".join(f"{p:g}" for p in t) + "]" for t in plan.trains)),
             ("defect_sets", len(plan.defect_sets), _values(ds.name for ds in plan.defect_sets)),
             ("methods", len(plan.methods), _values(plan.methods))]
+    for key, values in study.grid.items():
+        dims.append((f"grid {key}", len(values), _values(values)))
+    if study.sample is not None:
+        s = study.sample
+        pairing = "paired with the realisations" if s.pair_with_realisations else "crossed with the realisations"
+        dims.append(("samples", s.n_points, f"{s.design}, n = {s.n}, seed {s.seed}, {len(s.keys)} parameters "
+                                            f"({_values(k.text for k in s.keys)}), {pairing}"))
     p = Preview(
         scenario=Path(scenario_path), name=scn.name, backend=plan.backend, workers=workers, dimensions=dims,
-        n_cases=len(cases), n_rows=sum(len(c.positions_m) for c in cases), n_computations=len(computed),
-        n_states=len(states),
+        n_cases=len(cases), n_rows=sum(len(c.positions_m) for c in run.entries), n_computations=len(computed),
+        n_states=len(states), n_factors=len(factors), n_points=len(study.points),
         batches=[(len(b.tasks), sum(t.n_steps for t in b.tasks)) for b in batches],
-        warnings=list(plan.warnings))
+        warnings=list(run.warnings))
     if calibrate and batches:
         p.calibration = _calibrate(plan, batches[0])
     return p
@@ -130,7 +137,7 @@ def _calibrate(plan: RunPlan, batch: Batch) -> Calibration:
     def spec(n_steps: int) -> dyn_batch.CaseSpec:
         end = ctx.start_x_m + task.speed_kmh / KMH_PER_M_S * dt * n_steps
         return dyn_batch.CaseSpec(task.case_id, state, task.pantograph, task.speed_kmh, ctx.start_x_m, end, task.z_r,
-                                  ctx.settings, pantograph_offsets_m=task.positions_m)
+                                  task.settings or ctx.settings, pantograph_offsets_m=task.positions_m)
 
     run = [spec(n_cal)]
     if ctx.backend == "taichi":  # the first launch compiles the kernels: not timed

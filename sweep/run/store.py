@@ -54,8 +54,9 @@ TIMESERIES = "timeseries"
 TABLES = ("cases.parquet", "psd.parquet", "comparison.parquet")
 
 # The tables' layout version, in their provenance (``schema_version``): 2 added the
-# pantograph columns (a row per case and pantograph).
-SCHEMA_VERSION = 2
+# pantograph columns (a row per case and pantograph); 3 the parameter study's columns (point,
+# sample and one per key: `sweep.study.tables`).
+SCHEMA_VERSION = 3
 # cases.parquet: the case and its statistics, the train and pantograph, then diagnostics.
 CASE_COLUMNS = (
     "case_id", "speed_kmh", "method", "defect_set", "pantograph_positions_m", "pantograph", "pantograph_offset_m",
@@ -82,6 +83,8 @@ class RunStore:
         self.lock = RunLock(self.dir)
         self.fingerprint: str | None = None
         self.warnings: list[str] = []  # one line per damaged part moved aside
+        self._study_ts: dict[str, dict[str, Any]] = {}  # `set_study_columns`
+        self._study_dtypes: dict[str, str] = {}
 
     # --- opening -------------------------------------------------------------------------
     def open(self, fingerprint: str, scenario_file: str, scenario_name: str, resume: bool,
@@ -234,7 +237,7 @@ class RunStore:
             return None
         files = [(self._psd_part(cid), PSD_COLUMNS)]
         if timeseries:
-            files.append((self._timeseries_of(cid), TIMESERIES_COLUMNS))
+            files.append((self._timeseries_of(cid), self.timeseries_columns))
         for p, columns in files:
             if p is None or not p.exists():
                 return f"{p or self.ts_dir / ('*/' + cid + '.parquet')} (missing for an ok case)"
@@ -244,6 +247,8 @@ class RunStore:
                 return f"{p} ({type(err).__name__}: {str(err).splitlines()[0] if str(err) else 'unreadable'})"
             if list(t.columns) != list(columns) or not (t["case_id"] == cid).all() or len(t) == 0:
                 return f"{p} (not the {'PSD' if columns is PSD_COLUMNS else 'time series'} of case {cid})"
+            if columns is not PSD_COLUMNS and not self._study_values_match(t, cid):
+                return f"{p} (its study columns are not those of case {cid} in this study)"
         return None
 
     def _timeseries_of(self, cid: str) -> Path | None:
@@ -262,6 +267,27 @@ class RunStore:
                 moved.append(p.relative_to(self.dir).as_posix())
         return moved
 
+    # --- a parameter study's columns in the time series (`sweep.study.tables`) -------------------
+    def set_study_columns(self, by_case: dict[str, dict[str, Any]], dtypes: dict[str, str]) -> None:
+        """The study's columns (``sample`` and the keys) of each case's time series, and their
+        dtypes; none without a study. Call before `open`."""
+        self._study_ts, self._study_dtypes = by_case, dtypes
+
+    @property
+    def timeseries_columns(self) -> tuple[str, ...]:
+        return TIMESERIES_COLUMNS + tuple(self._study_dtypes)
+
+    def _with_study(self, ts: pd.DataFrame, case_id: str) -> pd.DataFrame:
+        ts = ts[list(TIMESERIES_COLUMNS)].copy()
+        values = self._study_ts.get(case_id, {})
+        for col, dtype in self._study_dtypes.items():
+            ts[col] = pd.Series([values.get(col)] * len(ts), dtype=dtype, index=ts.index)
+        return ts
+
+    def _study_values_match(self, ts: pd.DataFrame, case_id: str) -> bool:
+        expected = self._with_study(ts.head(1), case_id)
+        return expected.astype(object).equals(ts.head(1)[list(expected.columns)].astype(object))
+
     def write_case(self, case: Case, outcome: CaseOutcome, target_mean_N: float) -> None:
         """The case's time series and PSD, then its rows, one per pantograph (the marker
         that it is done)."""
@@ -270,7 +296,7 @@ class RunStore:
             ts = outcome.timeseries.copy()
             ts.insert(0, "case_id", case.case_id)
             ts.insert(1, "defect_set", case.defect_set)
-            write_parquet_atomic(ts[list(TIMESERIES_COLUMNS)], self.timeseries_path(case))
+            write_parquet_atomic(self._with_study(ts, case.case_id), self.timeseries_path(case))
         if ok and outcome.psd is not None:
             psd = pd.concat([pd.DataFrame({"case_id": case.case_id, "defect_set": case.defect_set,
                                            "pantograph": np.int64(h), "frequency_per_m": f, "psd": p})
@@ -299,7 +325,7 @@ class RunStore:
             ts_src = self.timeseries_path(src)
             if ts_src.exists():
                 ts = pd.read_parquet(ts_src).assign(case_id=dst.case_id)
-                write_parquet_atomic(ts[list(TIMESERIES_COLUMNS)], self.timeseries_path(dst))
+                write_parquet_atomic(self._with_study(ts, dst.case_id), self.timeseries_path(dst))
             psd = self._psd_part(src.case_id)
             if psd.exists():
                 write_parquet_atomic(pd.read_parquet(psd).assign(case_id=dst.case_id), self._psd_part(dst.case_id))

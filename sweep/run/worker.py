@@ -113,7 +113,7 @@ def run_batch(batch: Batch) -> list[CaseOutcome] | BatchSuspension:
                 for t in batch.tasks]
     specs = [
         dyn_batch.CaseSpec(t.case_id, state, t.pantograph, t.speed_kmh, ctx.start_x_m, ctx.end_x_m, t.z_r,
-                           ctx.settings, pantograph_offsets_m=t.positions_m)
+                           t.settings or ctx.settings, pantograph_offsets_m=t.positions_m)
         for t in batch.tasks
     ]
     monitor = BatchMonitor(batch.key, saved.parts if saved else None, tuple(t.n_steps for t in batch.tasks))

@@ -87,7 +87,7 @@ def _walk(model: type[BaseModel], prefix: str, section: str, out: list[Key]) -> 
             cons = [c for c in cons if c not in ("finite", "each finite", "each: each finite")]
         description = info.description or ""
         if kind == "named":
-            description += f" (one [{path}] table per set)" if description else ""
+            description += f" (one [{path}] table each)" if description else ""
         default, is_value = _default(info, path, kind)
         out.append(Key(
             path=path, type=typ, constraint="; ".join(cons), default=default, default_is_value=is_value,

@@ -86,6 +86,12 @@ class Scenario:
 def load_scenario(path: str | Path) -> Scenario:
     """Read, validate and build the scenario in ``path`` (see the module docstring)."""
     file, text, data = _read_toml(path)
+    return scenario_from_data(data, file, text)
+
+
+def scenario_from_data(data: dict[str, Any], file: Path, text: str) -> Scenario:
+    """The scenario that parsed TOML ``data`` gives, as if it were the file ``file`` (whose
+    ``text`` the provenance keeps): a parameter study's points (`sweep.study.points`)."""
     raw = validate_scenario_data(data, file)
     catenary = build_catenary(raw.catenary, file)
     _check_statics(raw, catenary, file)
@@ -261,8 +267,9 @@ def _walk(root: type[BaseModel], loc: tuple[int | str, ...]) -> _Walk:
             ann = args[0] if args else Any
             if args:
                 expected = _describe(ann) + (f" ({description})" if description else "")
-        else:
-            key = f"{key}.{item}" if key else str(item)
+        else:  # a table's own key (``[defects.NAME]``, ``[sweep.grid]``): quoted where it is a dotted key
+            name = f'"{item}"' if any(c in str(item) for c in '.[ "') else str(item)
+            key = f"{key}.{name}" if key else name
             args = typing.get_args(ann)
             ann = args[-1] if args else Any
         i += 1

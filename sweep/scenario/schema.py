@@ -15,7 +15,7 @@ without them; the checks that need the catenary or the time step are in `sweep.r
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import Field, ValidationInfo, field_validator
 
@@ -206,9 +206,46 @@ class SpeedRangeSection(StrictModel):
         return v
 
 
+DesignName = Literal["random", "lhs", "sobol", "saltelli", "morris"]
+DistributionName = Literal["uniform", "normal", "lognormal", "truncnormal", "triangular"]
+
+
+class DistributionSection(StrictModel):
+    """``[sweep.sample.parameters."KEY"]``: a sampled key's distribution. Which parameters
+    each distribution takes is checked in `sweep.study.design` (`Marginal.check`)."""
+
+    distribution: DistributionName = Field(description="marginal distribution", json_schema_extra=key_info(
+        "uniform takes low, high; normal mean, std; lognormal median, sigma_log; truncnormal mean, std, low, "
+        "high; triangular low, mode, high"))
+    low: FiniteFloat | None = Field(None, description="lower bound (uniform, truncnormal, triangular)")
+    high: FiniteFloat | None = Field(None, description="upper bound (uniform, truncnormal, triangular)")
+    mean: FiniteFloat | None = Field(None, description="mean (normal, truncnormal: before truncation)")
+    std: FiniteFloat | None = Field(None, description="standard deviation (normal, truncnormal: before truncation)")
+    median: FiniteFloat | None = Field(None, description="median (lognormal)")
+    sigma_log: FiniteFloat | None = Field(None, description="standard deviation of the logarithm (lognormal)")
+    mode: FiniteFloat | None = Field(None, description="mode (triangular)")
+    relative: bool = Field(False, description="values are factors on the scenario's own value of the key")
+
+
+class SampleSection(StrictModel):
+    """``[sweep.sample]``: scenario keys drawn from distributions by a design
+    (`sweep.study.design`); every draw is validated as if it were written in the file."""
+
+    design: DesignName = Field(description="experimental design", json_schema_extra=key_info(
+        "random and sobol are prefix-stable (sample k the same for any n); lhs, saltelli and morris are not"))
+    n: PositiveInt = Field(description="samples (random, lhs, sobol), Saltelli's base size N (N(2D+2) points) or "
+                                       "Morris trajectories (n(D+1) points)")
+    seed: NonNegativeInt = Field(0, description="seed of the design")
+    pair_with_realisations: bool = Field(
+        False, description="pair sample k with irregularity realisation k instead of crossing them",
+        json_schema_extra=key_info("needs irregularity.n_realisations = the design's points"))
+    parameters: Annotated[dict[str, DistributionSection], Field(min_length=1)] = Field(
+        description="one table per sampled key (a dotted scenario key, list elements as [i])")
+
+
 class SweepSection(StrictModel):
     """``[sweep]``: the speeds and methods of ``pantosweep run`` (cases = speeds x
-    realisations x methods)."""
+    realisations x methods, times the grid and the samples of a parameter study)."""
 
     speeds_kmh: Annotated[list[PositiveFloat], Field(min_length=1)] | None = Field(
         None, description="train speeds in km/h (pantosweep run needs speeds_kmh or speed_range)",
@@ -228,6 +265,12 @@ class SweepSection(StrictModel):
         json_schema_extra=key_info(default="[pantograph.positions_m]",
                                    constraint="each train once, each as pantograph.positions_m; "
                                               "not with pantograph.positions_m"))
+
+    grid: Annotated[dict[str, Annotated[list[Any], Field(min_length=1)]], Field(min_length=1)] | None = Field(
+        None, description="parameter grid: a dotted scenario key (list elements as [i]) -> its values",
+        json_schema_extra=key_info("each value validated as if written in the file; a cartesian product with the "
+                                   "other dimensions"))
+    sample: SampleSection | None = Field(None, description="sampled parameters and their design")
 
     @field_validator("pantograph_positions_m")
     @classmethod

@@ -1,0 +1,289 @@
+"""A parameter study: the scenario's ``[sweep.grid]`` and ``[sweep.sample]`` as points.
+
+A point is the scenario with some keys set to one grid value each and/or one design sample:
+its parsed TOML with those values written in (`sweep.study.keys.set_value`), loaded and
+planned exactly as a file would be (`sweep.scenario.loader.scenario_from_data`,
+`sweep.run.plan.build_plan`), so a point's cases have the ids the same scenario gets with
+the values written into the file, and a value the file could not hold is refused with the
+error the file would get, naming ``sweep.grid."KEY"[j]`` or the sampled parameter, the
+sample and the value. Nothing is clipped.
+
+Points are the grid's cartesian product (keys in the file's order, the last varying
+fastest), each crossed with the samples 0..n-1 of the design (`sweep.study.design`):
+``point = grid_index * n_samples + sample``. A scenario without a study is one point with
+no values; its plan is the scenario's own.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from sweep.errors import ScenarioError
+from sweep.scenario.loader import Scenario, scenario_from_data
+from sweep.study.keys import MISSING, KeyPath, own_list, parse_key, scenario_value, set_value
+
+NO_SAMPLE = -1  # the sample column of a run without a sampled design
+
+
+@dataclass(frozen=True)
+class SampleSpec:
+    design: str
+    n: int
+    seed: int
+    pair_with_realisations: bool
+    keys: tuple[KeyPath, ...]
+    marginals: tuple[Any, ...]  # sweep.study.design.Marginal, one per key
+    values: np.ndarray  # (n_points, D) the draws, sample k in row k
+
+    @property
+    def n_points(self) -> int:
+        return int(self.values.shape[0])
+
+
+@dataclass(frozen=True)
+class Point:
+    index: int
+    sample: int  # NO_SAMPLE without a sampled design
+    values: dict[str, Any]  # key -> value, the grid's keys first
+    plan: Any  # sweep.run.plan.RunPlan of the scenario with these values
+    realisations: tuple[int, ...] | None = None  # paired with a sample: its realisation only
+
+
+@dataclass(frozen=True)
+class Study:
+    grid: dict[str, list[Any]]
+    sample: SampleSpec | None
+    points: tuple[Point, ...]
+    warnings: tuple[str, ...] = ()
+    keys: tuple[str, ...] = field(default=())
+
+    @property
+    def is_study(self) -> bool:
+        return bool(self.keys)
+
+    def describe(self) -> dict[str, Any]:
+        """The provenance's ``study`` block (docs/outputs.md#parameter-studies)."""
+        sample = None
+        if self.sample is not None:
+            s = self.sample
+            sample = {"design": s.design, "n": s.n, "seed": s.seed, "n_points": s.n_points,
+                      "pair_with_realisations": s.pair_with_realisations, "names": [k.text for k in s.keys],
+                      "parameters": {k.text: {"distribution": m.distribution, **m.params, "relative": m.relative}
+                                     for k, m in zip(s.keys, s.marginals)}}
+            if s.design == "saltelli":
+                sample["second_order"] = True
+            if s.design == "morris":
+                from sweep.study.design import MORRIS_LEVELS
+
+                sample["levels"] = MORRIS_LEVELS
+        return {"keys": list(self.keys), "grid": self.grid, "sample": sample, "n_points": len(self.points)}
+
+
+def _grid_where(key: str, j: int | None = None) -> str:
+    return f'sweep.grid."{key}"' + (f"[{j}]" if j is not None else "")
+
+
+def _sample_where(key: str) -> str:
+    return f'sweep.sample.parameters."{key}"'
+
+
+def build_study(scn: Scenario, build_plan) -> Study:
+    """The points of ``scn`` (see the module docstring). ``build_plan``: `sweep.run.plan.build_plan`
+    (passed in: the plan module imports the scenario machinery, this one must not import it
+    back)."""
+    grid_table = scn.sweep.grid or {}
+    sample_table = scn.sweep.sample
+    if not grid_table and sample_table is None:
+        plan = build_plan(scn)
+        return Study({}, None, (Point(0, NO_SAMPLE, {}, plan),), ())
+    import tomllib
+
+    data = tomllib.loads(scn.text)
+    base = _without_study(data)
+    base_scn = scenario_from_data(base, scn.path, scn.text)
+    from sweep.run.plan import _pantograph  # the preset with overrides: the own value of pantograph.* keys
+
+    pantograph = _pantograph(base_scn)
+    grid_keys = [parse_key(k, scn.path, _grid_where(k)) for k in grid_table]
+    sample = _sample(scn, base_scn, base, sample_table, pantograph) if sample_table is not None else None
+    sampled = {k.text for k in sample.keys} if sample else set()
+    for k in grid_keys:
+        if k.text in sampled:
+            raise ScenarioError(scn.path, _sample_where(k.text), k.text,
+                                f'a key either in [sweep.grid] or in [sweep.sample], not both ({k.text} is in both)')
+    keys = [k.text for k in grid_keys] + [k.text for k in sample.keys] if sample else [k.text for k in grid_keys]
+    own = {k.text: own_list(base_scn, base, k, pantograph) for k in grid_keys + list(sample.keys if sample else [])}
+
+    combos = list(itertools.product(*[list(enumerate(grid_table[k.text])) for k in grid_keys]))
+    n_samples = sample.n_points if sample else 1
+    n_realisations = None
+    points: list[Point] = []
+    cache: dict[str, Any] = {}
+    for g, combo in enumerate(combos):
+        for k in range(n_samples):
+            values: dict[str, Any] = {}
+            where: dict[str, tuple[str, int | None]] = {}
+            point_data = base
+            for path, (j, v) in zip(grid_keys, combo):
+                values[path.text] = v
+                where[path.text] = ("grid", j)
+            if sample:
+                for d, path in enumerate(sample.keys):
+                    values[path.text] = float(sample.values[k, d])
+                    where[path.text] = ("sample", k)
+            for path in grid_keys + (list(sample.keys) if sample else []):
+                try:
+                    point_data = set_value(point_data, path, values[path.text], own[path.text])
+                except IndexError as err:
+                    kind, j = where[path.text]
+                    at = _grid_where(path.text) if kind == "grid" else _sample_where(path.text)
+                    raise ScenarioError(scn.path, at, path.text, f"an index inside the list: {err}") from None
+            plan = _point_plan(scn, point_data, values, where, build_plan, cache)
+            realisations = None
+            if sample is not None and sample.pair_with_realisations:
+                n_realisations = plan.n_realisations
+                if plan.seed < 0 or n_realisations < sample.n_points:
+                    raise ScenarioError(
+                        scn.path, "sweep.sample.pair_with_realisations", True,
+                        f"a stochastic irregularity with at least as many realisations as the design's points "
+                        f"({sample.n_points}; irregularity.n_realisations = {n_realisations}"
+                        f"{'' if plan.seed >= 0 else ', source ' + repr(plan.scenario.irregularity.source)})")
+                realisations = (k,)
+            points.append(Point(len(points), k if sample else NO_SAMPLE, values, plan, realisations))
+    warnings = tuple(sample.warnings) if sample else ()
+    return Study({k.text: list(grid_table[k.text]) for k in grid_keys}, sample.spec if sample else None,
+                 tuple(points), warnings, tuple(keys))
+
+
+def _without_study(data: dict) -> dict:
+    out = dict(data)
+    sweep = dict(out.get("sweep", {}))
+    sweep.pop("grid", None)
+    sweep.pop("sample", None)
+    out["sweep"] = sweep
+    return out
+
+
+def _point_plan(scn: Scenario, data: dict, values: dict, where: dict, build_plan, cache: dict):
+    """The plan of one point; a ScenarioError names the study's key (the grid value or the
+    sample) and says what the file would have been told."""
+    try:
+        point_scn = scenario_from_data(data, scn.path, scn.text)
+        return build_plan(point_scn)
+    except ScenarioError as err:
+        raise _blame(scn, err, values, where) from None
+
+
+def _blame(scn: Scenario, err: ScenarioError, values: dict, where: dict) -> ScenarioError:
+    """``err`` of a point restated at the study's key: the key itself (or its list) is the
+    study's value; another key failed because of the values (e.g. a speed above a lowered
+    wave speed): said with the point's values."""
+    for key, (kind, j) in where.items():
+        if err.key == key or err.key == KeyPath(key, ()).list_key or key.startswith(err.key + "["):
+            if kind == "grid":
+                return ScenarioError(scn.path, _grid_where(key, j), values[key], err.expected)
+            return ScenarioError(scn.path, _sample_where(key), values[key], f"{err.expected} (sample {j})")
+    at = ", ".join(f"{k} = {_short(values[k])}" + (f" (sample {j})" if kind == "sample" else f" ({_grid_where(k, j)})")
+                   for k, (kind, j) in where.items())
+    return ScenarioError(scn.path, err.key, err.value, f"{err.expected}, at the study's point {at}")
+
+
+def _short(v: Any) -> str:
+    return f"{v:g}" if isinstance(v, float) else json.dumps(v)
+
+
+@dataclass(frozen=True)
+class _Sampled:
+    spec: SampleSpec
+    warnings: tuple[str, ...]
+
+    @property
+    def keys(self):
+        return self.spec.keys
+
+    @property
+    def n_points(self):
+        return self.spec.n_points
+
+    @property
+    def values(self):
+        return self.spec.values
+
+    @property
+    def pair_with_realisations(self):
+        return self.spec.pair_with_realisations
+
+
+def _sample(scn: Scenario, base_scn: Scenario, base: dict, table, pantograph) -> _Sampled:
+    from sweep.study import design as dz
+
+    keys, marginals, bases = [], [], []
+    for name, dist in table.parameters.items():
+        path = parse_key(name, scn.path, _sample_where(name))
+        params = {p: getattr(dist, p) for p in dz.DISTRIBUTIONS.get(dist.distribution, ())}
+        given = {p for p in ("low", "high", "mean", "std", "median", "sigma_log", "mode") if getattr(dist, p) is not None}
+        m = dz.Marginal(dist.distribution, {p: v for p, v in params.items() if v is not None}, dist.relative)
+        try:
+            extra = sorted(given - set(params))
+            if extra:
+                raise dz.DesignError(f'parameters."{name}".{extra[0]}', getattr(dist, extra[0]),
+                                     f"no {extra[0]}: {dist.distribution} takes {', '.join(params)}")
+            m.check(name)
+        except dz.DesignError as err:
+            raise ScenarioError(scn.path, f"sweep.sample.{err.field}", err.value, err.expected) from None
+        base_value = None
+        if dist.relative:
+            base_value = scenario_value(base_scn, base, path, pantograph)
+            if isinstance(base_value, bool) or not isinstance(base_value, (int, float)) or base_value == 0:
+                raise ScenarioError(scn.path, f"{_sample_where(name)}.relative", True,
+                                    f"a key with a non-zero number of its own to multiply ({name} is "
+                                    f"{'not set and has no preset value' if base_value is None else repr(base_value)})")
+        keys.append(path)
+        marginals.append(m)
+        bases.append(base_value)
+    try:
+        dz.check_size(table.design, table.n, len(keys))
+    except dz.DesignError as err:
+        raise ScenarioError(scn.path, f"sweep.sample.{err.field}", err.value, err.expected) from None
+    values = dz.sample_values(table.design, table.n, table.seed, marginals, bases)
+    bad = ~np.isfinite(values)
+    if bad.any():
+        k, d = map(int, np.argwhere(bad)[0])
+        raise ScenarioError(scn.path, _sample_where(keys[d].text), float(values[k, d]),
+                            f"a finite draw (sample {k})")
+    spec = SampleSpec(table.design, table.n, table.seed, table.pair_with_realisations, tuple(keys),
+                      tuple(marginals), values)
+    return _Sampled(spec, tuple(dz.design_warnings(table.design, table.n, len(keys))))
+
+
+def point_columns(study: Study) -> dict[str, str]:
+    """Each study key's column type: "float", "int", "bool" or "str" (a list value: its JSON text)."""
+    kinds: dict[str, str] = {}
+    for key in study.keys:
+        seen = {type(p.values[key]) for p in study.points}
+        if seen <= {bool}:
+            kinds[key] = "bool"
+        elif seen <= {int} :
+            kinds[key] = "int"
+        elif seen <= {int, float}:
+            kinds[key] = "float"
+        else:
+            kinds[key] = "str"
+    return kinds
+
+
+def column_value(value: Any, kind: str) -> Any:
+    if kind == "str":
+        return value if isinstance(value, str) else json.dumps(value)
+    if kind == "float":
+        return float(value)
+    return value
+
+
+_ = math  # noqa
