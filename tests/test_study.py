@@ -149,7 +149,7 @@ def test_samples_are_reproducible(tmp_path):
     prefix-stable designs; the design's rows are the points' values in order."""
     def values(design, n, seed):
         scn = load_scenario(_study_scenario(tmp_path, f"{design}{n}{seed}", _sample_table(TENSIONS, design, n, seed)))
-        study = build_study(scn, build_plan)
+        study = build_study(scn)
         return np.array([p.values[TENSION] for p in study.points]), study
 
     a, study = values("sobol", 4, 1)
@@ -175,11 +175,11 @@ def test_paired_samples_take_their_realisation(tmp_path):
     text = tiny_scenario((250,), ("tcud",), extra=_sample_table(PANTOGRAPH_ONLY, n=3,
                                                                 extra="pair_with_realisations = true"))
     text = text.replace('source = "record"', 'source = "stochastic"\nn_realisations = 3\nseed = 4')
-    study = build_study(load_scenario(write(tmp_path / "pair.toml", text)), build_plan)
+    study = build_study(load_scenario(write(tmp_path / "pair.toml", text)))
     assert [p.realisations for p in study.points] == [(0,), (1,), (2,)]
     few = write(tmp_path / "few.toml", text.replace("n_realisations = 3", "n_realisations = 2"))
     with pytest.raises(ScenarioError, match="pair_with_realisations.*at least as many realisations"):
-        build_study(load_scenario(few), build_plan)
+        build_study(load_scenario(few))
 
 
 BAD = {
@@ -215,3 +215,48 @@ def test_bad_study_input_is_one_line_and_exit_2(tmp_path, capsys, case):
     assert where in err and expected in err, err
     if case == "draw out of range":
         assert "(sample " in err
+
+
+def test_a_prefix_stable_study_grows_with_resume(tmp_path):
+    """A random design raised from n = 2 to n = 4 and resumed: the first two samples are
+    reused (same values, same ids), the two new ones computed; a Saltelli design's n is
+    part of the run's identity (another n is another design)."""
+    small = _study_scenario(tmp_path, "small", _sample_table(PANTOGRAPH_ONLY, n=2), methods=("tcud",))
+    first = run_sweep(small, tmp_path / "out")
+    grown = write(small, small.read_text().replace("\nn = 2\n", "\nn = 4\n"))
+    s = run_sweep(grown, tmp_path / "out", resume=True)
+    assert (first.n_computed, s.n_reused, s.n_computed, s.n_cases) == (2, 2, 2, 4)
+    cases = pd.read_parquet(tmp_path / "out" / "cases.parquet")
+    assert list(cases["sample"]) == [0, 1, 2, 3]
+    salt = _study_scenario(tmp_path, "salt", _sample_table(PANTOGRAPH_ONLY, "saltelli", n=2), methods=("tcud",))
+    fp = build_plan(load_scenario(salt)).fingerprint
+    assert fp != build_plan(load_scenario(write(salt, salt.read_text().replace("\nn = 2\n", "\nn = 4\n")))).fingerprint
+
+
+def test_shared_json_hash_is_the_plain_hash():
+    """`sha256_hex_sharing` (the catenary's JSON written once for a study's points) gives
+    exactly `sha256_hex`: the case ids do not depend on how they are computed."""
+    from sweep.io.hashing import sha256_hex, sha256_hex_sharing
+
+    shared = {"b": [1.5, 2], "a": {"z": "x\u00e9", "y": None}}
+    for obj in ({"catenary": shared, "speed": 300.0, "zeta": [1]}, {"a": 1, "catenary": shared},
+                {"catenary": shared}, {"catenary": 3, "m": "ideal"}):
+        assert sha256_hex_sharing(obj, "catenary") == sha256_hex(obj)
+
+
+def test_the_summary_has_a_row_per_grid_point(tmp_path):
+    """The end-of-run summary (and the report's) splits the rows by the grid's keys, and
+    each row's Δσ is that point's."""
+    from sweep.run.summary import summary_from_dir
+
+    scn = _study_scenario(tmp_path, "g", f'[sweep.grid]\n"{HEAD_MASS}" = [4.0, 6.0]', methods=("ideal", "tcud"))
+    run_sweep(scn, tmp_path / "out")
+    s = summary_from_dir(tmp_path / "out")
+    assert list(s.columns[:6]) == ["method", "speed_kmh", "defect_set", "pantograph_positions_m", "pantograph",
+                                   HEAD_MASS]
+    assert sorted(zip(s[HEAD_MASS], s["method"])) == [(4.0, "ideal"), (4.0, "tcud"), (6.0, "ideal"), (6.0, "tcud")]
+    cases = pd.read_parquet(tmp_path / "out" / "cases.parquet").set_index([HEAD_MASS, "method"])
+    for mass in (4.0, 6.0):
+        row = s[(s[HEAD_MASS] == mass) & (s["method"] == "tcud")].iloc[0]
+        a, b = cases.loc[(mass, "tcud"), "std_N"], cases.loc[(mass, "ideal"), "std_N"]
+        assert row["delta_std_pct"] == pytest.approx(100 * (a - b) / b, rel=1e-12)

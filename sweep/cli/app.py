@@ -18,6 +18,7 @@ from sweep.cli import keys as _keys  # noqa: E402,F401
 from sweep.cli import plan as _plan  # noqa: E402,F401
 from sweep.cli import report as _report  # noqa: E402,F401
 from sweep.cli import run as _run  # noqa: E402,F401
+from sweep.cli import sensitivity as _sensitivity  # noqa: E402,F401
 from sweep.cli import shape as _shape  # noqa: E402,F401
 from sweep.cli import validate as _validate  # noqa: E402,F401
 from sweep.cli.base import app  # noqa: E402

@@ -45,7 +45,7 @@ def provenance(**extra: Any) -> dict[str, Any]:
     settings...)."""
     info: dict[str, Any] = {
         "versions": {
-            d: _version(d) for d in ("pantosweep", "numpy", "scipy", "pandas", "pyarrow", "taichi")
+            d: _version(d) for d in ("pantosweep", "numpy", "scipy", "pandas", "pyarrow", "taichi", "SALib")
         },
         "python": platform.python_version(),
         "git_commit": _git_commit(),

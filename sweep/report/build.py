@@ -15,14 +15,16 @@ from sweep.report.convergence_figure import delta_convergence
 from sweep.report.defect_figures import (DEFECT_FILES_GLOB, base_set, defect_force, defect_summary, defects_vs_speed,
                                          restricted)
 from sweep.report.force_figures import boxplots, filter_note, force_along_track
-from sweep.report.html import render_html
+from sweep.report.html import render_html, sensitivity_html
 from sweep.report.loading import RunOutput, load_run
 from sweep.report.psd_figure import psd_figure
+from sweep.report.sensitivity_figures import SENSITIVITY_FILES_GLOBS, summary_rows, write_sensitivity
 from sweep.report.speed_figures import comparison_summary, method_comparison, stat_vs_speed
 from sweep.report.train_figures import (TRAIN_FILES_GLOB, leading, several, train_force, trains,
                                         trailing_summary, trains_vs_speed)
 from sweep.run.summary import html_table
-from sweep.run.summary import summary_table
+from sweep.run.summary import grid_keys_of, summary_table
+from sweep.stats.sensitivity import DEFAULT_QUANTITIES, sampled_design
 
 # Files a report writes, in any of the FIGURE_FORMATS (removed first, so none is left over
 # from an earlier report)
@@ -58,7 +60,7 @@ def _old_files(out: Path) -> list[Path]:
     found = [out / "report.html"]
     for fmt in FIGURE_FORMATS:
         found += [(out / n).with_suffix(f".{fmt}") for n in REPORT_FILES if n != "report.html"]
-        for glob in (ALONG_TRACK_GLOB, DEFECT_FILES_GLOB, TRAIN_FILES_GLOB):
+        for glob in (ALONG_TRACK_GLOB, DEFECT_FILES_GLOB, TRAIN_FILES_GLOB, *SENSITIVITY_FILES_GLOBS):
             found += out.glob(str(Path(glob).with_suffix(f".{fmt}")))
     return found
 
@@ -121,6 +123,30 @@ def _build(full: RunOutput, out: Path) -> Report:
         tables.append(("Defect sets against the intact catenary: a (with the set) - b (none), same method, per "
                        "speed, mean over the realisations", ds))
     tables.append(("All cases (cases.parquet)", full.cases))
-    summary = f"<p>{html.escape(SUMMARY_INTRO)}</p>\n{html_table(summary_table(full.cases, full.comparison))}"
-    path = write_text_atomic(out / "report.html", render_html(full, figures, tables, out_dir=out, summary=summary))
-    return Report(path, figures)
+    summary = f"<p>{html.escape(SUMMARY_INTRO)}</p>\n{html_table(summary_table(full.cases, full.comparison, grid_keys=grid_keys_of(full.meta)))}"
+    sensitivity, sens_figures = _sensitivity(full, out)
+    path = write_text_atomic(out / "report.html", render_html(full, figures, tables, out_dir=out, summary=summary,
+                                                              sensitivity=sensitivity))
+    return Report(path, figures + sens_figures)
+
+
+def _sensitivity(full: RunOutput, out: Path) -> tuple[str | None, list[FigureOutcome]]:
+    """The section "Sensitivity" of a run with a sampled design (`pantosweep sensitivity`'s
+    analysis of std_N and max_N: DIR/sensitivity.parquet, its figures in ``out``); (None, [])
+    for any other run."""
+    design = sampled_design(full.meta.get("study"))
+    if design is None:
+        return None, []
+    try:
+        res = write_sensitivity(full.run_dir, out, DEFAULT_QUANTITIES)
+    except InputError as err:
+        return sensitivity_html(f"Not analysed: {err}", [], "No sensitivity table.", []), []
+    names = design.get("names") or []
+    intro = (f"Global sensitivity of {' and '.join(res.quantities)} to the {len(names)} sampled parameters of the "
+             f"{design.get('design')} design ({design.get('n_points', '?')} samples), per speed and method (and "
+             "defect set, train, pantograph and grid point where the run has several); per sample the mean over "
+             "its ok realisations. All indices are in sensitivity.parquet (run directory); `pantosweep sensitivity "
+             "DIR --quantity COLUMN` analyses other columns.")
+    top = summary_rows(res)
+    table = top if not top.empty else "No group could be analysed (see the notes)."
+    return sensitivity_html(intro, res.figures, table, res.result.note_lines(), out_dir=out), res.figures

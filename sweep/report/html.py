@@ -89,11 +89,28 @@ def _provenance_html(meta: dict[str, Any]) -> str:
     return "\n".join(parts)
 
 
+def sensitivity_html(intro: str, figures: list[FigureOutcome], table: pd.DataFrame | str, notes: list[str],
+                     out_dir: Path | None = None) -> str:
+    """The body of the section "Sensitivity" (runs with a sampled design): ``intro``, the
+    notes on groups not (fully) analysed, the figures and the table of top parameters (or
+    a sentence saying why there is none)."""
+    out = [f"<p>{html.escape(intro)}</p>"]
+    if notes:
+        out.append("<ul>" + "".join(f'<li class="skipped">{html.escape(n)}</li>' for n in notes) + "</ul>")
+    if any(f.file and Path(f.file).suffix.lower() == ".pdf" for f in figures):
+        out.append(f"<p>{html.escape(PDF_NOTE)}</p>")
+    out += [_figure_html(f, out_dir) for f in figures]
+    out.append(table_html(table) if isinstance(table, pd.DataFrame) else f'<p class="skipped">{html.escape(table)}</p>')
+    return "\n".join(out)
+
+
 def render_html(run: RunOutput, figures: list[FigureOutcome], tables: list[tuple[str, pd.DataFrame | str]],
-                out_dir: Path | None = None, summary: str | None = None) -> str:
+                out_dir: Path | None = None, summary: str | None = None, sensitivity: str | None = None) -> str:
     """The report page. ``tables``: (heading, DataFrame or a sentence saying why it is absent);
     ``out_dir``: where the figure files are, read to embed them (None: linked);
-    ``summary``: the HTML of the section "Summary and EN 50367 acceptance"."""
+    ``summary``: the HTML of the section "Summary and EN 50367 acceptance";
+    ``sensitivity``: the HTML of the section "Sensitivity" (`sensitivity_html`; None: no such
+    section, as for a run without a sampled design)."""
     name = html.escape(run.scenario_name())
     n_ok, n_failed = len(run.ok), len(run.failed)
     out = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>pantosweep report: {name}</title>",
@@ -120,6 +137,8 @@ def render_html(run: RunOutput, figures: list[FigureOutcome], tables: list[tuple
     if any(f.file and Path(f.file).suffix.lower() == ".pdf" for f in figures):
         out.append(f"<p>{html.escape(PDF_NOTE)}</p>")
     out += [_figure_html(f, out_dir) for f in figures]
+    if sensitivity is not None:
+        out += ["<h2>Sensitivity</h2>", sensitivity]
     out.append("<h2>Tables</h2>")
     for heading, t in tables:
         out.append(f"<h3>{html.escape(heading)}</h3>")

@@ -34,7 +34,7 @@ from sweep.catenary.design import CatenaryDesign
 from sweep.defects.model import NO_DEFECTS, DefectSet
 from sweep.dynamics.methods import LinearProfile, Profile, StaticsOptions, method_inputs
 from sweep.dynamics.types import DynamicsSettings
-from sweep.io.hashing import sha256_hex
+from sweep.io.hashing import sha256_hex, sha256_hex_sharing
 from sweep.pantograph.model import Pantograph
 
 if TYPE_CHECKING:  # the plan (and the scenario machinery) only where batches are made
@@ -93,7 +93,7 @@ def geometry_id(settings: dict, irregularity: dict, method: str, realisation: in
     built_in = built_in_defects(defects, method)
     if built_in:
         base["defects"] = built_in
-    return sha256_hex(base)
+    return sha256_hex_sharing(base, "catenary")
 
 
 def case_params(settings: dict, irregularity: dict, method: str, speed_kmh: float, realisation: int,
@@ -115,19 +115,23 @@ def expand_cases(plan: RunPlan, realisations: tuple[int, ...] | None = None, poi
     settings = plan.settings_dict()
     irr = {m: plan.irregularity_dict(m) for m in plan.methods}
     out = []
+    geometry: dict[tuple, str] = {}  # the same for every speed
     for v in plan.speeds_kmh:
         ideal_rep: dict[tuple, str] = {}
         for k in (range(plan.n_realisations) if realisations is None else realisations):
             for train in plan.trains:
                 for ds in plan.defect_sets:
                     for m in plan.methods:
-                        cid = sha256_hex(case_params(settings, irr[m], m, v, k, ds, train))[:CASE_ID_HEX]
+                        cid = sha256_hex_sharing(case_params(settings, irr[m], m, v, k, ds, train),
+                                                 "catenary")[:CASE_ID_HEX]
                         if m == "ideal":
                             compute = ideal_rep.setdefault((ds.name, train), cid)
                         else:
                             compute = cid
-                        out.append(Case(cid, float(v), m, k, plan.seed, compute,
-                                        geometry_id(settings, irr[m], m, k, ds), ds.name, train, point))
+                        geo = geometry.get((m, k, ds.name))
+                        if geo is None:
+                            geo = geometry[(m, k, ds.name)] = geometry_id(settings, irr[m], m, k, ds)
+                        out.append(Case(cid, float(v), m, k, plan.seed, compute, geo, ds.name, train, point))
     ids = [c.case_id for c in out]
     if len(set(ids)) != len(ids):  # 64 bits: a collision means a bug in case_params
         raise RuntimeError("duplicate case ids")
@@ -221,11 +225,9 @@ def share_key(plan: RunPlan) -> str:
     """Points whose cases may run in one batch on one static state and one factorised
     system: everything but the pantograph, the mean-force target and the contact stiffness
     (each case carries those) must be equal (the geometry id says the static state is)."""
-    s = plan.settings_dict()
-    s.pop("pantograph")
-    s.pop("mean_force_target")
+    s = {k: v for k, v in plan.settings_dict().items() if k not in ("pantograph", "mean_force_target")}
     s["dynamics"] = {k: v for k, v in s["dynamics"].items() if k != "contact_stiffness_N_m"}
-    return sha256_hex(s)
+    return sha256_hex_sharing(s, "catenary")
 
 
 def make_batches(plan: RunPlan, context: RunContext, cases: list[Case], profiles: dict[int, RealisationProfiles],
@@ -256,13 +258,16 @@ def make_study_batches(run_of, cases: list[Case], batch_cases: int, workers: int
     if workers > 1:
         size = max(1, min(size, math.ceil(len(cases) / workers)))
     batches = []
-    keypoint_x_m: dict[int, object] = {}  # per plan: the catenary's key points
+    keypoint_x_m: dict[int, object] = {}  # per design (points share theirs): its key points
 
     def inputs(c: Case):
         run = run_of(c)
         sets = {ds.name: ds for ds in run.plan.defect_sets}
         p = run.profiles[c.realisation] if c.needs_offsets else None
-        kx = keypoint_x_m.setdefault(id(run.plan), run.plan.design.keypoints()["x_m"])
+        design = run.plan.design
+        kx = keypoint_x_m.get(id(design))
+        if kx is None:
+            kx = keypoint_x_m[id(design)] = design.keypoints()["x_m"]
         return method_inputs(c.method, p.keypoints if p else None, p.rigid(run.plan.rigid_profile) if p else None,
                              sets[c.defect_set].height_faults, kx)
 

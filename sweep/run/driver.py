@@ -41,7 +41,6 @@ from sweep.run.interrupt import RunInterrupted, raise_if_pending, stop_on_signal
 from sweep.run.monitor import BatchSuspension
 from sweep.run.executor import (DEFAULT_SCHEDULER_TIMEOUT_S, DaskExecutor, LocalExecutor, check_executor_options,
                                 make_executor)
-from sweep.run.plan import build_plan
 from sweep.run.store import SCHEMA_VERSION, RunStore, now_utc
 from sweep.run.worker import run_batch
 from sweep.scenario import load_scenario
@@ -142,7 +141,7 @@ def run_sweep(scenario_path: str | Path, out_dir: str | Path, arch: str = "cpu",
     if executor is None:  # bad options fail before the scenario is read
         check_executor_options(executor_kind, workers, scheduler, arch, scheduler_timeout_s)
     scn = load_scenario(scenario_path)
-    study = build_study(scn, build_plan)
+    study = build_study(scn)
     run = StudyRun.of(scn, study)
     for message in run.warnings:
         _warn(progress, message)

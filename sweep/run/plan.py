@@ -34,6 +34,7 @@ Default window with trains
 from __future__ import annotations
 
 import dataclasses
+import functools
 import importlib.util
 import math
 from dataclasses import dataclass
@@ -114,14 +115,22 @@ class RunPlan:
         return tune_uplift(self.pantograph, speed_kmh, self.mean_force_target)
 
     def settings_dict(self) -> dict[str, Any]:
-        """Everything that sets the results (provenance and case ids)."""
+        """Everything that sets the results (provenance and case ids); made once per plan
+        and shared: read it, never change it."""
+        held = self.__dict__.get("_settings_dict")
+        if held is None:
+            held = self._make_settings_dict()
+            object.__setattr__(self, "_settings_dict", held)  # a frozen dataclass: a cache, not a field
+        return held
+
+    def _make_settings_dict(self) -> dict[str, Any]:
         return {
-            "catenary": dataclasses.asdict(self.design),
+            "catenary": _design_dict(self.design),
             "mesh": self.scenario.mesh.model_dump(mode="json"),
             "statics": self.scenario.statics.model_dump(mode="json"),
             "pantograph": dataclasses.asdict(self.pantograph),
             "mean_force_target": self.mean_force_target,
-            "dynamics": {"backend": self.backend, **dataclasses.asdict(self.settings)},
+            "dynamics": {"backend": self.backend, **_settings_dict(self.settings)},
             "analysis": {"window_m": list(self.window_m), "start_x_m": self.start_x_m, "end_x_m": self.end_x_m,
                          "cutoff_hz": self.cutoff_hz, "psd_segment_m": self.psd_segment_m,
                          "filter": self.force_filter.describe()},
@@ -143,11 +152,34 @@ class RunPlan:
         return {"config": config, "files": self.input_files_sha256, "filter": lp.describe(cfg.grid_step_m)}
 
 
-def build_plan(scn: Scenario) -> RunPlan:
+# dataclasses.asdict of designs, by design object: a study's points share their design
+# (`sweep.scenario.loader.build_catenary`), and asdict is most of a point's planning time.
+_DESIGN_DICTS: dict[int, tuple[CatenaryDesign, dict]] = {}
+
+
+def _design_dict(design: CatenaryDesign) -> dict:
+    """``dataclasses.asdict(design)``, shared between calls: read it, never change it."""
+    held = _DESIGN_DICTS.get(id(design))
+    if held is None or held[0] is not design:
+        if len(_DESIGN_DICTS) > 64:
+            _DESIGN_DICTS.clear()
+        held = _DESIGN_DICTS[id(design)] = (design, dataclasses.asdict(design))
+    return held[1]
+
+
+@functools.lru_cache(maxsize=256)
+def _settings_dict(settings: DynamicsSettings) -> dict:
+    """``dataclasses.asdict(settings)`` by value (frozen, hashable), shared: never change it."""
+    return dataclasses.asdict(settings)
+
+
+def build_plan(scn: Scenario, fingerprint: bool = True) -> RunPlan:
+    """The plan of ``scn``; ``fingerprint`` False: none (a study's point: the run's
+    fingerprint is its scenario's)."""
     file = scn.path
     speeds = _speeds(scn)
     warnings = _check_wave_speed(scn, speeds)
-    pantograph = _pantograph(scn)
+    pantograph = resolved_pantograph(scn)
     target = scn.pantograph.mean_force_target
     for v in speeds:
         try:
@@ -181,7 +213,7 @@ def build_plan(scn: Scenario) -> RunPlan:
     irr = scn.irregularity
     stochastic = irr.source == "stochastic"
     files = _input_files(scn)
-    fingerprint = scenario_fingerprint(scn, files)
+    fingerprint = scenario_fingerprint(scn, files) if fingerprint else ""
     return RunPlan(
         scenario=scn, speeds_kmh=speeds, methods=tuple(scn.sweep.methods), defect_sets=_defect_sets(scn),
         trains=_trains(scn, start, end),
@@ -198,10 +230,17 @@ def build_plan(scn: Scenario) -> RunPlan:
 def scenario_fingerprint(scn: Scenario, files: dict[str, str] | None = None) -> str:
     """sha256 of the validated scenario (its study too) and its input files' contents: what
     a run directory belongs to."""
+    # A scenario without a study keeps the fingerprint it had before studies existed; a
+    # prefix-stable design's n is left out, so that `--resume` with a larger n grows the
+    # study (its first samples keep their values and ids: docs/studies.md#sampled-dimensions).
+    sweep: dict[str, Any] = {k: True for k in ("grid", "sample") if getattr(scn.sweep, k) is None}
+    if scn.sweep.sample is not None:
+        from sweep.study.design import PREFIX_STABLE
+
+        if scn.sweep.sample.design in PREFIX_STABLE:
+            sweep["sample"] = {"n"}
     return sha256_hex({
-        # a scenario without a study keeps the fingerprint it had before studies existed
-        "scenario": scn.raw.model_dump(mode="json", exclude={"name": True, "description": True, "sweep": {
-            k for k in ("grid", "sample") if getattr(scn.sweep, k) is None}}),
+        "scenario": scn.raw.model_dump(mode="json", exclude={"name": True, "description": True, "sweep": sweep}),
         "files": _input_files(scn) if files is None else files,
     })
 
@@ -246,7 +285,8 @@ def _check_wave_speed(scn: Scenario, speeds: tuple[float, ...]) -> tuple[str, ..
 _MASS_LISTS = ("stiffness_N_m", "damping_Ns_m", "aero_Ns2_m2")
 
 
-def _pantograph(scn: Scenario) -> Pantograph:
+def resolved_pantograph(scn: Scenario) -> Pantograph:
+    """The pantograph preset with the file's per-mass overrides (uplift not yet tuned)."""
     p = scn.pantograph
     base = pantograph_preset(p.preset)
     changes: dict[str, Any] = {}

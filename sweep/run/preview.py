@@ -3,9 +3,9 @@
     p = preview("scenarios/quick.toml", workers=2)   # counts, batches, and a calibration
     p.estimate_s, p.batch_bytes
 
-The counts come from the run's own planning (`sweep.run.plan.build_plan`,
-`sweep.run.cases.expand_cases` and `make_batches` for a fresh run with ``workers``), so they
-are the run's. The calibration is short and real: the first batch's static state is solved
+The counts come from the run's own planning (`sweep.study.points.build_study`,
+`sweep.run.study_run.StudyRun` and `make_study_batches` for a fresh run with ``workers``), so
+they are the run's. The calibration is short and real: the first batch's static state is solved
 (TCUD, timed), one of its cases is prepared for a passage of `CALIBRATION_STEPS` steps and
 run on the scenario's backend (taichi: twice, the second timed, as the first compiles the
 kernels), and, on the taichi backend, the case is packed at two passage lengths, which gives
@@ -22,7 +22,7 @@ from pathlib import Path
 
 from sweep.pantograph.model import KMH_PER_M_S
 from sweep.run.cases import Batch, make_study_batches
-from sweep.run.plan import RunPlan, build_plan
+from sweep.run.plan import RunPlan
 from sweep.run.study_run import StudyRun
 from sweep.scenario import load_scenario
 from sweep.study.points import build_study
@@ -90,7 +90,7 @@ def _values(xs) -> str:
 
 def preview(scenario_path: str | Path, workers: int = 1, arch: str = "cpu", calibrate: bool = True) -> Preview:
     scn = load_scenario(scenario_path)
-    study = build_study(scn, build_plan)
+    study = build_study(scn)
     run = StudyRun.of(scn, study)
     plan, cases = run.plan, run.cases
     computed = [c for c in cases if c.computed]

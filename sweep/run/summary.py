@@ -5,8 +5,9 @@
     page += html_table(df)                    # report.html
 
 Rows: one per method × speed × defect set × train (``pantograph_positions_m``) ×
-pantograph; the last three have one value each in most runs (`rich_table` and `html_table`
-show a column only where it varies). Columns (`COLUMNS`):
+pantograph (× grid point of a parameter study); the last three have one value each in most
+runs (`rich_table` and `html_table` show a column only where it varies). A sampled study's
+samples count like realisations. Columns (`COLUMNS`, a grid's keys after ``pantograph``):
 
 * ``method``, ``speed_kmh``, ``defect_set``, ``pantograph_positions_m``, ``pantograph``
 * ``n_ok``, ``n_failed``: cases (realisations) of the row that finished ok / not
@@ -35,6 +36,7 @@ import pandas as pd
 
 from sweep.defects.model import NO_DEFECTS
 from sweep.errors import InputError
+from sweep.io.parquet import read_provenance
 from sweep.run.comparison import COMPARISONS
 from sweep.stats.acceptance import EN50367_AC, FAIL, PASS, AcceptanceLimits, check_acceptance
 
@@ -64,17 +66,33 @@ def _ordered(values, first=()) -> list:
     return [v for v in first if v in seen] + [v for v in seen if v not in first]
 
 
-def _delta_rows(comparison: pd.DataFrame | None) -> dict[tuple, pd.Series]:
-    """The "speed" rows of the Δσ of the method pairs, by (method a, speed, defect set, train,
-    pantograph)."""
+def _delta_rows(comparison: pd.DataFrame | None, grid_keys: tuple[str, ...] = ()) -> dict[tuple, dict]:
+    """The Δσ of the method pairs, by (method a, speed, defect set, train, pantograph, grid
+    values): the "speed" rows of the comparison; in a parameter study of several points its
+    pair rows pooled over the points of a row (the samples, like realisations), with their
+    Student-t interval."""
     if comparison is None or comparison.empty or "level" not in comparison.columns:
         return {}
-    c = comparison[(comparison["level"] == "speed") & (comparison["quantity"] == "delta_std_pct")
+    c = comparison[(comparison["quantity"] == "delta_std_pct")
                    & comparison["comparison"].isin([name for name, _, _ in COMPARISONS])]
     c = _with_run_columns(c)
     method_a = {name: a for name, a, _ in COMPARISONS}
-    return {(method_a[r["comparison"]], float(r["speed_kmh"]), str(r["defect_set"]), str(r["pantograph_positions_m"]),
-             int(r["pantograph"])): r for _, r in c.iterrows()}
+    if "point" not in c.columns or c["point"].nunique() <= 1:
+        c = c[c["level"] == "speed"]
+        return {(method_a[r["comparison"]], float(r["speed_kmh"]), str(r["defect_set"]),
+                 str(r["pantograph_positions_m"]), int(r["pantograph"]), *(r[k] for k in grid_keys)): r
+                for _, r in c.iterrows()}
+    from sweep.run.comparison import mean_ci95
+
+    c = c[c["level"] == "pair"]
+    out = {}
+    for key, g in c.groupby(["comparison", "speed_kmh", "defect_set", "pantograph_positions_m", "pantograph",
+                             *grid_keys], sort=False):
+        name, speed, ds, train, head, *grid = key
+        m, lo, hi = mean_ci95(g["value"].to_numpy(float))
+        out[(method_a[name], float(speed), str(ds), str(train), int(head), *grid)] = {
+            "value": m, "ci95_low": lo, "ci95_high": hi, "n": len(g)}
+    return out
 
 
 def _verdict_text(n_pass: int, n_eval: int, n_cases: int) -> str | None:
@@ -86,22 +104,26 @@ def _verdict_text(n_pass: int, n_eval: int, n_cases: int) -> str | None:
 
 
 def summary_table(cases: pd.DataFrame, comparison: pd.DataFrame,
-                  limits: AcceptanceLimits = EN50367_AC) -> pd.DataFrame:
+                  limits: AcceptanceLimits = EN50367_AC, grid_keys: tuple[str, ...] = ()) -> pd.DataFrame:
     """The summary of a run (`COLUMNS`; module docstring) from its cases table and its paired
-    comparison table (``comparison.parquet``; empty or None: no Δσ)."""
+    comparison table (``comparison.parquet``; empty or None: no Δσ). ``grid_keys``: a
+    parameter study's gridded keys (`grid_keys_of`): a row per grid point too, the key
+    columns after ``pantograph``; a sampled study's samples are pooled like realisations."""
     cases = _with_run_columns(cases)
+    grid_keys = tuple(k for k in grid_keys if k in cases.columns)
+    columns = (*KEYS, *grid_keys, *COLUMNS[len(KEYS):])
     if cases.empty:
-        return pd.DataFrame({k: pd.Series(dtype=object) for k in COLUMNS})
+        return pd.DataFrame({k: pd.Series(dtype=object) for k in columns})
     acc = check_acceptance(cases, limits)
     cases = cases.assign(_verdict=acc["en50367"], _reason=acc["en50367_reason"],
                          **{k: acc[k] for k, _ in _CHECKS})
-    deltas = _delta_rows(comparison)
+    deltas = _delta_rows(comparison, grid_keys)
     methods = _ordered(cases["method"], METHOD_ORDER)
     sets = _ordered(cases["defect_set"], (NO_DEFECTS,))
     trains = _ordered(cases["pantograph_positions_m"])
     rows = []
-    for g_key, g in cases.groupby(list(KEYS), sort=False):
-        method, speed, ds, train, head = g_key
+    for g_key, g in cases.groupby([*KEYS, *grid_keys], sort=False):
+        method, speed, ds, train, head, *grid = g_key
         ok = g[g["status"] == "ok"]
         n_pass = int((ok["_verdict"] == PASS).sum())
         n_eval = int(ok["_verdict"].notna().sum())
@@ -112,11 +134,11 @@ def summary_table(cases: pd.DataFrame, comparison: pd.DataFrame,
             reason = ", ".join(f"{label} in {n}" for label, n in counts if n)
             reason = f"failed: {reason}" if reason else ""
         paired = PAIRED.get(method)
-        d = deltas.get((method, float(speed), str(ds), str(train), int(head))) if paired else None
+        d = deltas.get((method, float(speed), str(ds), str(train), int(head), *grid)) if paired else None
         n_pairs = int(d["n"]) if d is not None else 0
         rows.append({
             "method": method, "speed_kmh": float(speed), "defect_set": ds, "pantograph_positions_m": train,
-            "pantograph": int(head), "n_ok": len(ok), "n_failed": len(g) - len(ok),
+            "pantograph": int(head), **dict(zip(grid_keys, grid)), "n_ok": len(ok), "n_failed": len(g) - len(ok),
             "mean_N": ok["mean_N"].mean(), "std_N": ok["std_N"].mean(), "max_N": ok["max_N"].max(),
             "min_N": ok["min_N"].min(), "contact_loss_pct": ok["contact_loss_pct"].mean(),
             "delta_vs": paired[1] if paired else "",
@@ -126,11 +148,12 @@ def summary_table(cases: pd.DataFrame, comparison: pd.DataFrame,
             "delta_n": n_pairs, "en50367_pass": n_pass, "en50367_n": n_eval,
             "en50367": _verdict_text(n_pass, n_eval, len(g)), "en50367_reason": reason if n_eval else "",
         })
-    df = pd.DataFrame(rows, columns=list(COLUMNS))
+    df = pd.DataFrame(rows, columns=list(columns))
     rank = {"method": {m: k for k, m in enumerate(methods)}, "defect_set": {s: k for k, s in enumerate(sets)},
             "pantograph_positions_m": {t: k for k, t in enumerate(trains)}}
     order = df.assign(**{f"_{k}": df[k].map(r) for k, r in rank.items()}) \
-        .sort_values(["_defect_set", "_pantograph_positions_m", "pantograph", "_method", "speed_kmh"], kind="stable")
+        .sort_values(["_defect_set", "_pantograph_positions_m", "pantograph", *grid_keys, "_method", "speed_kmh"],
+                     kind="stable")
     df = df.loc[order.index].reset_index(drop=True)
     for k in ("n_ok", "n_failed", "delta_n", "en50367_pass", "en50367_n", "pantograph"):
         df[k] = df[k].astype(np.int64)
@@ -151,7 +174,13 @@ def summary_from_dir(run_dir: str | Path, limits: AcceptanceLimits = EN50367_AC)
         from sweep.run.comparison import comparison_table
 
         comparison = comparison_table(cases)
-    return summary_table(cases, comparison, limits)
+    return summary_table(cases, comparison, limits, grid_keys_of(read_provenance(d / "cases.parquet")))
+
+
+def grid_keys_of(meta: dict | None) -> tuple[str, ...]:
+    """The gridded keys of a run's provenance (its ``study`` block; none without a grid)."""
+    study = (meta or {}).get("study") or {}
+    return tuple((study.get("grid") or {}).keys())
 
 
 # --- rendering ---------------------------------------------------------------------------
@@ -177,6 +206,8 @@ def display_frame(df: pd.DataFrame) -> pd.DataFrame:
         out["train (m)"] = list(df["pantograph_positions_m"].astype(str))
     if vary["pantograph"] or vary["pantograph_positions_m"]:
         out["pantograph"] = [str(int(h)) for h in df["pantograph"]]
+    for k in df.columns[df.columns.get_loc("pantograph") + 1: df.columns.get_loc("n_ok")]:  # grid keys
+        out[k] = [f"{v:g}" if isinstance(v, float) else str(v) for v in df[k]]
     out["method"] = list(df["method"].astype(str))
     out["km/h"] = [f"{v:g}" for v in df["speed_kmh"]]
     rs = list(df.itertuples(index=False))

@@ -16,6 +16,7 @@ import dataclasses
 import inspect
 import sys
 import typing
+from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -340,7 +341,25 @@ def _constraint_text(cons: list[Any]) -> str:
 # --- catenary: preset + overrides ---------------------------------------------------------------
 
 
+# Designs built from equal [catenary] sections (a parameter study's points that vary other
+# sections share one; a design is immutable).
+_DESIGNS: OrderedDict[tuple[str, str], CatenaryDesign] = OrderedDict()
+_DESIGNS_KEPT = 32
+
+
 def build_catenary(section: CatenarySection, file: str | Path) -> CatenaryDesign:
+    """Apply the ``[catenary]`` overrides to its preset; check the cross-field rules
+    (`_build_catenary`); the same section gives the same design object."""
+    key = (section.model_dump_json(), str(file))
+    design = _DESIGNS.get(key)
+    if design is None:
+        design = _DESIGNS[key] = _build_catenary(section, file)
+        while len(_DESIGNS) > _DESIGNS_KEPT:
+            _DESIGNS.popitem(last=False)
+    return design
+
+
+def _build_catenary(section: CatenarySection, file: str | Path) -> CatenaryDesign:
     """Apply the ``[catenary]`` overrides to its preset; check the cross-field rules."""
     base = PRESETS[section.preset]()
     rules = PRESET_RULES[section.preset]

@@ -146,21 +146,26 @@ def set_value(data: dict, path: KeyPath, value: Any, own_list: Any = MISSING) ->
     where the file has none. An index into a list the file does not give needs that list
     (``own_list``: the scenario's own, e.g. the preset's masses); IndexError where the index
     is past its end."""
-    out = copy.deepcopy(data)
+    # Copied along the path only: the rest is shared with ``data`` (nothing here or in the
+    # validation changes it), which keeps a study of thousands of points fast.
+    out = dict(data)
     node: Any = out
     parts = path.parts
     for i, part in enumerate(parts[:-1]):
         nxt = parts[i + 1]
         if isinstance(part, int):
+            node[part] = copy.copy(node[part])
             node = node[part]
             continue
         if part not in node:
             if isinstance(nxt, int):
                 if own_list is MISSING:
                     raise IndexError(f"{path.list_key} is not in the file and has no value of its own to index")
-                node[part] = [x for x in own_list]
+                node[part] = list(own_list)
             else:
                 node[part] = {}
+        else:
+            node[part] = copy.copy(node[part])
         node = node[part]
     last = parts[-1]
     if isinstance(last, int):

@@ -18,13 +18,13 @@ from __future__ import annotations
 
 import itertools
 import json
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from sweep.errors import ScenarioError
+from sweep.run.plan import build_plan, resolved_pantograph
 from sweep.scenario.loader import Scenario, scenario_from_data
 from sweep.study.keys import MISSING, KeyPath, own_list, parse_key, scenario_value, set_value
 
@@ -93,10 +93,8 @@ def _sample_where(key: str) -> str:
     return f'sweep.sample.parameters."{key}"'
 
 
-def build_study(scn: Scenario, build_plan) -> Study:
-    """The points of ``scn`` (see the module docstring). ``build_plan``: `sweep.run.plan.build_plan`
-    (passed in: the plan module imports the scenario machinery, this one must not import it
-    back)."""
+def build_study(scn: Scenario) -> Study:
+    """The points of ``scn`` (see the module docstring)."""
     grid_table = scn.sweep.grid or {}
     sample_table = scn.sweep.sample
     if not grid_table and sample_table is None:
@@ -107,11 +105,9 @@ def build_study(scn: Scenario, build_plan) -> Study:
     data = tomllib.loads(scn.text)
     base = _without_study(data)
     base_scn = scenario_from_data(base, scn.path, scn.text)
-    from sweep.run.plan import _pantograph  # the preset with overrides: the own value of pantograph.* keys
-
-    pantograph = _pantograph(base_scn)
+    pantograph = resolved_pantograph(base_scn)  # the own value of pantograph.* keys
     grid_keys = [parse_key(k, scn.path, _grid_where(k)) for k in grid_table]
-    sample = _sample(scn, base_scn, base, sample_table, pantograph) if sample_table is not None else None
+    sample, warnings = _sample(scn, base_scn, base, sample_table, pantograph) if sample_table is not None else (None, ())
     sampled = {k.text for k in sample.keys} if sample else set()
     for k in grid_keys:
         if k.text in sampled:
@@ -122,9 +118,7 @@ def build_study(scn: Scenario, build_plan) -> Study:
 
     combos = list(itertools.product(*[list(enumerate(grid_table[k.text])) for k in grid_keys]))
     n_samples = sample.n_points if sample else 1
-    n_realisations = None
     points: list[Point] = []
-    cache: dict[str, Any] = {}
     for g, combo in enumerate(combos):
         for k in range(n_samples):
             values: dict[str, Any] = {}
@@ -144,7 +138,7 @@ def build_study(scn: Scenario, build_plan) -> Study:
                     kind, j = where[path.text]
                     at = _grid_where(path.text) if kind == "grid" else _sample_where(path.text)
                     raise ScenarioError(scn.path, at, path.text, f"an index inside the list: {err}") from None
-            plan = _point_plan(scn, point_data, values, where, build_plan, cache)
+            plan = _point_plan(scn, point_data, values, where)
             realisations = None
             if sample is not None and sample.pair_with_realisations:
                 n_realisations = plan.n_realisations
@@ -156,9 +150,8 @@ def build_study(scn: Scenario, build_plan) -> Study:
                         f"{'' if plan.seed >= 0 else ', source ' + repr(plan.scenario.irregularity.source)})")
                 realisations = (k,)
             points.append(Point(len(points), k if sample else NO_SAMPLE, values, plan, realisations))
-    warnings = tuple(sample.warnings) if sample else ()
-    return Study({k.text: list(grid_table[k.text]) for k in grid_keys}, sample.spec if sample else None,
-                 tuple(points), warnings, tuple(keys))
+    return Study({k.text: list(grid_table[k.text]) for k in grid_keys}, sample, tuple(points), warnings,
+                 tuple(keys))
 
 
 def _without_study(data: dict) -> dict:
@@ -170,12 +163,12 @@ def _without_study(data: dict) -> dict:
     return out
 
 
-def _point_plan(scn: Scenario, data: dict, values: dict, where: dict, build_plan, cache: dict):
+def _point_plan(scn: Scenario, data: dict, values: dict, where: dict):
     """The plan of one point; a ScenarioError names the study's key (the grid value or the
     sample) and says what the file would have been told."""
     try:
         point_scn = scenario_from_data(data, scn.path, scn.text)
-        return build_plan(point_scn)
+        return build_plan(point_scn, fingerprint=False)
     except ScenarioError as err:
         raise _blame(scn, err, values, where) from None
 
@@ -198,29 +191,9 @@ def _short(v: Any) -> str:
     return f"{v:g}" if isinstance(v, float) else json.dumps(v)
 
 
-@dataclass(frozen=True)
-class _Sampled:
-    spec: SampleSpec
-    warnings: tuple[str, ...]
-
-    @property
-    def keys(self):
-        return self.spec.keys
-
-    @property
-    def n_points(self):
-        return self.spec.n_points
-
-    @property
-    def values(self):
-        return self.spec.values
-
-    @property
-    def pair_with_realisations(self):
-        return self.spec.pair_with_realisations
-
-
-def _sample(scn: Scenario, base_scn: Scenario, base: dict, table, pantograph) -> _Sampled:
+def _sample(scn: Scenario, base_scn: Scenario, base: dict, table, pantograph) -> tuple[SampleSpec, tuple[str, ...]]:
+    """The design's draws (validated as distributions here, as values by the points) and
+    its warnings (a Saltelli N that is not a power of 2)."""
     from sweep.study import design as dz
 
     keys, marginals, bases = [], [], []
@@ -251,7 +224,7 @@ def _sample(scn: Scenario, base_scn: Scenario, base: dict, table, pantograph) ->
         dz.check_size(table.design, table.n, len(keys))
     except dz.DesignError as err:
         raise ScenarioError(scn.path, f"sweep.sample.{err.field}", err.value, err.expected) from None
-    values = dz.sample_values(table.design, table.n, table.seed, marginals, bases)
+    values = dz.sample_values(table.design, table.n, table.seed, marginals, bases, names=[k.text for k in keys])
     bad = ~np.isfinite(values)
     if bad.any():
         k, d = map(int, np.argwhere(bad)[0])
@@ -259,7 +232,7 @@ def _sample(scn: Scenario, base_scn: Scenario, base: dict, table, pantograph) ->
                             f"a finite draw (sample {k})")
     spec = SampleSpec(table.design, table.n, table.seed, table.pair_with_realisations, tuple(keys),
                       tuple(marginals), values)
-    return _Sampled(spec, tuple(dz.design_warnings(table.design, table.n, len(keys))))
+    return spec, tuple(dz.design_warnings(table.design, table.n, len(keys)))
 
 
 def point_columns(study: Study) -> dict[str, str]:
@@ -269,7 +242,7 @@ def point_columns(study: Study) -> dict[str, str]:
         seen = {type(p.values[key]) for p in study.points}
         if seen <= {bool}:
             kinds[key] = "bool"
-        elif seen <= {int} :
+        elif seen <= {int}:
             kinds[key] = "int"
         elif seen <= {int, float}:
             kinds[key] = "float"
@@ -285,5 +258,3 @@ def column_value(value: Any, kind: str) -> Any:
         return float(value)
     return value
 
-
-_ = math  # noqa

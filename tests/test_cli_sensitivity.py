@@ -1,0 +1,132 @@
+"""``pantosweep sensitivity``: sensitivity.parquet and the figures of a synthetic sampled run,
+the printed table and notes; a bad --quantity and a directory that is not a run (exit 2)."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from SALib.sample import sobol as sobol_sample
+
+from sweep.cli.app import run
+from sweep.io.parquet import provenance, read_provenance, write_parquet_atomic
+
+NAMES = ["pantograph.mass_kg[0]", "catenary.contact_wire.tension_N", "pantograph.static_force_N"]
+
+
+def make_sampled_run(root: Path, n: int = 32, speeds=(300.0, 340.0), methods=("tcud",), failed=(),
+                     with_study: bool = True) -> Path:
+    """A run directory with a saltelli design of ``n`` base samples over 3 parameters (the
+    Ishigami function on U(-π, π) as std_N) and the columns the report needs; ``failed``:
+    (speed, method, sample) cases that failed; ``with_study`` False: the same cases without
+    the study in the provenance (and sample -1)."""
+    d = len(NAMES)
+    u = sobol_sample.sample({"num_vars": d, "names": NAMES, "bounds": [[0.0, 1.0]] * d}, n,
+                            calc_second_order=True, scramble=True, seed=1)
+    x = -np.pi + 2 * np.pi * u
+    y = np.sin(x[:, 0]) + 7 * np.sin(x[:, 1]) ** 2 + 0.1 * x[:, 2] ** 4 * np.sin(x[:, 0])
+    rows = []
+    for speed in speeds:
+        for method in methods:
+            for k in range(x.shape[0]):
+                row = {"case_id": f"{method}-{speed:g}-s{k}", "speed_kmh": speed, "method": method,
+                       "defect_set": "none", "pantograph_positions_m": "0", "pantograph": 0, "realisation": 0,
+                       "seed": 1, "status": "ok", "error": "", "point": k, "sample": k,
+                       "mean_N": 150.0 + x[k, 2], "std_N": 30 + y[k] * speed / 300, "max_N": 250 + 10 * x[k, 0],
+                       "contact_loss_pct": 0.0, **dict(zip(NAMES, x[k]))}
+                m, sd = row["mean_N"], row["std_N"]  # the rest of the report's columns (sweep.report.loading)
+                row |= {"stat_max_N": m + 3 * sd, "stat_min_N": m - 3 * sd, "min_N": m - 2.5 * sd, "q1_N": m - sd,
+                        "median_N": m, "q3_N": m + sd, "whisker_low_N": m - 2 * sd, "whisker_high_N": m + 2 * sd}
+                if (speed, method, k) in failed:
+                    row |= {"status": "failed", "error": "ConvergenceError", "std_N": np.nan, "max_N": np.nan,
+                            "mean_N": np.nan}
+                rows.append(row)
+    study = {"keys": list(NAMES), "grid": {}, "n_points": x.shape[0],
+             "sample": {"design": "saltelli", "n": n, "seed": 1, "n_points": x.shape[0],
+                        "pair_with_realisations": False, "names": list(NAMES), "second_order": True,
+                        "parameters": {k: {"distribution": "uniform", "low": -np.pi, "high": np.pi, "relative": False}
+                                       for k in NAMES}}}
+    cases = pd.DataFrame(rows)
+    if not with_study:
+        cases["sample"] = -1
+        study = {"keys": [], "grid": {}, "sample": None, "n_points": 1}
+    root.mkdir(parents=True)
+    write_parquet_atomic(cases, root / "cases.parquet", provenance(command="run", scenario_name="sampled", study=study))
+    return root
+
+
+def test_sensitivity_command(tmp_path, capsys):
+    d = make_sampled_run(tmp_path / "run", failed={(340.0, "tcud", 3)})
+    assert run(["sensitivity", str(d), "--resamples", "50"]) == 0
+    out = capsys.readouterr().out
+    for name in ("sensitivity.parquet", "sensitivity_std_N.png", "scatter_std_N.png", "sensitivity_max_N.png",
+                 "scatter_max_N.png"):
+        assert (d / name).stat().st_size > 1000, name
+    assert not list(d.glob(".tmp-*"))
+    t = pd.read_parquet(d / "sensitivity.parquet")
+    assert list(t.columns) == ["quantity", "speed_kmh", "method", "defect_set", "pantograph_positions_m",
+                               "pantograph", "parameter", "measure", "value", "ci_low", "ci_high", "n_samples",
+                               "design"]
+    assert set(t["quantity"]) == {"std_N", "max_N"}
+    assert set(t[t["speed_kmh"] == 300.0]["measure"]) == {"S1", "ST", "spearman", "src"}
+    assert set(t[t["speed_kmh"] == 340.0]["measure"]) == {"spearman", "src"}  # sample 3 failed there
+    meta = read_provenance(d / "sensitivity.parquet")
+    assert meta["command"] == "sensitivity" and meta["study"]["sample"]["design"] == "saltelli"
+    assert meta["n_resamples"] == 50 and meta["quantities"] == ["std_N", "max_N"] and len(meta["notes"]) == 2
+    assert "sensitivity written to" in out and "std_N (saltelli design, 256 samples): the top 3 parameters" in out
+    assert "  speed 300, tcud, by ST: pantograph.mass_kg[0] " in out  # Ishigami: x1 has the largest ST
+    assert "  speed 340, tcud, by |spearman|: pantograph.mass_kg[0] " in out  # no ST there
+    assert "note: speed 340, tcud: 1 of 256 samples failed; Sobol indices need every sample" in out
+    # one quantity, svg figures; the table is rewritten for it
+    assert run(["sensitivity", str(d), "--quantity", "mean_N", "--format", "svg", "--resamples", "20"]) == 0
+    assert (d / "sensitivity_mean_N.svg").is_file() and (d / "scatter_mean_N.svg").is_file()
+    assert set(pd.read_parquet(d / "sensitivity.parquet")["quantity"]) == {"mean_N"}
+
+
+def test_sensitivity_bad_input(tmp_path, capsys):
+    d = make_sampled_run(tmp_path / "run", n=8, speeds=(300.0,))
+    assert run(["sensitivity", str(d), "--quantity", "std_N", "--quantity", "sigma"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith("error: --quantity 'sigma': not a numeric column of ")
+    assert "valid: mean_N, std_N, max_N, contact_loss_pct" in err
+    assert not (d / "sensitivity.parquet").exists()
+    assert run(["sensitivity", str(d), "--format", "jpg"]) == 2
+    assert "--format 'jpg'" in capsys.readouterr().err
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert run(["sensitivity", str(empty)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "no cases.parquet" in err
+    # a run without a sampled design
+    cases = pd.read_parquet(d / "cases.parquet").assign(sample=-1)
+    plain = tmp_path / "plain"
+    plain.mkdir()
+    write_parquet_atomic(cases, plain / "cases.parquet", provenance(command="run", study={"keys": [], "grid": {},
+                                                                                         "sample": None}))
+    assert run(["sensitivity", str(plain)]) == 2
+    assert "the run has no [sweep.sample] design; pantosweep sensitivity needs one" in capsys.readouterr().err
+
+
+def test_report_sensitivity_section(tmp_path, capsys):
+    """`pantosweep report` of a sampled run: DIR/sensitivity.parquet, the figures in the report
+    directory, embedded in a section "Sensitivity" with the notes and the top parameters; the
+    same cases without a sampled design: no such section, no files."""
+    d = make_sampled_run(tmp_path / "run", n=8, failed={(340.0, "tcud", 3)})  # small: the report is slower
+    assert run(["report", str(d)]) == 0
+    rep = d / "report"
+    figs = {f"{kind}_{q}.png" for kind in ("sensitivity", "scatter") for q in ("std_N", "max_N")}
+    assert figs <= {p.name for p in rep.glob("*.png")} and (d / "sensitivity.parquet").is_file()
+    page = (rep / "report.html").read_text()
+    assert page.count("<h2>Sensitivity</h2>") == 1
+    section = page[page.index("<h2>Sensitivity</h2>"):page.index("<h2>Tables</h2>")]
+    assert set(re.findall(r'data-file="([^"]+)"', section)) == figs
+    assert "saltelli design (64 samples)" in section and "pantograph.mass_kg[0]" in section
+    assert "speed 340, tcud: 1 of 64 samples failed; Sobol indices need every sample" in section
+    assert "report written to" in capsys.readouterr().out
+    plain = make_sampled_run(tmp_path / "plain", n=8, with_study=False)
+    assert run(["report", str(plain)]) == 0
+    page = (plain / "report" / "report.html").read_text()
+    assert "Sensitivity" not in page and not (plain / "sensitivity.parquet").exists()
+    assert not [p for p in (plain / "report").iterdir() if p.name.startswith(("sensitivity_", "scatter_"))]
