@@ -260,3 +260,17 @@ def test_the_summary_has_a_row_per_grid_point(tmp_path):
         row = s[(s[HEAD_MASS] == mass) & (s["method"] == "tcud")].iloc[0]
         a, b = cases.loc[(mass, "tcud"), "std_N"], cases.loc[(mass, "ideal"), "std_N"]
         assert row["delta_std_pct"] == pytest.approx(100 * (a - b) / b, rel=1e-12)
+
+
+def test_strings_and_booleans_are_grid_values_too(tmp_path):
+    """A preset name and a boolean as grid values: each point's plan has them, the
+    columns are typed (string, bool)."""
+    from sweep.study.tables import point_frame
+
+    text = ('[sweep.grid]\n"pantograph.preset" = ["faiveley_cx", "dsa380_like"]\n'
+            '"dynamics.geometric_nonlinearity" = [true, false]')
+    study = build_study(load_scenario(_study_scenario(tmp_path, "s", text)))
+    assert [p.plan.pantograph.name for p in study.points] == ["faiveley_cx"] * 2 + ["dsa380_like"] * 2
+    assert [p.plan.settings.linearised.geometric_nonlinearity for p in study.points] == [True, False] * 2
+    frame = point_frame(study)
+    assert pd.api.types.is_string_dtype(frame["pantograph.preset"]) and frame["dynamics.geometric_nonlinearity"].dtype == bool
