@@ -316,8 +316,8 @@ def _lane_tables(pc, case_i: np.ndarray, case_f: np.ndarray, pant: np.ndarray) -
     case_i[:] = (pc.n_steps, lin.max_solves, lin.max_slack_iterations, int(lin.geometric_nonlinearity),
                  int(cat.jacobi_estimate))
     case_f[:] = (co.a0, co.a1, co.a2, co.a3, co.a4, co.a5, co.dt, co.gamma, st.contact_stiffness_N_m,
-                 lin.slack_tolerance_N, st.max_displacement_m, pc.f_static_N, pc.z_p0_m, lin.geometric_tolerance_m,
-                 cat.alpha_1_s, cat.beta_s) + tuple(tr.z_p0_m for tr in pc.trailing)
+                 lin.slack_tolerance_N, st.max_displacement_m, pc.f_static_N, pc.tracks[0].z_p0_m,
+                 lin.geometric_tolerance_m, cat.alpha_1_s, cat.beta_s) + tuple(tr.z_p0_m for tr in pc.tracks[1:])
     m = len(pc.Mp)
     Cp = np.zeros((NP, NP))
     Si = np.zeros((NP, NP))

@@ -51,7 +51,7 @@ def stepped(states):
         m = len(pc.Mp)
         ps = arrays.pstate[lane]
         return TwinState(arrays.row(U, c).copy(), arrays.row(V, c).copy(), arrays.row(A, c).copy(),
-                         ps[PS_W:PS_W + m].copy(), ps[PS_WD:PS_WD + m].copy(), ps[PS_WDD:PS_WDD + m].copy(),
+                         [[ps[PS_W:PS_W + m].copy(), ps[PS_WD:PS_WD + m].copy(), ps[PS_WDD:PS_WDD + m].copy()]],
                          arrays.per_lane("sigma", c, G_D, len(pc.sigma0)).copy())
 
     for k in range(1, n_max + 1):
@@ -85,9 +85,10 @@ def test_stages_match_the_twin(stepped):
             check("rhs", max(_rel(rows[H], h), _rel(rows[UP], pred)), RHS_REL_BOUND)
             wb = tw.pantograph_rhs(pc, st.w, st.wd, st.wdd)
             check("pantograph_rhs", _rel(rows["wb"], wb), RHS_REL_BOUND)
-            za, zb, cc = tw.columns(pc, TwinState.start(pc), hd)
+            cols = tw.columns(pc, TwinState.start(pc), hd)
+            za, zb, _ = cols
             check("columns", max(_rel(rows[ZA], za), _rel(rows[ZB], zb)), COLUMNS_REL_BOUND)
-            fc = tw.contact(pc, k, hd, rows["wb"], cc, rows[UB])
+            fc = tw.contact_heads(pc, k, [hd], [rows["wb"]], tw.compliance(pc, [hd], [cols]), rows[UB])[0]
             check("contact", abs(fc - rows["fc"]), CONTACT_BOUND_N)
             u = rows[U]
             # slack: the kernel's dropper forces meet the twin's convergence criterion at its u
@@ -103,15 +104,15 @@ def test_stages_match_the_twin(stepped):
             if cat.jacobi_estimate:  # the kernel stopped: the twin's check agrees it had converged
                 assert tw.geometric(pc, rows["solves"], rows[RN], rows[RN2], u, None)
             # update from the kernel's u and force
-            upd = TwinState(st.u, st.v, st.a, st.w, st.wd, st.wdd, st.sigma)
+            upd = TwinState(st.u, st.v, st.a, [[st.w, st.wd, st.wdd]], st.sigma)
             tw.update(pc, upd, k, rows[UB] + rows["fc"] * (hd.Ni * rows[ZA] + hd.Nj * rows[ZB]),
-                      rows["wb"] - rows["fc"] * pc.Sp_inv[:, 0], rows["fc"])
+                      [rows["wb"] - rows["fc"] * pc.Sp_inv[:, 0]], np.array([rows["fc"]]))
             a = rows["after"]
             check("update", max(_rel(a.v, upd.v), _rel(a.a, upd.a), _rel(a.w, upd.w), _rel(a.wd, upd.wd)),
                   UPDATE_REL_BOUND)
             # the whole step of the twin from the kernel's state before it
-            whole = TwinState(st.u, st.v, st.a, st.w, st.wd, st.wdd, st.sigma)
-            fc_twin, _ = tw.step(pc, whole, k)
+            whole = TwinState(st.u, st.v, st.a, [[st.w, st.wd, st.wdd]], st.sigma)
+            (fc_twin,), _ = tw.step(pc, whole, k)
             check("step", float(np.max(np.abs(whole.u - u))), STEP_BOUND_M)
             check("step force", abs(fc_twin - rows["fc"]), STEP_FORCE_BOUND_N)
     assert slack_steps > 0  # the slack stage had slack droppers to iterate

@@ -42,7 +42,7 @@ def test_one_offset_is_the_single_pantograph_bitwise(state):
     cannot be bitwise: its static force and the longitudinal waves reach the leading head.)"""
     p = tune_uplift(faiveley_cx(), 300.0)
     a = simulate(state, p, 300.0, 60.0, 70.0, S)
-    assert a.trailing == () and a.n_pantographs == 1
+    assert len(a.heads) == a.n_pantographs == 1 and a.heads[0].offset_m == 0.0
     with pytest.raises(IndexError):
         a.head(1)
     fields = ("x_m", "contact_force_N", "head_displacement_m", "contact_wire_uplift_m", "steady_arm_max_uplift_m")
@@ -81,34 +81,35 @@ def test_bad_offsets_are_refused(state, offsets, words):
         simulate(state, p, 300.0, 60.0, 70.0, S, pantograph_offsets_m=offsets)
 
 
-def test_one_offset_is_the_single_pantograph_twin_bitwise(state):
-    """The twin has two paths: one head steps by `step` (its scalar contact), several by
-    `step_heads` (each head its columns, the contacts solved together by `contact_heads`);
-    `run_prepared_numpy` takes the second only with trailing heads. Here the one-head case
-    is stepped by both from the same start, step for step: forces, displacements and
-    pantograph states bit-identical, so the several-head path with k = 1 is the one-head
-    one. The one-head run through `run_cases` is the `step` path's own output. (The
-    kernel's batches hold one number of heads, so its k = 1 always runs the one-head
-    branch; a far-behind second head is no bitwise oracle: its static force and the
-    longitudinal waves reach the leading head.)"""
-    from sweep.dynamics.linearised import TwinState, prepare_all, step, step_heads
+def test_one_head_contact_is_the_scalar_penalty_law_bitwise(state):
+    """The twin has one path for any number of heads (as the kernel has). With one head its
+    contact solve (`contact_heads`: active sets, elimination) is the scalar exact penalty
+    law f = K_s g / (1 + K_s c) for g > 0, else 0, bit for bit, at every step of a passage
+    (contact and losses both occur: g <= 0 at some steps is checked); the run's output has
+    that one head."""
+    from sweep.dynamics.twin import Head, TwinState, columns, compliance, contact_heads, pantograph_rhs, prepare_all
+    from sweep.dynamics.twin import step
 
     p = tune_uplift(faiveley_cx(), 300.0)
     spec = CaseSpec("a", state, p, 300.0, 60.0, 80.0, None, S, pantograph_offsets_m=(0.0,))
     pc = prepare_all([spec])[0]
-    assert len(pc.tracks) == 1 and pc.trailing == ()
-    one, heads = TwinState.start(pc), TwinState.start(pc)
-    f_one = np.zeros(pc.n_steps)
+    assert len(pc.tracks) == 1 and pc.tracks[0].offset_m == 0.0
+    st, Ks, tr = TwinState.start(pc), S.contact_stiffness_N_m, pc.tracks[0]
+    signs = set()
     for k in range(1, pc.n_steps + 1):
-        f, solves = step(pc, one, k)
-        fh, solves_h = step_heads(pc, heads, k)
-        assert fh.shape == (1,) and fh[0] == f and solves_h == solves, k
-        for name in ("u", "v", "a", "w", "wd", "wdd", "sigma"):
-            np.testing.assert_array_equal(getattr(heads, name), getattr(one, name), err_msg=f"{name} at step {k}")
-        f_one[k - 1] = f
+        hd = Head.at(pc, k)
+        cols = [columns(pc, st, hd, (hd.di, hd.dj))]
+        C = compliance(pc, [hd], cols)
+        wb = pantograph_rhs(pc, *st.pantographs[0])
+        for ub in (st.u, st.u + 0.05):  # in contact, and lifted 5 cm: no contact
+            g = float(tr.z_p0_m + wb[0] - tr.zref_m[k] - hd.dot(ub))
+            f = contact_heads(pc, k, [hd], [wb], C, ub)
+            assert f.shape == (1,) and f[0] == (Ks * g / (1.0 + Ks * C[0, 0]) if g > 0.0 else 0.0), k
+            signs.add(g > 0.0)
+        step(pc, st, k)
+    assert signs == {True, False}
     a = run_cases([spec], backend="numpy")[0].output
-    np.testing.assert_array_equal(a.contact_force_N[1:], f_one)
-    assert a.trailing == () and a.n_pantographs == 1
+    assert a.n_pantographs == 1 and a.heads[0].offset_m == 0.0
 
 
 # Twin against the reference with two heads 40 m apart, per head, as the one-head bound
@@ -177,7 +178,7 @@ def test_kernels_match_the_twin_for_every_head(three_spans):
     worst_f = worst_u = 0.0
     for a, b in zip(tk, tw):
         assert a.ok and b.ok, (a.case_id, a.error, b.error)
-        assert a.output.n_pantographs == b.output.n_pantographs == len(a.output.trailing) + 1
+        assert a.output.n_pantographs == b.output.n_pantographs == len(a.output.heads)
         for h in range(a.output.n_pantographs):
             x, y = a.output.head(h), b.output.head(h)
             np.testing.assert_array_equal(x.x_m, y.x_m)

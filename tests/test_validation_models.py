@@ -9,6 +9,7 @@ import pytest
 
 from sweep.catenary.mesh import build_mesh
 from sweep.dynamics.batch import CaseOutput, CaseResult
+from sweep.dynamics.types import HeadHistory
 from sweep.statics.tcud import solve_tcud
 from sweep.validation import EN50318_2002_RANGES, MODELS, QUANTITIES, in_range, steady_arm_stiffness_N_m
 from sweep.validation.run import quantities
@@ -68,8 +69,8 @@ def test_ranges_as_documented():
 def _output(force, x, sa_x, sa_up, dt):
     n = len(force)
     z = np.zeros(n)
-    return CaseOutput(t_s=dt * np.arange(n), x_m=x, contact_force_N=force, head_displacement_m=z,
-                      contact_wire_uplift_m=z, steady_arm_x_m=sa_x, steady_arm_max_uplift_m=sa_up,
+    return CaseOutput(t_s=dt * np.arange(n), heads=(HeadHistory(0.0, x, force, z, z),), steady_arm_x_m=sa_x,
+                      steady_arm_max_uplift_m=sa_up,
                       solves=np.zeros(n, int), slack_droppers=np.zeros(n, int),
                       static_contact_force_N=100.0, speed_kmh=72.0, time_step_s=dt)
 

@@ -8,8 +8,8 @@ keep working; new code may import from those directly:
     and the static start-up of each case
 `sweep.dynamics.twin`
     the numpy twin of the kernels in their stages (`TwinState`, `Head`, `rhs`, ...,
-    `step`, `step_heads`), `run_prepared_numpy`, `run_numpy`; the module docstring writes
-    one step out
+    `step`), one path for any number of pantographs, `run_prepared_numpy`, `run_numpy`;
+    the module docstring writes one step out
 `sweep.dynamics.taichi_dispatch`
     `run_prepared_taichi`, `run_taichi`: the kernels (`kernels.newmark_batch`) on prepared
     cases
@@ -17,13 +17,13 @@ keep working; new code may import from those directly:
 
 from sweep.dynamics.prepare import STARTUP_STEPS, PreparedCase, Track, prepare, prepare_all, sa_uplift
 from sweep.dynamics.taichi_dispatch import run_prepared_taichi, run_taichi
-from sweep.dynamics.twin import (Head, TwinState, columns, compliance, contact, contact_heads, geometric,
-                                 initial_record, output_of, pantograph_rhs, remainder, rhs, run_numpy,
-                                 run_prepared_numpy, slack, solve, step, step_heads, update, with_trailing)
+from sweep.dynamics.twin import (Head, TwinState, columns, compliance, contact_heads, geometric, initial_record,
+                                 output_of, pantograph_rhs, remainder, rhs, run_numpy, run_prepared_numpy, slack, solve,
+                                 step, update)
 
 __all__ = [
-    "STARTUP_STEPS", "Head", "PreparedCase", "Track", "TwinState", "columns", "compliance", "contact", "contact_heads",
+    "STARTUP_STEPS", "Head", "PreparedCase", "Track", "TwinState", "columns", "compliance", "contact_heads",
     "geometric", "initial_record", "output_of", "pantograph_rhs", "prepare", "prepare_all", "remainder", "rhs",
     "run_numpy", "run_prepared_numpy", "run_prepared_taichi", "run_taichi", "sa_uplift", "slack", "solve", "step",
-    "step_heads", "update", "with_trailing",
+    "update",
 ]

@@ -22,7 +22,7 @@ from sweep.errors import ConvergenceError
 class Track:
     """One pantograph's path (per step k = 0..n): chainage, contact-wire element, its second
     shape function, static wire height + z_r under the head, and the head's reference
-    height (`PreparedCase` holds the leading one's in its own fields)."""
+    height (`PreparedCase.tracks` holds every head's, the leading one first)."""
 
     offset_m: float
     x_m: np.ndarray
@@ -39,29 +39,24 @@ class PreparedCase:
     spec: CaseSpec
     cat: LinearCatenary
     n_steps: int
-    x_m: np.ndarray
-    element: np.ndarray  # (n_t,) contact-wire element under the head
-    N_j: np.ndarray  # (n_t,) its second shape function
-    zref_m: np.ndarray  # (n_t,) static wire height + z_r under the head
-    c_lo: np.ndarray  # (n_t,) cable elements c_lo:c_hi (sorted by chainage) near the head
+    tracks: tuple[Track, ...]  # every head's path, the leading one first
+    c_lo: np.ndarray  # (n_t,) cable elements c_lo:c_hi (sorted by chainage) near the heads
     c_hi: np.ndarray
     Mp: np.ndarray
     Cp: np.ndarray
     Sp_inv: np.ndarray
     f_static_N: float
-    z_p0_m: float
     u0: np.ndarray
     sigma0: np.ndarray
-    trailing: tuple[Track, ...] = ()  # the other pantographs of the train
 
     @property
     def settings(self):
         return self.spec.settings
 
     @property
-    def tracks(self) -> tuple[Track, ...]:
-        """Every head's track, the leading one first."""
-        return (Track(0.0, self.x_m, self.element, self.N_j, self.zref_m, self.z_p0_m),) + self.trailing
+    def x_m(self) -> np.ndarray:
+        """(n_t,) the train's chainage per step: its leading head's."""
+        return self.tracks[0].x_m
 
     @property
     def initial_sa_uplift_m(self) -> np.ndarray:
@@ -159,16 +154,15 @@ def prepare(spec: CaseSpec, cat: LinearCatenary) -> PreparedCase:
         if spec.z_r is not None:
             zref = zref + np.asarray(spec.z_r(xh), float)
         paths.append((xh, e, Nj, zref))
-    _, e, Nj, zref = paths[0]
 
     f_s = p.static_contact_force_N(spec.speed_kmh)
     # Static start-up with the pantographs pressing at their start (slack droppers iterated on K).
     Klu = cat.static_lu()
-    di, dj = cat.cw_dof[e[0]], cat.cw_dof[e[0] + 1]
-    load = f_s * ((1.0 - Nj[0]) * _node_vector(cat, di) + Nj[0] * _node_vector(cat, dj))
-    for _, eh, Njh, _ in paths[1:]:
-        load = load + f_s * ((1.0 - Njh[0]) * _node_vector(cat, cat.cw_dof[eh[0]])
-                             + Njh[0] * _node_vector(cat, cat.cw_dof[eh[0] + 1]))
+    load = None
+    for _, eh, Njh, _ in paths:
+        head = f_s * ((1.0 - Njh[0]) * _node_vector(cat, cat.cw_dof[eh[0]])
+                      + Njh[0] * _node_vector(cat, cat.cw_dof[eh[0] + 1]))
+        load = head if load is None else load + head
     sigma = np.zeros(len(cat.dropper_T0_N))
     # Jacobi steps first (each slack dropper alone, with its own compliance): what every case
     # ran before several pantographs existed, kept so that their start-ups stay bitwise; then
@@ -198,11 +192,11 @@ def prepare(spec: CaseSpec, cat: LinearCatenary) -> PreparedCase:
             f"{STARTUP_STEPS} Newton steps with the pantographs pressing {f_s:.1f} N at x = {x[0]:.2f} m "
             f"({int(np.sum(T < 0.0))} droppers in compression, largest residual {np.max(np.abs(r)):.3g} N): the static "
             "state cannot carry this load there")
-    z_p0 = zref[0] + _uz(u0, di, dj, 1.0 - Nj[0], Nj[0]) + f_s / s.contact_stiffness_N_m
-    trailing = tuple(
+    # Each head's reference height: where it presses the static wire at the start.
+    tracks = tuple(
         Track(off, xh, eh, Njh, zh, zh[0] + _uz(u0, cat.cw_dof[eh[0]], cat.cw_dof[eh[0] + 1], 1.0 - Njh[0], Njh[0])
               + f_s / s.contact_stiffness_N_m)
-        for off, (xh, eh, Njh, zh) in zip(offsets[1:], paths[1:]))
+        for off, (xh, eh, Njh, zh) in zip(offsets, paths))
 
     Mp, Cp, Kp = p.matrices()
     co = cat.coefficients
@@ -211,8 +205,7 @@ def prepare(spec: CaseSpec, cat: LinearCatenary) -> PreparedCase:
     for xh, _, _, _ in paths[1:]:  # the window covers every head
         lo, hi = remainder_window(cat, xh, s.linearised.geometric_window_m)
         c_lo, c_hi = np.minimum(c_lo, lo), np.maximum(c_hi, hi)
-    return PreparedCase(spec, cat, n_steps, x, e, Nj, zref, c_lo, c_hi, Mp, Cp, np.linalg.inv(Sp), f_s, z_p0,
-                        u0, sigma, trailing)
+    return PreparedCase(spec, cat, n_steps, tracks, c_lo, c_hi, Mp, Cp, np.linalg.inv(Sp), f_s, u0, sigma)
 
 
 # --- preparation of many cases -------------------------------------------------------------

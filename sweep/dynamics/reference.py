@@ -381,14 +381,11 @@ def simulate(state: StaticState, pantograph: Pantograph | None, speed_kmh: float
         iters[k] = it
         record(k, q)
 
-    trailing = tuple(HeadHistory(sys_.offsets_m[h], x_m - sys_.offsets_m[h], out["fc"][:, h], out["w"][:, h],
-                                 out["zc"][:, h]) for h in range(1, k_heads))
+    heads = tuple(HeadHistory(sys_.offsets_m[h], x_m - sys_.offsets_m[h] if h else x_m, out["fc"][:, h].copy(),
+                              out["w"][:, h].copy(), out["zc"][:, h].copy()) for h in range(k_heads))
     return CaseOutput(
         t_s=t_s,
-        x_m=x_m,
-        contact_force_N=out["fc"][:, 0].copy(),
-        head_displacement_m=out["w"][:, 0].copy(),
-        contact_wire_uplift_m=out["zc"][:, 0].copy(),
+        heads=heads,
         steady_arm_x_m=sa_x,
         steady_arm_max_uplift_m=sa_up.max(axis=0),
         solves=iters,
@@ -396,5 +393,4 @@ def simulate(state: StaticState, pantograph: Pantograph | None, speed_kmh: float
         static_contact_force_N=sys_.f_static_N,
         speed_kmh=float(speed_kmh),
         time_step_s=dt,
-        trailing=trailing,
     )

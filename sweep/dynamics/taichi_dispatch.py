@@ -10,7 +10,7 @@ from __future__ import annotations
 import time
 
 from sweep.dynamics.prepare import PreparedCase, prepare_all
-from sweep.dynamics.twin import initial_record, output_of, with_trailing
+from sweep.dynamics.twin import initial_record, output_of
 from sweep.dynamics.types import OK, CaseOutput, CaseResult, CaseSpec, error_text, failure_message
 from sweep.errors import ConvergenceError
 
@@ -29,12 +29,10 @@ def run_prepared_taichi(prepared: list[PreparedCase], arch: str = "cpu", chunk_s
             out.append((code, step, None))
             continue
         slack = h["slack_droppers"]
-        f0, w0, z0, slack[0] = initial_record(pc, every_head=True)
+        f0, w0, z0, slack[0] = initial_record(pc)
         for (fc, w, zc), a, b, c in zip(h["heads"], f0, w0, z0):
             fc[0], w[0], zc[0] = a, b, c
-        fc, w, zc = h["heads"][0]
-        o = output_of(pc, fc, w, zc, h["steady_arm_max_uplift_m"], h["solves"], slack)
-        out.append((code, step, with_trailing(pc, o, h["heads"][1:]) if pc.trailing else o))
+        out.append((code, step, output_of(pc, h["heads"], h["steady_arm_max_uplift_m"], h["solves"], slack)))
     return out
 
 

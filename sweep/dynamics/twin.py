@@ -1,8 +1,9 @@
 """The numpy/scipy twin of the Taichi kernels (`kernels.newmark_batch`) on prepared cases
-(`sweep.dynamics.prepare`), in the kernel's stages (the same names), one pantograph and
-several; and the outputs of a prepared case (`initial_record`, `output_of`,
-`with_trailing`), which the dispatch to the kernels (`sweep.dynamics.taichi_dispatch`)
-records the same way.
+(`sweep.dynamics.prepare`), in the kernel's stages (the same names), with one path for any
+number of pantographs (the heads are an axis: `PreparedCase.tracks`, `TwinState.pantographs`,
+`CaseOutput.heads`, the leading one first); and the outputs of a prepared case
+(`initial_record`, `output_of`), which the dispatch to the kernels
+(`sweep.dynamics.taichi_dispatch`) records the same way.
 
 One step (identical in `run_prepared_numpy` and `kernels.newmark_batch`), average
 acceleration, ``u`` the catenary increments from the static state, ``w`` the pantograph's::
@@ -39,7 +40,7 @@ the rigid irregularity ``z_r`` (previous method).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -60,26 +61,36 @@ from sweep.errors import ConvergenceError
 @dataclass
 class TwinState:
     """The loop state between steps (the kernel keeps it in ``work``, ``pstate``, ``sigma``
-    and its caches): catenary increments ``u, v, a`` from the static state, pantograph
-    ``w, wd, wdd``, slack-dropper forces ``sigma``; ``cache``: S^-1 e_i of the contact-wire
-    nodes under the head; ``zd``: S^-1 g_d of the droppers that went slack."""
+    and its caches): catenary increments ``u, v, a`` from the static state, every
+    pantograph's ``[w, wd, wdd]`` (the leading one first; ``w``, ``wd``, ``wdd`` read the
+    leading one's), slack-dropper forces ``sigma``; ``cache``: S^-1 e_i of the contact-wire
+    nodes under the heads; ``zd``: S^-1 g_d of the droppers that went slack."""
 
     u: np.ndarray
     v: np.ndarray
     a: np.ndarray
-    w: np.ndarray
-    wd: np.ndarray
-    wdd: np.ndarray
+    pantographs: list[list[np.ndarray]]
     sigma: np.ndarray
     cache: dict = field(default_factory=dict)
     zd: dict = field(default_factory=dict)
-    trailing: list = field(default_factory=list)  # [w, wd, wdd] of each trailing pantograph
 
     @classmethod
     def start(cls, pc: PreparedCase) -> TwinState:
         n, m = pc.cat.n, len(pc.Mp)
-        return cls(pc.u0.copy(), np.zeros(n), np.zeros(n), np.zeros(m), np.zeros(m), np.zeros(m), pc.sigma0.copy(),
-                   trailing=[[np.zeros(m), np.zeros(m), np.zeros(m)] for _ in pc.trailing])
+        return cls(pc.u0.copy(), np.zeros(n), np.zeros(n), [[np.zeros(m), np.zeros(m), np.zeros(m)] for _ in pc.tracks],
+                   pc.sigma0.copy())
+
+    @property
+    def w(self) -> np.ndarray:
+        return self.pantographs[0][0]
+
+    @property
+    def wd(self) -> np.ndarray:
+        return self.pantographs[0][1]
+
+    @property
+    def wdd(self) -> np.ndarray:
+        return self.pantographs[0][2]
 
 
 @dataclass(frozen=True)
@@ -94,9 +105,9 @@ class Head:
 
     @classmethod
     def at(cls, pc: PreparedCase, k: int, track: Track | None = None) -> Head:
-        """The leading head at step k (or the head of ``track``)."""
-        el, NJ = (pc.element, pc.N_j) if track is None else (track.element, track.N_j)
-        e, Nj = int(el[k]), float(NJ[k])
+        """The head of ``track`` (default: the leading one) at step k."""
+        track = pc.tracks[0] if track is None else track
+        e, Nj = int(track.element[k]), float(track.N_j[k])
         return cls(int(pc.cat.cw_dof[e]), int(pc.cat.cw_dof[e + 1]), 1.0 - Nj, Nj)
 
     def dot(self, vec: np.ndarray) -> float:
@@ -145,29 +156,21 @@ def solve(cat: LinearCatenary, b: np.ndarray) -> np.ndarray:
     return cat.solve(b)
 
 
-def contact(pc: PreparedCase, k: int, hd: Head, wb: np.ndarray, c: float, ub: np.ndarray) -> float:
-    """Exact penalty force of the linear step at ``ub`` (0 without contact)."""
-    gap_b = pc.z_p0_m + wb[0] - pc.zref_m[k] - hd.dot(ub)
-    Ks = pc.settings.contact_stiffness_N_m
-    return Ks * gap_b / (1.0 + Ks * c) if gap_b > 0.0 else 0.0
-
-
-def slack(pc: PreparedCase, st: TwinState, k: int, hd: Head, wb: np.ndarray, cols, ub: np.ndarray):
-    """The slack-dropper iteration at ``u = ub + fc S^-1 N`` (``cols``: `columns`); updates
-    ``st.sigma`` (and ``st.zd``), returns ``(ub, fc, u)``. Raises ConvergenceError."""
+def slack(pc: PreparedCase, st: TwinState, k: int, at, ub: np.ndarray):
+    """The slack-dropper iteration from ``ub``: ``at(ub)`` -> ``(forces, u)`` solves the
+    heads' contacts (`contact_heads`) and gives u = ub + sum_h f_h S^-1 N_h; updates
+    ``st.sigma`` (and ``st.zd``), returns ``(forces, u)``. Raises ConvergenceError."""
     cat, lin = pc.cat, pc.settings.linearised
-    za, zb, c = cols
-    fc = contact(pc, k, hd, wb, c, ub)
+    f, u = at(ub)
     for it in range(1, lin.max_slack_iterations + 1):
-        u = ub + fc * (hd.Ni * za + hd.Nj * zb)
         T = _dropper_tension(cat, u)
         r = np.minimum(T, 0.0) - st.sigma
         if np.max(np.abs(r), initial=0.0) <= lin.slack_tolerance_N:
-            return ub, fc, u
+            return f, u
         if it == lin.max_slack_iterations:
             break
         ub = _slack_update(pc, st, T, r, ub)
-        fc = contact(pc, k, hd, wb, c, ub)
+        f, u = at(ub)
     raise ConvergenceError(failure_message(NOT_CONVERGED, k, pc.x_m[k]))
 
 
@@ -196,37 +199,28 @@ def geometric(pc: PreparedCase, solves: int, rn: np.ndarray, rn_new: np.ndarray,
     return solves > 1 and bool(np.max(np.abs(u - u_last)) <= tol_g)
 
 
-def update(pc: PreparedCase, st: TwinState, k: int, u_new: np.ndarray, w_new: np.ndarray, fc: float) -> None:
-    """Divergence checks and the Newmark update of catenary and pantograph (raises
+def update(pc: PreparedCase, st: TwinState, k: int, u_new: np.ndarray, w_new: list[np.ndarray],
+           f: np.ndarray) -> None:
+    """Divergence checks and the Newmark update of the catenary to ``u_new`` and of every
+    pantograph to its ``w_new`` (``f``: the heads' forces, checked finite; raises
     ConvergenceError on a non-finite or too large displacement)."""
     co = pc.cat.coefficients
     umax = float(np.max(np.abs(u_new)))
-    if not (np.isfinite(umax) and np.isfinite(fc)):
+    if not (np.isfinite(umax) and np.isfinite(float(np.max(np.abs(f))))):
         raise ConvergenceError(failure_message(NON_FINITE, k, pc.x_m[k]))
     if umax > pc.settings.max_displacement_m:
         raise ConvergenceError(failure_message(TOO_LARGE, k, pc.x_m[k], f"{umax:.3g} m"))
     a_new = co.a0 * (u_new - st.u) - co.a2 * st.v - co.a3 * st.a
     st.v = st.v + co.dt * ((1.0 - co.gamma) * st.a + co.gamma * a_new)
     st.u, st.a = u_new, a_new
-    st.w, st.wd, st.wdd = _newmark(co, st.w, st.wd, st.wdd, w_new)
+    for p, wh in zip(st.pantographs, w_new):
+        p[0], p[1], p[2] = _newmark(co, p[0], p[1], p[2], wh)
 
 
 def _newmark(co, w, wd, wdd, w_new):
     """``(w, wd, wdd)`` of a pantograph after the step to ``w_new``."""
     wdd_new = co.a0 * (w_new - w) - co.a2 * wd - co.a3 * wdd
     return w_new, wd + co.dt * ((1.0 - co.gamma) * wdd + co.gamma * wdd_new), wdd_new
-
-
-def step(pc: PreparedCase, st: TwinState, k: int) -> tuple[float, int]:
-    """Advance ``st`` by step k (the module docstring); returns ``(contact force, solves)``.
-    Raises ConvergenceError."""
-    hd = Head.at(pc, k)
-    cols = columns(pc, st, hd)
-    h, predictor = rhs(pc, st.u, st.v, st.a)
-    wb = pantograph_rhs(pc, st.w, st.wd, st.wdd)
-    fc, u, solves = _solves(pc, st, k, h, predictor, lambda ub: slack(pc, st, k, hd, wb, cols, ub)[1:])
-    update(pc, st, k, u, wb - fc * pc.Sp_inv[:, 0], fc)
-    return fc, solves
 
 
 def _solves(pc: PreparedCase, st: TwinState, k: int, h: np.ndarray, predictor: np.ndarray, contact_at):
@@ -253,27 +247,7 @@ def _solves(pc: PreparedCase, st: TwinState, k: int, h: np.ndarray, predictor: n
     return fc, u, solves
 
 
-def run_prepared_numpy(pc: PreparedCase) -> CaseOutput:
-    """The numpy twin of the kernel (module docstring), `step` by step (`step_heads` with
-    several pantographs). Raises ConvergenceError."""
-    if pc.trailing:
-        return _run_heads(pc)
-    cat = pc.cat
-    n_t = pc.n_steps + 1
-    fc_out, w_out, zc_out = np.zeros(n_t), np.zeros(n_t), np.zeros(n_t)
-    its, slack_out = np.zeros(n_t, np.int64), np.zeros(n_t, np.int64)
-    fc_out[0], w_out[0], zc_out[0], slack_out[0] = initial_record(pc)
-    sa_max = sa_uplift(cat, pc.u0)
-    st = TwinState.start(pc)
-    for k in range(1, n_t):
-        fc_out[k], its[k] = step(pc, st, k)
-        w_out[k], zc_out[k] = st.w[0], Head.at(pc, k).dot(st.u)
-        slack_out[k] = int(np.count_nonzero(st.sigma < 0))
-        sa_max = np.maximum(sa_max, sa_uplift(cat, st.u))
-    return output_of(pc, fc_out, w_out, zc_out, sa_max, its, slack_out)
-
-
-# --- several pantographs --------------------------------------------------------------------
+# --- the heads' contacts -------------------------------------------------------------------
 
 
 def contact_heads(pc: PreparedCase, k: int, heads: list[Head], wbs: list[np.ndarray], C: np.ndarray,
@@ -349,87 +323,67 @@ def compliance(pc: PreparedCase, heads: list[Head], cols: list) -> np.ndarray:
     return C
 
 
-def step_heads(pc: PreparedCase, st: TwinState, k: int) -> tuple[np.ndarray, int]:
-    """`step` with several pantographs: each head its own columns, pantograph right-hand
-    side and contact, the contacts solved together; returns ``(forces, solves)``."""
-    cat, lin, co = pc.cat, pc.settings.linearised, pc.cat.coefficients
+def step(pc: PreparedCase, st: TwinState, k: int) -> tuple[np.ndarray, int]:
+    """Advance ``st`` by step k (the module docstring), every head with its own columns,
+    pantograph right-hand side and contact, the contacts solved together; returns
+    ``(forces, solves)`` (a force per head). Raises ConvergenceError."""
     heads = [Head.at(pc, k, tr) for tr in pc.tracks]
     keep = tuple(d for hd in heads for d in (hd.di, hd.dj))
     cols = [columns(pc, st, hd, keep) for hd in heads]
     C = compliance(pc, heads, cols)
     h, predictor = rhs(pc, st.u, st.v, st.a)
-    pants = [(st.w, st.wd, st.wdd)] + [tuple(p) for p in st.trailing]
-    wbs = [pantograph_rhs(pc, *w) for w in pants]
+    wbs = [pantograph_rhs(pc, *p) for p in st.pantographs]
 
     def at(ub):
         f = contact_heads(pc, k, heads, wbs, C, ub)
         return f, _u_heads(ub, f, heads, cols)
 
-    def contact_at(ub):  # `slack` with the heads' contacts solved together
-        f, u = at(ub)
-        for it in range(1, lin.max_slack_iterations + 1):
-            T = _dropper_tension(cat, u)
-            r = np.minimum(T, 0.0) - st.sigma
-            if np.max(np.abs(r), initial=0.0) <= lin.slack_tolerance_N:
-                return f, u
-            if it == lin.max_slack_iterations:
-                break
-            ub = _slack_update(pc, st, T, r, ub)
-            f, u = at(ub)
-        raise ConvergenceError(failure_message(NOT_CONVERGED, k, pc.x_m[k]))
-
-    f, u, solves = _solves(pc, st, k, h, predictor, contact_at)
-    update(pc, st, k, u, wbs[0] - f[0] * pc.Sp_inv[:, 0], float(np.max(np.abs(f))))
-    for p, wb, fh in zip(st.trailing, wbs[1:], f[1:]):
-        p[0], p[1], p[2] = _newmark(co, p[0], p[1], p[2], wb - fh * pc.Sp_inv[:, 0])
+    f, u, solves = _solves(pc, st, k, h, predictor, lambda ub: slack(pc, st, k, at, ub))
+    update(pc, st, k, u, [wb - fh * pc.Sp_inv[:, 0] for wb, fh in zip(wbs, f)], f)
     return f, solves
 
 
-def _run_heads(pc: PreparedCase) -> CaseOutput:
+def run_prepared_numpy(pc: PreparedCase) -> CaseOutput:
+    """The numpy twin of the kernel (module docstring), `step` by step. Raises
+    ConvergenceError."""
     cat = pc.cat
     n_t, n_h = pc.n_steps + 1, len(pc.tracks)
     fc, w, zc = np.zeros((n_t, n_h)), np.zeros((n_t, n_h)), np.zeros((n_t, n_h))
     its, slack_out = np.zeros(n_t, np.int64), np.zeros(n_t, np.int64)
-    f0, w0, z0, slack_out[0] = initial_record(pc, every_head=True)
-    fc[0], w[0], zc[0] = f0, w0, z0
+    fc[0], w[0], zc[0], slack_out[0] = initial_record(pc)
     sa_max = sa_uplift(cat, pc.u0)
     st = TwinState.start(pc)
     for k in range(1, n_t):
-        fc[k], its[k] = step_heads(pc, st, k)
-        w[k] = [st.w[0]] + [p[0][0] for p in st.trailing]
+        fc[k], its[k] = step(pc, st, k)
+        w[k] = [p[0][0] for p in st.pantographs]
         zc[k] = [Head.at(pc, k, tr).dot(st.u) for tr in pc.tracks]
         slack_out[k] = int(np.count_nonzero(st.sigma < 0))
         sa_max = np.maximum(sa_max, sa_uplift(cat, st.u))
-    out = output_of(pc, fc[:, 0].copy(), w[:, 0].copy(), zc[:, 0].copy(), sa_max, its, slack_out)
-    return with_trailing(pc, out, [(fc[:, h], w[:, h], zc[:, h]) for h in range(1, n_h)])
+    return output_of(pc, [(fc[:, h].copy(), w[:, h].copy(), zc[:, h].copy()) for h in range(n_h)], sa_max, its,
+                     slack_out)
 
 
-def with_trailing(pc: PreparedCase, out: CaseOutput, histories) -> CaseOutput:
-    """``out`` with the trailing pantographs' ``(force, head, wire uplift)`` histories."""
-    return replace(out, trailing=tuple(HeadHistory(tr.offset_m, tr.x_m, *h) for tr, h in zip(pc.trailing, histories)))
-
-
-def initial_record(pc: PreparedCase, every_head: bool = False):
-    """Outputs at t = 0 (the static start-up): force, head, wire uplift, slack droppers (the
-    steady arms' are `sa_uplift` of ``u0``); ``every_head``: the first three as lists, one
-    entry per pantograph."""
+def initial_record(pc: PreparedCase):
+    """Outputs at t = 0 (the static start-up): per head its force, head and wire uplift
+    (lists, the leading one first), and the slack droppers (the steady arms' are
+    `sa_uplift` of ``u0``)."""
     fc, w, uz = [], [], []
     for tr in pc.tracks:
         hd = Head.at(pc, 0, tr)
         uz.append(hd.dot(pc.u0))
         fc.append(pc.settings.contact_stiffness_N_m * (tr.z_p0_m - tr.zref_m[0] - uz[-1]))
         w.append(0.0)
-    slack = int(np.count_nonzero(pc.sigma0 < 0))
-    return (fc, w, uz, slack) if every_head else (fc[0], w[0], uz[0], slack)
+    return fc, w, uz, int(np.count_nonzero(pc.sigma0 < 0))
 
 
-def output_of(pc: PreparedCase, fc, w, zc, sa_max, its, slack) -> CaseOutput:
+def output_of(pc: PreparedCase, histories, sa_max, its, slack) -> CaseOutput:
+    """The `CaseOutput` of ``histories``: per head ``(force, head, wire uplift)``."""
     dt = pc.settings.time_step_s
     return CaseOutput(
-        t_s=dt * np.arange(pc.n_steps + 1), x_m=pc.x_m, contact_force_N=fc, head_displacement_m=w,
-        contact_wire_uplift_m=zc, steady_arm_x_m=pc.cat.sa_x_m, steady_arm_max_uplift_m=sa_max,
-        solves=its, slack_droppers=slack, static_contact_force_N=pc.f_static_N,
-        speed_kmh=float(pc.spec.speed_kmh), time_step_s=dt,
+        t_s=dt * np.arange(pc.n_steps + 1),
+        heads=tuple(HeadHistory(tr.offset_m, tr.x_m, *h) for tr, h in zip(pc.tracks, histories)),
+        steady_arm_x_m=pc.cat.sa_x_m, steady_arm_max_uplift_m=sa_max, solves=its, slack_droppers=slack,
+        static_contact_force_N=pc.f_static_N, speed_kmh=float(pc.spec.speed_kmh), time_step_s=dt,
     )
 
 

@@ -120,8 +120,9 @@ class CaseSpec:
 
 @dataclass(frozen=True)
 class HeadHistory:
-    """The time histories of a trailing pantograph (`CaseOutput` holds the leading one's):
-    ``offset_m`` behind the leading head, its chainage ``x_m`` and the three histories."""
+    """The time histories of one pantograph of the train (`CaseOutput.heads`, the leading
+    one first): ``offset_m`` behind the leading head, its chainage ``x_m`` and the three
+    histories."""
 
     offset_m: float
     x_m: np.ndarray
@@ -134,20 +135,18 @@ class HeadHistory:
 class CaseOutput:
     """Time histories of one case (n_t = steps + 1, t = 0 included).
 
-    contact_force_N : unfiltered penalty force; head_displacement_m : from the head's static
-    position at start-up; contact_wire_uplift_m : wire displacement under the head from the
-    static state; steady_arm_max_uplift_m : (n_sa,) largest uplift of every registration
-    point over the run (at ``steady_arm_x_m``); solves : linear solves per step;
-    slack_droppers : droppers slack at the converged step. The head's fields are those of
-    the leading pantograph; ``trailing`` holds the others' (`head` gives any one as a
-    `CaseOutput`).
+    heads : every pantograph's `HeadHistory`, the leading one first: contact_force_N the
+    unfiltered penalty force, head_displacement_m from the head's static position at
+    start-up, contact_wire_uplift_m the wire displacement under the head from the static
+    state; steady_arm_max_uplift_m : (n_sa,) largest uplift of every registration point
+    over the run (at ``steady_arm_x_m``); solves : linear solves per step; slack_droppers :
+    droppers slack at the converged step. ``x_m``, ``contact_force_N``,
+    ``head_displacement_m`` and ``contact_wire_uplift_m`` read the leading head's; `head`
+    gives any one as a one-pantograph output.
     """
 
     t_s: np.ndarray
-    x_m: np.ndarray
-    contact_force_N: np.ndarray
-    head_displacement_m: np.ndarray
-    contact_wire_uplift_m: np.ndarray
+    heads: tuple[HeadHistory, ...]
     steady_arm_x_m: np.ndarray
     steady_arm_max_uplift_m: np.ndarray
     solves: np.ndarray
@@ -155,7 +154,22 @@ class CaseOutput:
     static_contact_force_N: float
     speed_kmh: float
     time_step_s: float
-    trailing: tuple[HeadHistory, ...] = ()
+
+    @property
+    def x_m(self) -> np.ndarray:
+        return self.heads[0].x_m
+
+    @property
+    def contact_force_N(self) -> np.ndarray:
+        return self.heads[0].contact_force_N
+
+    @property
+    def head_displacement_m(self) -> np.ndarray:
+        return self.heads[0].head_displacement_m
+
+    @property
+    def contact_wire_uplift_m(self) -> np.ndarray:
+        return self.heads[0].contact_wire_uplift_m
 
     @property
     def contact_loss(self) -> np.ndarray:
@@ -163,16 +177,12 @@ class CaseOutput:
 
     @property
     def n_pantographs(self) -> int:
-        return 1 + len(self.trailing)
+        return len(self.heads)
 
     def head(self, h: int) -> CaseOutput:
         """Pantograph ``h`` (0: the leading one) as a one-pantograph output: its chainage,
         force, head and wire histories; the case's other fields."""
-        if h == 0:
-            return replace(self, trailing=())
-        t = self.trailing[h - 1]
-        return replace(self, x_m=t.x_m, contact_force_N=t.contact_force_N, head_displacement_m=t.head_displacement_m,
-                       contact_wire_uplift_m=t.contact_wire_uplift_m, trailing=())
+        return replace(self, heads=(self.heads[h],))
 
 
 @dataclass(frozen=True)
