@@ -76,14 +76,12 @@ def _batches(scn):
 
 def _prepared(batch):
     """The batch's cases prepared as the worker prepares them (`sweep.run.worker.run_batch`)."""
-    from sweep.dynamics.batch import CaseSpec
     from sweep.dynamics.prepare import prepare_all
     from sweep.run.worker import static_state
 
     ctx = batch.context
     state = static_state(ctx, batch.geometry_id, batch.geometry_offsets, batch.defects)
-    return prepare_all([CaseSpec(t.case_id, state, t.pantograph, t.speed_kmh, ctx.start_x_m, ctx.end_x_m, t.z_r,
-                                 ctx.settings, pantograph_offsets_m=t.positions_m) for t in batch.tasks])
+    return prepare_all([t.spec.with_state(state) for t in batch.tasks])
 
 
 def _packed_bytes(scn) -> int:

@@ -136,12 +136,12 @@ def test_batches_group_by_geometry(tmp_path, rigid_profile):
         assert {by_id[t.case_id].geometry_id for t in b.tasks} == {b.geometry_id}
         for t in b.tasks:
             c = by_id[t.case_id]
-            assert (t.z_r is not None) == (c.method == "rigid")
+            assert (t.spec.z_r is not None) == (c.method == "rigid")
             if c.method == "rigid":
                 expected = profiles[c.realisation].filtered if rigid_profile == "filtered" \
                     else profiles[c.realisation].keypoints
-                assert t.z_r is expected
-            assert t.pantograph.static_contact_force_N(t.speed_kmh) == pytest.approx(0.00097 * t.speed_kmh**2 + 70)
+                assert t.spec.z_r is expected
+            assert t.spec.pantograph.static_contact_force_N(t.speed_kmh) == pytest.approx(0.00097 * t.speed_kmh**2 + 70)
         if by_id[b.tasks[0].case_id].method == "tcud":
             assert b.geometry_offsets is profiles[by_id[b.tasks[0].case_id].realisation].keypoints
         else:

@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 
-from sweep.dynamics.types import CASE_ERRORS, CaseResult, error_text
+from sweep.dynamics.types import CASE_ERRORS, STATUS_FAILED, STATUS_OK, CaseResult, error_text
 
 from sweep.pantograph.model import KMH_PER_M_S
 from sweep.statics.tcud import StaticState
@@ -65,14 +65,14 @@ def one_at_a_time(specs, fn, backend: str, inputs=None, monitor=None) -> list[Ca
     out = []
     for i, (s, x) in enumerate(zip(specs, specs if inputs is None else inputs)):
         if isinstance(x, str):
-            out.append(CaseResult(s.case_id, "failed", x, None, 0.0, backend))
+            out.append(CaseResult(s.case_id, STATUS_FAILED, x, None, 0.0, backend))
             continue
         t0 = time.perf_counter()
         try:
             o = fn(x)
-            out.append(CaseResult(s.case_id, "ok", "", o, time.perf_counter() - t0, backend))
+            out.append(CaseResult(s.case_id, STATUS_OK, "", o, time.perf_counter() - t0, backend))
         except CASE_ERRORS as err:
-            out.append(CaseResult(s.case_id, "failed", error_text(err), None, time.perf_counter() - t0, backend))
+            out.append(CaseResult(s.case_id, STATUS_FAILED, error_text(err), None, time.perf_counter() - t0, backend))
         if monitor is not None:  # the case's steps, as many as it was planned for (a failed one too)
             monitor.chunk(i, monitor.case_steps(i))
     return out

@@ -11,7 +11,7 @@ import time
 
 from sweep.dynamics.prepare import PreparedCase, prepare_all
 from sweep.dynamics.twin import initial_record, output_of
-from sweep.dynamics.types import OK, CaseOutput, CaseResult, CaseSpec, error_text, failure_message
+from sweep.dynamics.types import STATUS_FAILED, CaseOutput, CaseResult, CaseSpec, Status, error_text, failure_message
 from sweep.errors import ConvergenceError
 
 
@@ -44,19 +44,20 @@ def run_taichi(specs: list[CaseSpec], arch: str = "cpu", max_batch: int = 64, mo
     todo = [i for i, pc in enumerate(prepared) if not isinstance(pc, str)]
     for i, pc in enumerate(prepared):
         if isinstance(pc, str):
-            results[i] = CaseResult(specs[i].case_id, "failed", pc, None, 0.0, "taichi")
+            results[i] = CaseResult(specs[i].case_id, STATUS_FAILED, pc, None, 0.0, "taichi")
     for b in range(0, len(todo), max_batch):
         idx = todo[b: b + max_batch]
         t0 = time.perf_counter()
         outs = run_prepared_taichi([prepared[i] for i in idx], arch=arch, monitor=monitor)
         wall = (time.perf_counter() - t0) / max(len(idx), 1)
-        for i, (status, fail_step, o) in zip(idx, outs):
-            if status == OK:
-                results[i] = CaseResult(specs[i].case_id, "ok", "", o, wall, f"taichi-{arch}")
+        for i, (code, fail_step, o) in zip(idx, outs):
+            status = Status(code)  # the lane's code, and the tables' status it means
+            if status is Status.OK:
+                results[i] = CaseResult(specs[i].case_id, status.table, "", o, wall, f"taichi-{arch}")
             else:
                 pc = prepared[i]
                 x = pc.x_m[min(fail_step, pc.n_steps)]
-                results[i] = CaseResult(specs[i].case_id, "failed",
+                results[i] = CaseResult(specs[i].case_id, status.table,
                                         error_text(ConvergenceError(failure_message(status, fail_step, x))),
                                         None, wall, f"taichi-{arch}")
     return results

@@ -13,7 +13,8 @@ import numpy as np
 
 # The pantograph limits and failure codes are the kernels' (`kernels.contract`), re-exported.
 from kernels.contract import (CONTACT_NOT_SETTLED, FAILURE_TEXT, MAX_PANTOGRAPH_MASSES, MAX_PANTOGRAPHS,  # noqa: F401
-                              NON_FINITE, NOT_CONVERGED, NOT_CONVERGED_GEOMETRIC, OK, TOO_LARGE)
+                              NON_FINITE, NOT_CONVERGED, NOT_CONVERGED_GEOMETRIC, OK, STATUS_FAILED, STATUS_OK, TOO_LARGE,
+                              Status)
 from sweep.dynamics.newmark import NewtonSettings
 from sweep.errors import ConvergenceError
 from sweep.pantograph.model import Pantograph
@@ -99,7 +100,8 @@ class CaseSpec:
     """One pantograph passage.
 
     case_id : any string, returned with the result
-    state : static state of the catenary (TCUD of the ideal or irregular geometry)
+    state : static state of the catenary (TCUD of the ideal or irregular geometry); None in
+        a batch's `sweep.run.cases.CaseTask` until the worker has solved it (`with_state`)
     pantograph : with its uplift already tuned (`sweep.pantograph.tune_uplift`)
     z_r : rigid irregularity chainage -> m of the previous method (``None`` = 0)
     pantograph_offsets_m : the heads on the train, as distances behind the leading one
@@ -108,7 +110,7 @@ class CaseSpec:
     """
 
     case_id: str
-    state: StaticState
+    state: StaticState | None
     pantograph: Pantograph
     speed_kmh: float
     start_x_m: float
@@ -116,6 +118,9 @@ class CaseSpec:
     z_r: Callable[[np.ndarray], np.ndarray] | None = None
     settings: DynamicsSettings = field(default_factory=DynamicsSettings)
     pantograph_offsets_m: tuple[float, ...] = (0.0,)
+
+    def with_state(self, state: StaticState) -> CaseSpec:
+        return replace(self, state=state)
 
 
 @dataclass(frozen=True)
@@ -187,8 +192,13 @@ class CaseOutput:
 
 @dataclass(frozen=True)
 class CaseResult:
+    """What a backend returns for one case: its whole time histories (``output``), in the
+    process that ran it. The worker reduces it to a `sweep.run.worker.CaseOutcome`
+    (statistics, PSD, decimated series), which is what crosses to the parent: both exist
+    because the histories are large and the parent needs only the reduction."""
+
     case_id: str
-    status: str  # "ok" or "failed"
+    status: str  # Status.table: "ok" or "failed"
     error: str
     output: CaseOutput | None
     wall_s: float
@@ -196,7 +206,7 @@ class CaseResult:
 
     @property
     def ok(self) -> bool:
-        return self.status == "ok"
+        return self.status == STATUS_OK
 
 
 def check_offsets(state: StaticState, offsets_m, start_x_m: float) -> tuple[float, ...]:

@@ -32,10 +32,9 @@ from typing import TYPE_CHECKING
 
 from sweep.catenary.design import CatenaryDesign
 from sweep.defects.model import NO_DEFECTS, DefectSet
-from sweep.dynamics.methods import LinearProfile, Profile, StaticsOptions, method_inputs
-from sweep.dynamics.types import DynamicsSettings
+from sweep.dynamics.methods import LinearProfile, StaticsOptions, method_inputs
+from sweep.dynamics.types import CaseSpec, DynamicsSettings
 from sweep.io.hashing import sha256_hex, sha256_hex_sharing
-from sweep.pantograph.model import Pantograph
 
 if TYPE_CHECKING:  # the plan (and the scenario machinery) only where batches are made
     from sweep.run.plan import RunPlan
@@ -143,14 +142,28 @@ def expand_cases(plan: RunPlan, realisations: tuple[int, ...] | None = None, poi
 
 @dataclass(frozen=True)
 class CaseTask:
-    case_id: str
+    """A computed case as its batch carries it: its `CaseSpec` without the static state
+    (``state`` None: the worker solves or reuses it, `CaseSpec.with_state`), with the
+    pantograph's uplift tuned to the speed, the rigid method's z_r
+    (`RealisationProfiles.rigid`), the train and its own dynamics settings (a study's
+    contact stiffness); its method; its planned time steps (`RunPlan.passage_steps`: the
+    progress bar's unit)."""
+
+    spec: CaseSpec
     method: str
-    speed_kmh: float
-    pantograph: Pantograph  # uplift tuned to the speed
-    z_r: Profile | None  # rigid: z_r (`RealisationProfiles.rigid`)
-    positions_m: tuple[float, ...] = SINGLE  # the train's pantographs (each with this tuned uplift)
-    n_steps: int = 0  # planned time steps (`RunPlan.passage_steps`): the progress bar's unit
-    settings: DynamicsSettings | None = None  # where not the batch's (a study's contact stiffness)
+    n_steps: int = 0
+
+    @property
+    def case_id(self) -> str:
+        return self.spec.case_id
+
+    @property
+    def speed_kmh(self) -> float:
+        return self.spec.speed_kmh
+
+    @property
+    def positions_m(self) -> tuple[float, ...]:
+        return self.spec.pantograph_offsets_m
 
 
 @dataclass(frozen=True)
@@ -282,9 +295,9 @@ def make_study_batches(run_of, cases: list[Case], batch_cases: int, workers: int
         tasks = []
         for c in chunk:
             plan = run_of(c).plan
-            own = plan.settings if plan.settings != context.settings else None
-            tasks.append(CaseTask(c.case_id, c.method, c.speed_kmh, plan.pantograph_at(c.speed_kmh), inputs(c)[1],
-                                  c.positions_m, plan.passage_steps(c.speed_kmh, c.positions_m), own))
+            spec = CaseSpec(c.case_id, None, plan.pantograph_at(c.speed_kmh), c.speed_kmh, context.start_x_m,
+                            context.end_x_m, inputs(c)[1], plan.settings, pantograph_offsets_m=c.positions_m)
+            tasks.append(CaseTask(spec, c.method, plan.passage_steps(c.speed_kmh, c.positions_m)))
         batches.append(Batch(context, chunk[0].geometry_id, geo, tuple(tasks), installed,
                              key=batch_key(context, (c.case_id for c in chunk))))
     return batches

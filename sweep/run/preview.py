@@ -17,7 +17,7 @@ by side (shorter), a batch's start-up and its statistics add time (longer).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from sweep.pantograph.model import KMH_PER_M_S
@@ -136,8 +136,7 @@ def _calibrate(plan: RunPlan, batch: Batch) -> Calibration:
 
     def spec(n_steps: int) -> dyn_batch.CaseSpec:
         end = ctx.start_x_m + task.speed_kmh / KMH_PER_M_S * dt * n_steps
-        return dyn_batch.CaseSpec(task.case_id, state, task.pantograph, task.speed_kmh, ctx.start_x_m, end, task.z_r,
-                                  task.settings or ctx.settings, pantograph_offsets_m=task.positions_m)
+        return replace(task.spec, state=state, end_x_m=end)
 
     run = [spec(n_cal)]
     if ctx.backend == "taichi":  # the first launch compiles the kernels: not timed

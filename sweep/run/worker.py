@@ -28,6 +28,7 @@ from sweep.defects.install import install
 from sweep.defects.model import DefectSet
 from sweep.dynamics import batch as dyn_batch
 from sweep.dynamics.methods import solve_static_state
+from sweep.dynamics.types import STATUS_FAILED, STATUS_OK
 from kernels.suspend import Suspended
 from sweep.pantograph.model import KMH_PER_M_S
 from sweep.run.cases import Batch, CaseTask, RunContext
@@ -43,7 +44,9 @@ _states: OrderedDict[str, StaticState] = OrderedDict()
 
 @dataclass
 class CaseOutcome:
-    """What the parent records of one computed case.
+    """What the parent records of one computed case: the reduction of its
+    `sweep.dynamics.types.CaseResult` (whose time histories stay in the worker), small
+    enough to cross to the parent; ``status`` is `kernels.contract.Status.table`.
 
     stats : per pantograph of the train (the leading one first): `STAT_COLUMNS` +
         max_uplift_mm + diagnostics (NaN for a failed case)
@@ -64,7 +67,7 @@ class CaseOutcome:
 
 
 def failed(case_id: str, error: str, backend: str, wall_s: float = 0.0, n_pantographs: int = 1) -> CaseOutcome:
-    return CaseOutcome(case_id, "failed", error, wall_s, backend, [empty_stats() for _ in range(n_pantographs)])
+    return CaseOutcome(case_id, STATUS_FAILED, error, wall_s, backend, [empty_stats() for _ in range(n_pantographs)])
 
 
 def empty_stats() -> dict:
@@ -111,11 +114,7 @@ def run_batch(batch: Batch) -> list[CaseOutcome] | BatchSuspension:
         msg = f"static state ({what}): {dyn_batch.error_text(err)}"
         return [failed(t.case_id, msg, ctx.backend, time.perf_counter() - t0, len(t.positions_m))
                 for t in batch.tasks]
-    specs = [
-        dyn_batch.CaseSpec(t.case_id, state, t.pantograph, t.speed_kmh, ctx.start_x_m, ctx.end_x_m, t.z_r,
-                           t.settings or ctx.settings, pantograph_offsets_m=t.positions_m)
-        for t in batch.tasks
-    ]
+    specs = [t.spec.with_state(state) for t in batch.tasks]
     monitor = BatchMonitor(batch.key, saved.parts if saved else None, tuple(t.n_steps for t in batch.tasks))
     before_s = saved.wall_s if saved else 0.0
     t_run = time.perf_counter()
@@ -162,4 +161,4 @@ def evaluate(ctx: RunContext, task: CaseTask, result) -> CaseOutcome:
     except (ValueError, FloatingPointError) as err:
         return failed(task.case_id, f"statistics: {dyn_batch.error_text(err)}", result.backend, result.wall_s, n)
     ts = pd.concat(series, ignore_index=True) if series else None
-    return CaseOutcome(task.case_id, "ok", "", result.wall_s, result.backend, stats, psds, ts)
+    return CaseOutcome(task.case_id, STATUS_OK, "", result.wall_s, result.backend, stats, psds, ts)
