@@ -9,10 +9,19 @@ settings (FILE takes the place of ``irregularity.record``) and writes into DIR:
 - ``peaks.csv``: the PSD peaks near 1/span, 2/span and 1/dropper spacing
 - ``psd_model.json``: the ``irregularity.psd_model`` fitted to the record (reusable as
   ``irregularity.psd_model_file``)
+- ``span_model.json`` (when ``irregularity.stochastic_model = "span_locked"``): the
+  span-locked model fitted to the record (spans used, basis, mean span and bay shapes,
+  coefficients' mean and covariance, the rule and the number of coefficients, the
+  residual's PSD; reusable as ``irregularity.psd_model_file`` of a span-locked scenario;
+  docs/model.md#span-locked-realisations)
 - ``realisations_keypoints.parquet`` (with ``--realisations N``): realisation, kind, x_m,
-  offset_m for realisations 0..N-1 of the fitted model (seed ``irregularity.seed``)
+  offset_m for realisations 0..N-1 of the fitted model (the span-locked one for a
+  span-locked scenario; seed ``irregularity.seed``)
 - ``fig4_height.png``, ``fig5_irregularity_raw.png``, ``fig6_psd.png``,
-  ``fig8_irregularity_filtered.png``, ``fig9_keypoints.png``
+  ``fig8_irregularity_filtered.png``, ``fig9_keypoints.png``; for a span-locked scenario
+  also ``fig_span_shape.png`` (mean span shape with the per-span scatter, mean bay shape)
+  and ``fig_span_psd.png`` (the record's PSD against the mean and 5-95 % band of
+  max(N, 100) realisations)
 
 Every Parquet table carries the run's provenance (scenario text, record path and SHA-256,
 settings, cleaning report) as JSON under the schema metadata key ``pantosweep``.
@@ -30,6 +39,8 @@ from sweep.cli.base import app
 from sweep.errors import InputError
 from sweep.io.hashing import file_sha256
 
+SPAN_FIGURE_REALISATIONS = 100  # realisations behind fig_span_psd.png's band (at least)
+
 
 @app.command("irregularity", short_help="Filter, PSD, key points and PSD model of a measured record.")
 def irregularity_command(
@@ -46,11 +57,13 @@ def irregularity_command(
     FILE takes the place of the scenario's irregularity.record. Writes into DIR
     irregularity.parquet (raw and filtered on the section grid), psd.parquet, keypoints.parquet
     (the TCUD targets), peaks.csv, psd_model.json (reusable as irregularity.psd_model_file),
-    with --realisations N realisations_keypoints.parquet, and the PNG figures.
+    for irregularity.stochastic_model = "span_locked" span_model.json (the span-locked model,
+    reusable the same way), with --realisations N realisations_keypoints.parquet, and the
+    PNG figures.
     """
     from sweep.io.parquet import provenance, write_parquet_atomic
     from sweep.irregularity.filtering import irregularity_filter
-    from sweep.irregularity.pipeline import StochasticIrregularity, analyse_record, fit_model
+    from sweep.irregularity.pipeline import StochasticIrregularity, analyse_record, fit_model, fit_span_locked
     from sweep.scenario import load_scenario
 
     t0 = time.perf_counter()
@@ -59,6 +72,8 @@ def irregularity_command(
     record = Path(file)
     result = analyse_record(design, cfg, record)
     model = fit_model(design, cfg, result)
+    span_fit = fit_span_locked(design, cfg, result) if cfg.stochastic_model == "span_locked" else None
+    drawn = model if span_fit is None else span_fit.model
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -80,15 +95,24 @@ def irregularity_command(
     write_parquet_atomic(result.keypoints, out / "keypoints.parquet", meta)
     result.peaks.to_csv(out / "peaks.csv", index=False, float_format="%.6g")
     model.save_json(out / "psd_model.json")
+    if span_fit is not None:
+        span_fit.model.save_json(out / "span_model.json")
+    gen = StochasticIrregularity(design, cfg, drawn)
+    n_draw = max(realisations, SPAN_FIGURE_REALISATIONS) if span_fit is not None and figures else realisations
+    drawn_results = [gen.realisation(k) for k in range(n_draw)]
     if realisations:
-        gen = StochasticIrregularity(design, cfg, model)
-        frames = [gen.keypoint_targets(k).assign(realisation=k) for k in range(realisations)]
+        frames = [r.keypoints.assign(realisation=k) for k, r in enumerate(drawn_results[:realisations])]
         table = pd.concat(frames, ignore_index=True)[["realisation", "kind", "x_m", "offset_m"]]
-        write_parquet_atomic(table, out / "realisations_keypoints.parquet", meta | {"psd_model": model.to_dict()})
+        key = "psd_model" if span_fit is None else "span_model"
+        write_parquet_atomic(table, out / "realisations_keypoints.parquet", meta | {key: drawn.to_dict()})
     if figures:
-        from sweep.irregularity.plots import plot_all
+        import numpy as np
+
+        from sweep.irregularity.plots import plot_all, plot_span_model
 
         plot_all(result, out, cfg.cutoff_per_m, f"{cfg.filter_mode.replace('_', '-')}, order {cfg.filter_order}")
+        if span_fit is not None:
+            plot_span_model(span_fit, result, np.array([r.psd["psd_raw"].to_numpy() for r in drawn_results]), out)
 
     rep = result.report
     typer.echo(f"record {record}: {rep['samples']} samples over {rep['x_min_m']:g}..{rep['x_max_m']:g} m "
@@ -101,4 +125,15 @@ def irregularity_command(
     for row in result.peaks.itertuples():
         found = f"{row.frequency_per_m:.4f} 1/m ({row.wavelength_m:.1f} m)" if row.found else "not found"
         typer.echo(f"  peak {row.label:<9} expected {row.expected_frequency_per_m:.4f} 1/m: {found}")
+    if span_fit is not None:
+        from sweep.irregularity.span_locked import coefficient_rule_text
+
+        sm, mm = span_fit.model, 1e3
+        typer.echo(f"span-locked model: {coefficient_rule_text(sm)}")
+        std = ", ".join(f"{v * mm:.2f}" for v in sm.std_m()) or "-"
+        typer.echo(f"  mean span shape: sag term {sm.meta['mean_shape_sag_m'] * mm:+.2f} mm, RMS "
+                   f"{sm.meta['mean_shape_rms_m'] * mm:.2f} mm; mean bay shape over {sm.meta['n_bays']} bays "
+                   f"(reference {sm.reference_bay_m:g} m): RMS {sm.meta['bay_term_rms_m'] * mm:.2f} mm; "
+                   f"coefficient std ({std}) mm; residual RMS {sm.meta['residual_rms_m'] * mm:.2f} mm "
+                   f"-> span_model.json")
     typer.echo(f"wrote {out} in {time.perf_counter() - t0:.2f} s")

@@ -6,6 +6,8 @@
     -> values at dropper and steady-arm chainages (keypoints) -> TCUD targets
 
 Stochastic realisations (stochastic): a PSD model fitted to a record, drawn by spectral
-representation, then processed like a record. `pipeline.keypoint_targets` is the entry
+representation, then processed like a record; or (span_locked, ``stochastic_model =
+"span_locked"``) the record's mean bay and span shapes, random per-span shapes and a
+stationary residual drawn the same way. `pipeline.keypoint_targets` is the entry
 point TCUD uses; `sweep.cli.irregularity` is the ``pantosweep irregularity`` command.
 """

@@ -28,10 +28,18 @@ Every key, its unit and default::
                       of the filter as applied (`sweep.signal.LowPass`)            0.13
     psd_segment_m     Welch segment length (m)                                     400.0
     psd_model         "parametric" (smooth background + peaks at 1/span, 2/span and
-                      1/dropper spacing) | "welch_smoothed"                        "parametric"
-    psd_model_file    JSON of fitted PSD-model parameters (written by the CLI) to draw
-                      realisations from instead of fitting ``record``; relative to the
-                      scenario's directory
+                      1/dropper spacing) | "welch_smoothed", for stochastic_model
+                      "psd" (a span-locked model's residual is always
+                      "welch_smoothed")                                            "parametric"
+    stochastic_model  "psd" (a stationary PSD model drawn with random phases) |
+                      "span_locked" (the record's mean bay and span shapes + random
+                      per-span shapes + a stationary residual PSD,
+                      docs/model.md#span-locked-realisations)                      "psd"
+    psd_model_file    JSON of a fitted model (written by the CLI: ``psd_model.json``
+                      for "psd", ``span_model.json`` for "span_locked"; its ``kind``
+                      must match ``stochastic_model``) to draw realisations from
+                      instead of fitting ``record``; relative to the scenario's
+                      directory
     n_realisations    number of stochastic realisations a sweep draws              1
     seed              base seed; realisation k uses SeedSequence([seed, k])        0
     target_rms_m      optional RMS (m) over the section of each *filtered*
@@ -44,7 +52,13 @@ Every key, its unit and default::
 Single-key checks and the checks between keys are field validators (raising
 ``ValueError``), so a pydantic error's location is the offending key; the scenario loader
 turns it into `sweep.errors.ScenarioError` naming ``irregularity.<key>``
-(`sweep.scenario.loader.validate_scenario_data`).
+(`sweep.scenario.loader.validate_scenario_data`). With the loader's validation context
+(``base_dir``), a ``psd_model_file`` that exists and declares a ``kind`` of the other
+model is such an error too.
+
+``stochastic_model`` is left out of a dump (``model_dump``) while it is "psd", the
+default: the dump enters case ids and run fingerprints (`sweep.run.plan`), which stay as
+they were before the key existed.
 """
 
 from __future__ import annotations
@@ -52,7 +66,14 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-from pydantic import Field, ValidationInfo, field_validator
+from pydantic import (
+    Field,
+    SerializationInfo,
+    SerializerFunctionWrapHandler,
+    ValidationInfo,
+    field_validator,
+    model_serializer,
+)
 
 from sweep.scenario.base import StrictModel, key_info
 from sweep.signal import zero_phase_design_factor
@@ -85,7 +106,13 @@ class IrregularityConfig(StrictModel):
     psd_segment_m: float = Field(400.0, allow_inf_nan=False, description="Welch segment length in m",
                                  json_schema_extra=key_info(">= 16 grid_step_m"))
     psd_model: Literal["parametric", "welch_smoothed"] = Field(
-        "parametric", description="PSD model fitted for stochastic realisations")
+        "parametric", description='PSD model fitted for stochastic_model = "psd" realisations (the residual '
+        'of a span-locked model is always welch_smoothed)')
+    stochastic_model: Literal["psd", "span_locked"] = Field(
+        "psd", description='model of a stochastic irregularity: "psd" a stationary PSD with random phases; '
+        '"span_locked" the record\'s mean clamp-bay and span shapes + random per-span shapes (support offsets '
+        'and sin(k pi xi), as many as the record\'s spans support) + a stationary residual PSD '
+        '(docs/model.md#span-locked-realisations)')
     n_realisations: int = Field(1, description="number of stochastic realisations", json_schema_extra=key_info(">= 1"))
     seed: int = Field(0, description="base seed of the realisations", json_schema_extra=key_info(">= 0"))
     target_rms_m: float | None = Field(
@@ -97,10 +124,19 @@ class IrregularityConfig(StrictModel):
     record: str | None = Field(None, validate_default=True,
                                description="record file, relative to the scenario's directory",
                                json_schema_extra=key_info('non-empty; required when source = "record"'))
-    psd_model_file: str | None = Field(None, validate_default=True,
-                                       description="JSON of PSD-model parameters, relative to the scenario's directory",
-                                       json_schema_extra=key_info(
-                                           'non-empty; this or record when source = "stochastic"'))
+    psd_model_file: str | None = Field(
+        None, validate_default=True,
+        description="JSON of a fitted model (psd_model.json or span_model.json from pantosweep irregularity), "
+                    "relative to the scenario's directory",
+        json_schema_extra=key_info('non-empty; this or record when source = "stochastic"; its kind matches '
+                                   'stochastic_model'))
+
+    @model_serializer(mode="wrap")
+    def _dump(self, handler: SerializerFunctionWrapHandler, info: SerializationInfo) -> dict:
+        data = handler(self)
+        if isinstance(data, dict) and self.stochastic_model == "psd":
+            data.pop("stochastic_model", None)
+        return data
 
     @field_validator("grid_step_m")
     @classmethod
@@ -185,6 +221,11 @@ class IrregularityConfig(StrictModel):
             raise ValueError("a non-empty path")
         if info.data.get("source") == "stochastic" and v is None and info.data.get("record") is None:
             raise ValueError('a PSD model file or a record to fit when source = "stochastic"')
+        base = (info.context or {}).get("base_dir") if isinstance(info.context, dict) else None
+        if v is not None and base is not None and info.data.get("source") == "stochastic":
+            problem = model_file_problem(Path(base) / v, info.data.get("stochastic_model", "psd"))
+            if problem is not None:
+                raise ValueError(problem)
         return v
 
     # --- paths --------------------------------------------------------------------------
@@ -195,3 +236,26 @@ class IrregularityConfig(StrictModel):
     def psd_model_path(self, base_dir: str | Path) -> Path | None:
         return None if self.psd_model_file is None else Path(base_dir) / self.psd_model_file
 
+
+# Model-file kinds each stochastic_model draws from (`stochastic.MODEL_KINDS`, `span_locked.KIND`).
+MODEL_FILE_KINDS = {"psd": ("parametric", "welch_smoothed"), "span_locked": ("span_locked",)}
+
+
+def model_file_problem(path: Path, stochastic_model: str) -> str | None:
+    """What is wrong with ``path`` as the model file of ``stochastic_model`` in words
+    (an "expected ..." phrase), or None when its ``kind`` fits — or when it cannot be read
+    or declares no kind (the reading reports that, naming the file)."""
+    import json
+
+    try:
+        kind = json.loads(Path(path).read_text(encoding="utf-8")).get("kind")
+    except (OSError, ValueError, AttributeError):
+        return None
+    wanted = MODEL_FILE_KINDS.get(stochastic_model, ())
+    if not isinstance(kind, str) or kind in wanted:
+        return None
+    other = next((m for m, kinds in MODEL_FILE_KINDS.items() if kind in kinds), None)
+    hint = f'; set stochastic_model = "{other}" or name a {stochastic_model} model file' if other else ""
+    what = ("a span-locked model (span_model.json)" if stochastic_model == "span_locked"
+            else "a PSD model (psd_model.json)")
+    return f"{what} for stochastic_model = {stochastic_model!r}, not a file of kind {kind!r}{hint}"

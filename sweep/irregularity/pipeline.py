@@ -36,6 +36,7 @@ from sweep.irregularity.records import (
     resample_on_grid,
     uniform_grid,
 )
+from sweep.irregularity.span_locked import SpanFit, SpanLockedModel, draw_span_locked, fit_span_model
 from sweep.irregularity.stochastic import PsdModel, draw_realisation, fit_psd_model
 
 _TOL_M = 1e-9
@@ -150,34 +151,64 @@ def fit_model(design: CatenaryDesign, config: IrregularityConfig, result: Irregu
                          expected_peak_frequencies(design), config.psd_model, meta)
 
 
+def fit_span_locked(design: CatenaryDesign, config: IrregularityConfig, result: IrregularityResult) -> SpanFit:
+    """The span-locked model (`span_locked`) fitted to the raw irregularity of ``result``
+    over the section (every span and clamp bay of the design)."""
+    meta = {"fitted_to": result.source, "psd_segment_m": config.psd_segment_m,
+            "grid_step_m": config.grid_step_m, "data_raw_rms_m": result.report.get("raw_rms_m"),
+            "design": design.name}
+    return fit_span_model(design, result.x_m, result.raw_m, config.grid_step_m, config.psd_segment_m, meta)
+
+
+def load_model_file(path: Path, stochastic_model: str) -> PsdModel | SpanLockedModel:
+    """The model in ``path`` (``irregularity.psd_model_file``), checked to be of the kind
+    ``stochastic_model`` draws from (`InputError` naming the key otherwise)."""
+    from sweep.irregularity.config import model_file_problem
+
+    problem = model_file_problem(path, stochastic_model)
+    if problem is not None:
+        raise InputError(f"{path}: irregularity.psd_model_file: expected {problem}")
+    if stochastic_model == "span_locked":
+        return SpanLockedModel.load_json(path)
+    return PsdModel.load_json(path)
+
+
 @dataclass(frozen=True)
 class StochasticIrregularity:
-    """Realisations of a PSD model on the analysis window of a design.
+    """Realisations of a stochastic model on the analysis window of a design.
 
-    Realisation k is drawn on ``window_grid(design, config)`` (section plus margins) with
-    `stochastic.draw_realisation` and then processed exactly like a record. With
+    Realisation k is drawn on ``window_grid(design, config)`` (section plus margins) — a
+    `PsdModel` with `stochastic.draw_realisation`, a `SpanLockedModel` with
+    `span_locked.draw_span_locked` — and then processed exactly like a record. With
     ``config.target_rms_m`` raw and filtered are scaled by the one factor that makes the
     filtered irregularity's RMS over the section equal to the target.
     """
 
     design: CatenaryDesign
     config: IrregularityConfig
-    model: PsdModel
+    model: PsdModel | SpanLockedModel
 
     @classmethod
     def from_config(cls, design: CatenaryDesign, config: IrregularityConfig, base_dir: str | Path) -> StochasticIrregularity:
-        """Model from ``psd_model_file`` if set, else fitted to ``record``."""
+        """Model from ``psd_model_file`` if set, else fitted to ``record``; of the kind
+        ``config.stochastic_model``."""
         model_path = config.psd_model_path(base_dir)
         if model_path is not None:
-            return cls(design, config, PsdModel.load_json(model_path))
+            return cls(design, config, load_model_file(model_path, config.stochastic_model))
         record = config.record_path(base_dir)
         if record is None:
             raise InputError("irregularity.source = 'stochastic' needs irregularity.record or irregularity.psd_model_file")
-        return cls(design, config, fit_model(design, config, analyse_record(design, config, record)))
+        result = analyse_record(design, config, record)
+        if config.stochastic_model == "span_locked":
+            return cls(design, config, fit_span_locked(design, config, result).model)
+        return cls(design, config, fit_model(design, config, result))
 
     def window(self, k: int) -> Window:
         x = window_grid(self.design, self.config)
-        raw = draw_realisation(self.model, x.size, self.config.grid_step_m, self.config.seed, k)
+        if isinstance(self.model, SpanLockedModel):
+            raw = draw_span_locked(self.model, self.design, x, self.config.grid_step_m, self.config.seed, k)
+        else:
+            raw = draw_realisation(self.model, x.size, self.config.grid_step_m, self.config.seed, k)
         return Window(x, raw, None, source=f"realisation {k} of seed {self.config.seed} ({self.model.kind})",
                       report={"realisation": int(k), "seed": int(self.config.seed)})
 
