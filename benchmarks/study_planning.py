@@ -7,10 +7,12 @@ For each size, a Sobol' sample of the pantograph head's mass and the contact sti
 suite's 3-span catenary), planned as `pantosweep run` plans it before computing anything:
 the scenario loaded, the study's points built and validated (`sweep.study.points`), the
 cases expanded (`sweep.run.study_run.StudyRun`), the points' profiles and batches made
-(`make_study_batches`). Reported: the wall time, the memory traced by `tracemalloc` after
-planning again (what the parent holds; tracemalloc slows it, so it is not timed) and its peak, and how often the expensive steps ran: the
-catenary designs built, the irregularity pipelines run (both should be 1: every point
-shares them) and the static states the batches need.
+(`make_study_batches`). Reported: the wall time and the process's CPU time (the shared
+machine's load inflates the first, hardly the second); the memory traced by `tracemalloc`
+after planning again (what the parent holds; tracemalloc slows it, so that pass is not
+timed) and its peak; and how often the expensive steps ran: the catenary designs built and
+the irregularity pipelines run (both should be 1: every point shares them), and the static
+states the batches need.
 
 The issue's target: 10 000 sampled cases planned in under 5 s on this 2-core machine.
 """
@@ -82,9 +84,9 @@ def plan_once(path: Path) -> dict:
     loader._DESIGNS.clear()
     try:
         gc.collect()
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         study, run, batches = _plan(path)
-        wall = time.perf_counter() - t0
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         once = dict(counts)
         del study, run, batches
         gc.collect()
@@ -96,7 +98,7 @@ def plan_once(path: Path) -> dict:
     finally:
         loader._build_catenary, study_run.realisation_profiles = real_design, real_profiles
     return {"points": len(study.points), "cases": len(run.entries), "batches": len(batches),
-            "static_states": len({b.geometry_id for b in batches}), "wall_s": round(wall, 3),
+            "static_states": len({b.geometry_id for b in batches}), "wall_s": round(wall, 3), "cpu_s": round(cpu, 3),
             "held_MB": round(current / 1e6, 1), "peak_MB": round(peak / 1e6, 1),
             "held_kB_per_point": round(current / 1e3 / len(study.points), 1), **once}
 
@@ -114,10 +116,11 @@ def main() -> None:
             path = write(Path(tmp) / f"study_{n}.toml", tiny_scenario((250, 300), ("tcud",), extra=TABLE.format(n=n)))
             rows.append(plan_once(path))
             print(json.dumps(rows[-1]), flush=True)
-    print("\n| points | cases | wall s | held MB | kB per point | peak MB | designs built | irregularity runs "
-          "| static states |\n|---|---|---|---|---|---|---|---|---|")
+    print("\n| points | cases | wall s | CPU s | held MB | kB per point | peak MB | designs built | irregularity runs "
+          "| static states |\n|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r['points']} | {r['cases']} | {r['wall_s']:.2f} | {r['held_MB']} | {r['held_kB_per_point']} | "
+        print(f"| {r['points']} | {r['cases']} | {r['wall_s']:.2f} | {r['cpu_s']:.2f} | {r['held_MB']} | "
+              f"{r['held_kB_per_point']} | "
               f"{r['peak_MB']} | {r['designs_built']} | {r['irregularity_pipelines']} | {r['static_states']} |")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)

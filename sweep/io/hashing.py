@@ -43,6 +43,7 @@ def _read_sha256(path: str | Path) -> str:
 
 
 _MARK = "\x00shared\x00"  # never a value of ours; json.dumps writes it as "\u0000shared\u0000"
+_MARK_JSON = json.dumps(_MARK)
 _SHARED_JSON: dict[int, tuple[Any, str]] = {}
 
 
@@ -59,6 +60,5 @@ def sha256_hex_sharing(obj: dict[str, Any], key: str) -> str:
             _SHARED_JSON.clear()
         held = _SHARED_JSON[id(value)] = (value, canonical_json(value))
     text = canonical_json({**obj, key: _MARK})
-    mark = json.dumps(_MARK)
-    assert text.count(mark) == 1  # the mark is ours alone
-    return hashlib.sha256(text.replace(mark, held[1]).encode()).hexdigest()
+    assert text.count(_MARK_JSON) == 1  # the mark is ours alone
+    return hashlib.sha256(text.replace(_MARK_JSON, held[1]).encode()).hexdigest()

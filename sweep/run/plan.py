@@ -51,6 +51,7 @@ from sweep.dynamics.types import DynamicsSettings, LinearisedSettings
 from sweep.errors import ScenarioError
 from sweep.io.hashing import file_sha256, sha256_hex
 from sweep.irregularity.filtering import irregularity_filter
+from sweep.irregularity.as_built import realisation_design
 from sweep.pantograph.model import KMH_PER_M_S, Pantograph
 from sweep.pantograph.presets import pantograph_preset
 from sweep.pantograph.tuning import tune_uplift
@@ -92,10 +93,33 @@ class RunPlan:
     input_files_sha256: dict[str, str]  # irregularity record / PSD model -> content hash
     fingerprint: str  # sha256 of the validated scenario and its input files
     warnings: tuple[str, ...] = ()  # said once per run (e.g. speeds above 70 % of the wave speed)
+    tuned: dict[float, Pantograph] = dataclasses.field(default_factory=dict)  # `pantograph_at` of each speed
 
     @property
     def design(self) -> CatenaryDesign:
         return self.scenario.catenary
+
+    @property
+    def dropper_std_m(self) -> float:
+        """``irregularity.dropper_position_std_m``: 0, the droppers as designed."""
+        return self.scenario.irregularity.dropper_position_std_m
+
+    def realisation_design(self, k: int) -> CatenaryDesign:
+        """Realisation ``k``'s as-built design (`sweep.irregularity.as_built`; seed
+        ``irregularity.seed`` for every source), on which all its methods run: ``design``
+        itself while ``dropper_position_std_m`` is 0. Made once per plan and realisation."""
+        if self.dropper_std_m == 0.0:
+            return self.design
+        held = self.__dict__.setdefault("_as_built", {})  # a frozen dataclass: a cache, not a field
+        if k not in held:
+            held[k] = realisation_design(self.design, self.dropper_std_m, self.scenario.irregularity.seed, int(k))
+        return held[k]
+
+    def as_built_positions(self, k: int) -> tuple[tuple[float, ...], ...] | None:
+        """Realisation ``k``'s dropper positions (per span, from each span's first support)
+        where they are drawn, else None (``dropper_position_std_m`` 0): what enters its case
+        and geometry ids."""
+        return None if self.dropper_std_m == 0.0 else self.realisation_design(k).dropper_positions_m
 
     @property
     def force_filter(self) -> LowPass:
@@ -112,7 +136,10 @@ class RunPlan:
         return passage_steps(speed_kmh, self.start_x_m, self.end_x_m + positions_m[-1], self.settings.time_step_s)
 
     def pantograph_at(self, speed_kmh: float) -> Pantograph:
-        return tune_uplift(self.pantograph, speed_kmh, self.mean_force_target)
+        """The pantograph with its uplift tuned to ``speed_kmh`` (those of the sweep's speeds
+        were tuned by `build_plan`, which checked them)."""
+        tuned = self.tuned.get(float(speed_kmh))
+        return tuned if tuned is not None else tune_uplift(self.pantograph, speed_kmh, self.mean_force_target)
 
     def settings_dict(self) -> dict[str, Any]:
         """Everything that sets the results (provenance and case ids); made once per plan
@@ -181,9 +208,10 @@ def build_plan(scn: Scenario, fingerprint: bool = True) -> RunPlan:
     warnings = _check_wave_speed(scn, speeds)
     pantograph = resolved_pantograph(scn)
     target = scn.pantograph.mean_force_target
+    tuned = {}
     for v in speeds:
         try:
-            tune_uplift(pantograph, v, target)
+            tuned[float(v)] = tune_uplift(pantograph, v, target)
         except ValueError as err:
             raise ScenarioError(file, "pantograph.mean_force_target", target,
                                 f"a mean force above the aerodynamic force at every speed ({err})") from None
@@ -223,7 +251,7 @@ def build_plan(scn: Scenario, fingerprint: bool = True) -> RunPlan:
         filter_order=a.filter_order, filter_mode=a.filter_mode, psd_segment_m=a.psd_segment_m,
         timeseries=scn.output.timeseries,
         timeseries_decimation=scn.output.timeseries_decimation, input_files_sha256=files,
-        fingerprint=fingerprint, warnings=warnings,
+        fingerprint=fingerprint, warnings=warnings, tuned=tuned,
     )
 
 
@@ -412,15 +440,20 @@ def _trains(scn: Scenario, start_x_m: float, end_x_m: float) -> tuple[tuple[floa
     return tuple(trains)
 
 
+@functools.lru_cache(maxsize=None)
+def _installed(module: str) -> bool:
+    """Whether ``module`` can be imported (asked once per process: a study plans thousands of points)."""
+    try:
+        return importlib.util.find_spec(module) is not None
+    except ImportError:
+        return False
+
+
 def _check_backend(file: Path, backend: str) -> None:
     needs = {"numpy": "sweep.dynamics.twin", "taichi": "kernels.newmark_batch"}.get(backend)
     if needs is None:
         return
-    try:
-        found = importlib.util.find_spec(needs) is not None
-    except ImportError:
-        found = False
-    if not found:
+    if not _installed(needs):
         raise ScenarioError(file, "dynamics.backend", backend,
                             f"a backend available in this installation ({needs} is missing); "
                             "'reference' always is")
