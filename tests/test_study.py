@@ -185,7 +185,7 @@ def test_paired_samples_take_their_realisation(tmp_path):
 BAD = {
     "unknown key": ('[sweep.grid]\n"catenary.contact_wire.tensoin_N" = [1]',
                     'sweep.grid."catenary.contact_wire.tensoin_N"', "did you mean tension_N"),
-    "index out of range": (f'[sweep.grid]\n"pantograph.mass_kg[5]" = [1.0]', 'sweep.grid."pantograph.mass_kg[5]"',
+    "index out of range": ('[sweep.grid]\n"pantograph.mass_kg[5]" = [1.0]', 'sweep.grid."pantograph.mass_kg[5]"',
                            "pantograph.mass_kg has 2 elements"),
     "bad grid value": (f'[sweep.grid]\n"{TENSION}" = [27000, -5]', f'sweep.grid."{TENSION}"[1] = -5',
                        "a number > 0"),

@@ -26,7 +26,7 @@ import numpy as np
 from sweep.errors import ScenarioError
 from sweep.run.plan import build_plan, resolved_pantograph
 from sweep.scenario.loader import Scenario, scenario_from_data
-from sweep.study.keys import MISSING, KeyPath, own_list, parse_key, scenario_value, set_value
+from sweep.study.keys import KeyPath, own_list, parse_key, scenario_value, set_value
 
 NO_SAMPLE = -1  # the sample column of a run without a sampled design
 
