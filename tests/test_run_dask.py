@@ -209,3 +209,33 @@ def test_a_retried_task_yields_one_result(cluster, tmp_path):
     assert sorted(r[0] for r in results) == list(range(6))
     pid_of_2 = next(r[1] for r in results if r[0] == 2)
     assert pid_of_2 not in (os.getpid(), int(marker.read_text()))  # rerun on another worker process
+
+
+def test_a_parameter_study_on_dask_gives_the_local_tables(cluster, tmp_path):
+    """A study (a grid of contact tensions crossed with a sample of the head's mass and the
+    contact stiffness, which travel with each case) on a running cluster: bitwise the local
+    executor's tables, the study's columns included."""
+    study = """
+[sweep.grid]
+"catenary.contact_wire.tension_N" = [24000, 30000]
+[sweep.sample]
+design = "random"
+n = 2
+seed = 3
+[sweep.sample.parameters."pantograph.mass_kg[0]"]
+distribution = "uniform"
+low = 0.9
+high = 1.1
+relative = true
+[sweep.sample.parameters."dynamics.contact_stiffness_N_m"]
+distribution = "uniform"
+low = 40000
+high = 60000
+"""
+    scn = write(tmp_path / "s.toml", scenario("numpy", speeds=(260,)).replace('methods = ["ideal", "tcud", "rigid"]',
+                                                                             'methods = ["tcud"]') + study)
+    assert run(["run", str(scn), "--out", str(tmp_path / "local")]) == 0
+    assert run(["run", str(scn), "--out", str(tmp_path / "dask"), "--executor", "dask", "--scheduler", cluster]) == 0
+    assert_same_tables(tmp_path / "dask", tmp_path / "local")
+    cases = pd.read_parquet(tmp_path / "dask" / "cases.parquet")
+    assert len(cases) == 4 and cases["dynamics.contact_stiffness_N_m"].nunique() == 2
