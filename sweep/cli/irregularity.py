@@ -17,6 +17,11 @@ settings (FILE takes the place of ``irregularity.record``) and writes into DIR:
 - ``realisations_keypoints.parquet`` (with ``--realisations N``): realisation, kind, x_m,
   offset_m for realisations 0..N-1 of the fitted model (the span-locked one for a
   span-locked scenario; seed ``irregularity.seed``)
+
+With ``irregularity.dropper_position_std_m`` > 0 the key points are at the as-built
+droppers (docs/model.md#as-built-dropper-positions): ``keypoints.parquet`` at realisation
+0's, each realisation of ``realisations_keypoints.parquet`` at its own; the provenance
+lists them (``as_built_droppers_m``, per realisation, per span).
 - ``fig4_height.png``, ``fig5_irregularity_raw.png``, ``fig6_psd.png``,
   ``fig8_irregularity_filtered.png``, ``fig9_keypoints.png``; for a span-locked scenario
   also ``fig_span_shape.png`` (mean span shape with the per-span scatter, mean bay shape)
@@ -63,14 +68,15 @@ def irregularity_command(
     """
     from sweep.io.parquet import provenance, write_parquet_atomic
     from sweep.irregularity.filtering import irregularity_filter
-    from sweep.irregularity.pipeline import StochasticIrregularity, analyse_record, fit_model, fit_span_locked
+    from sweep.irregularity.pipeline import (StochasticIrregularity, analyse_record, fit_model, fit_span_locked,
+                                             realisation_design)
     from sweep.scenario import load_scenario
 
     t0 = time.perf_counter()
     sc = load_scenario(scenario)
     design, cfg = sc.catenary, sc.irregularity
     record = Path(file)
-    result = analyse_record(design, cfg, record)
+    result = analyse_record(design, cfg, record, realisation_design(design, cfg, 0))
     model = fit_model(design, cfg, result)
     span_fit = fit_span_locked(design, cfg, result) if cfg.stochastic_model == "span_locked" else None
     drawn = model if span_fit is None else span_fit.model
@@ -90,6 +96,10 @@ def irregularity_command(
         design=design.name,
         report=result.report,
     )
+    if cfg.dropper_position_std_m > 0:
+        meta = meta | {"as_built_droppers_m": {str(k): [list(p) for p in realisation_design(design, cfg, k)
+                                                          .dropper_positions_m]
+                                               for k in range(max(1, realisations))}}
     write_parquet_atomic(result.table(), out / "irregularity.parquet", meta)
     write_parquet_atomic(result.psd, out / "psd.parquet", meta)
     write_parquet_atomic(result.keypoints, out / "keypoints.parquet", meta)
@@ -99,7 +109,7 @@ def irregularity_command(
         span_fit.model.save_json(out / "span_model.json")
     gen = StochasticIrregularity(design, cfg, drawn)
     n_draw = max(realisations, SPAN_FIGURE_REALISATIONS) if span_fit is not None and figures else realisations
-    drawn_results = [gen.realisation(k) for k in range(n_draw)]
+    drawn_results = [gen.realisation(k, realisation_design(design, cfg, k)) for k in range(n_draw)]
     if realisations:
         frames = [r.keypoints.assign(realisation=k) for k, r in enumerate(drawn_results[:realisations])]
         table = pd.concat(frames, ignore_index=True)[["realisation", "kind", "x_m", "offset_m"]]

@@ -15,7 +15,7 @@ def _fmt_range(lo: float, hi: float, unit: str) -> str:
     return f"{lo:.2f} .. {hi:.2f} {unit}"
 
 
-def _defect_report(scn, res, targets, chosen, out: Path) -> None:
+def _defect_report(scn, design, res, targets, chosen, out: Path) -> None:
     """The contact-wire height change of a defect set, written and summarised."""
     import numpy as np
 
@@ -27,9 +27,9 @@ def _defect_report(scn, res, targets, chosen, out: Path) -> None:
     opts = StaticsOptions(scn.statics.max_iterations, scn.statics.tolerance_N, tuple(scn.statics.release_droppers))
     if chosen.height_faults:  # as the sweep builds a tcud state: the faults added to the key-point targets
         geometry, _ = method_inputs("tcud", keypoint_profile(targets), None, chosen.height_faults,
-                                    scn.catenary.keypoints()["x_m"])
+                                    design.keypoints()["x_m"])
         try:
-            state = solve_static_state(scn.catenary, scn.mesh.contact_element_m, scn.mesh.messenger_element_m,
+            state = solve_static_state(design, scn.mesh.contact_element_m, scn.mesh.messenger_element_m,
                                        geometry, opts)
         except InfeasibleTargetError as err:
             raise InputError(f"{scn.path}: defect set {chosen.name!r}: infeasible target: {err}") from err
@@ -65,13 +65,15 @@ def shape(
 
     Writes DIR/nodes.parquet, DIR/droppers.parquet, DIR/elements.parquet,
     DIR/supports.parquet, DIR/steady_arms.parquet, DIR/contact_wire_height.png and
-    DIR/summary.json, and prints a summary. With --defects NAME: the state the train
+    DIR/summary.json, and prints a summary. With irregularity.dropper_position_std_m > 0
+    the catenary is realisation 0's as-built one (its droppers moved,
+    docs/model.md#as-built-dropper-positions). With --defects NAME: the state the train
     meets with that defect set (height faults in the TCUD targets, then the installation
     defects) against the intact one, in DIR/defect_height_change.parquet (x_m,
     z_intact_m, z_defective_m, dz_m) and DIR/defect_summary.json.
     """
     from sweep.io import provenance, write_parquet_atomic, write_text_atomic
-    from sweep.irregularity.pipeline import keypoint_targets
+    from sweep.irregularity.pipeline import keypoint_targets, realisation_design
     from sweep.scenario import load_scenario
     from sweep.scenario.loader import input_files
     from sweep.statics.plots import plot_contact_wire_height
@@ -79,14 +81,15 @@ def shape(
 
     scn = load_scenario(scenario)
     input_files(scn)  # a missing record says that paths are relative to the scenario file
-    targets = keypoint_targets(scn.catenary, scn.irregularity, scn.base_dir)
+    targets = keypoint_targets(scn.catenary, scn.irregularity, scn.base_dir)  # at realisation 0's droppers
+    design = realisation_design(scn.catenary, scn.irregularity, 0)
     if defects is not None:
         from sweep.run.plan import defect_set
 
         chosen = defect_set(scn, defects, "--defects")  # checked before the TCUD runs
     try:
         res = find_shape(
-            scn.catenary,
+            design,
             targets,
             contact_element_m=scn.mesh.contact_element_m,
             messenger_element_m=scn.mesh.messenger_element_m,
@@ -98,6 +101,8 @@ def shape(
         raise InputError(f"{scn.path}: infeasible target: {err}") from err
     s = res.summary()
     meta = provenance(scenario_file=str(scn.path), scenario_text=scn.text, command="shape", summary=s)
+    if design is not scn.catenary:
+        meta["as_built_droppers_m"] = {"0": [list(p) for p in design.dropper_positions_m]}
     out.mkdir(parents=True, exist_ok=True)
     write_parquet_atomic(res.nodes_table(), out / "nodes.parquet", meta)
     write_parquet_atomic(res.droppers_table(), out / "droppers.parquet", meta)
@@ -123,7 +128,7 @@ def shape(
     typer.echo(f"  wave speed             {s['wave_speed_m_s']:.2f} m/s = {s['wave_speed_kmh']:.1f} km/h")
     typer.echo(f"  critical speed (70 %)  {s['critical_speed_kmh']:.1f} km/h")
     if defects is not None:
-        _defect_report(scn, res, targets, chosen, out)
+        _defect_report(scn, design, res, targets, chosen, out)
     typer.echo(f"  written to             {out}")
     if not ok:
         typer.echo("error: the forward check does not return the targets within target_tolerance_m", err=True)

@@ -14,6 +14,10 @@ docs/model.md#rigid-method), as the studies the paper cites apply measured irreg
 ``rigid_profile = "keypoints"`` interpolates linearly between the key-point offsets, exactly
 as `sweep.catenary.mesh.target_heights_m` builds the TCUD targets (a `LinearProfile`,
 constant beyond the first and last key point): nearly the geometry TCUD builds in.
+
+"Nominal" is the design a static state is solved for: with as-built droppers
+(``irregularity.dropper_position_std_m`` > 0, `sweep.irregularity.as_built`) the
+realisation's as-built design, for every method (`sweep.run.cases.make_study_batches`).
 """
 
 from __future__ import annotations
@@ -96,7 +100,8 @@ def method_inputs(method: str, keypoints: LinearProfile | None, rigid_z_r: Profi
 
     ``height_faults`` (`sweep.defects.model.Defect` of kind height_fault) are part of the
     catenary: ideal and tcud build them into the TCUD targets at the key points
-    (``keypoint_x_m``, the design's), rigid adds them to z_r."""
+    (``keypoint_x_m``, those of the design the case runs on: its realisation's as-built
+    one), rigid adds them to z_r."""
     if method == "ideal":
         geometry, z_r = None, None
     elif method == "tcud":

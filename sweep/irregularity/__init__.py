@@ -8,6 +8,8 @@
 Stochastic realisations (stochastic): a PSD model fitted to a record, drawn by spectral
 representation, then processed like a record; or (span_locked, ``stochastic_model =
 "span_locked"``) the record's mean bay and span shapes, random per-span shapes and a
-stationary residual drawn the same way. `pipeline.keypoint_targets` is the entry
-point TCUD uses; `sweep.cli.irregularity` is the ``pantosweep irregularity`` command.
+stationary residual drawn the same way. As-built dropper positions (as_built,
+``dropper_position_std_m``): each realisation's droppers moved by a truncated Gaussian, the
+key points taken there. `pipeline.keypoint_targets` is the entry point TCUD uses;
+`sweep.cli.irregularity` is the ``pantosweep irregularity`` command.
 """

@@ -48,6 +48,13 @@ Every key, its unit and default::
                       z_r: "filtered" (the whole filtered irregularity at the contact
                       point, docs/model.md#rigid-method) | "keypoints" (the key-point offsets joined by
                       straight lines, the geometry TCUD builds in)                 "filtered"
+    dropper_position_std_m
+                      standard deviation (m) of the as-built dropper positions: each
+                      realisation draws every dropper's chainage from a Gaussian around
+                      its design position, truncated at +-3 sigma, droppers keeping their
+                      order and 0.5 m from each other and from the supports; 0: as
+                      designed (`sweep.irregularity.as_built`,
+                      docs/model.md#as-built-dropper-positions)                    0.0
 
 Single-key checks and the checks between keys are field validators (raising
 ``ValueError``), so a pydantic error's location is the offending key; the scenario loader
@@ -57,8 +64,10 @@ turns it into `sweep.errors.ScenarioError` naming ``irregularity.<key>``
 model is such an error too.
 
 ``stochastic_model`` is left out of a dump (``model_dump``) while it is "psd", the
-default: the dump enters case ids and run fingerprints (`sweep.run.plan`), which stay as
-they were before the key existed.
+default, and ``dropper_position_std_m`` while it is 0: the dump enters case ids and run
+fingerprints (`sweep.run.plan`), which stay as they were before the keys existed. Whether a
+``dropper_position_std_m`` fits the catenary (3 sigma within every dropper's room) is
+checked where the catenary is built (`sweep.scenario.loader`, `sweep.irregularity.as_built.std_problem`).
 """
 
 from __future__ import annotations
@@ -120,6 +129,14 @@ class IrregularityConfig(StrictModel):
         json_schema_extra=key_info("in (0, 1)"))
     rigid_profile: Literal["filtered", "keypoints"] = Field(
         "filtered", description="z_r of the rigid method: the whole filtered profile or the key points joined")
+    dropper_position_std_m: float = Field(
+        0.0, allow_inf_nan=False,
+        description="standard deviation of the as-built dropper positions in m: each realisation draws every "
+                    "dropper's chainage from a Gaussian around its design position, truncated at +-3 sigma; "
+                    "droppers keep their order and 0.5 m from each other and from the supports; 0: as designed "
+                    "(docs/model.md#as-built-dropper-positions)",
+        json_schema_extra=key_info(">= 0; 3 sigma within every dropper's room: half the gap to a neighbour "
+                                   "less 0.25 m, the gap to a support less 0.5 m"))
     # Declared last: their checks read ``source`` (validated before them).
     record: str | None = Field(None, validate_default=True,
                                description="record file, relative to the scenario's directory",
@@ -136,6 +153,8 @@ class IrregularityConfig(StrictModel):
         data = handler(self)
         if isinstance(data, dict) and self.stochastic_model == "psd":
             data.pop("stochastic_model", None)
+        if isinstance(data, dict) and self.dropper_position_std_m == 0.0:
+            data.pop("dropper_position_std_m", None)
         return data
 
     @field_validator("grid_step_m")
@@ -196,6 +215,13 @@ class IrregularityConfig(StrictModel):
     def _seed(cls, v: int) -> int:
         if v < 0:
             raise ValueError("a seed >= 0")
+        return v
+
+    @field_validator("dropper_position_std_m")
+    @classmethod
+    def _dropper_std(cls, v: float) -> float:
+        if not v >= 0.0:
+            raise ValueError("a standard deviation >= 0 m")
         return v
 
     @field_validator("target_rms_m")

@@ -9,6 +9,10 @@
 3. `keypoint_targets`: what TCUD consumes (kind, x_m, offset_m): the target height at a
    key point is ``design.design_height_m(x_m) + offset_m``.
 
+With ``dropper_position_std_m`` > 0 the key points are those of a realisation's as-built
+design (`sweep.irregularity.as_built`): the irregularity itself is drawn and filtered as
+without the key, and sampled at the moved droppers (``keypoint_design``).
+
 The irregularity is measured height minus the nominal design height (contact height minus
 pre-sag, `CatenaryDesign.design_height_m`); outside the section the design height is the
 contact height. The design height is subtracted at the record's own chainages before
@@ -25,6 +29,7 @@ import pandas as pd
 
 from sweep.catenary.design import CatenaryDesign
 from sweep.errors import InputError
+from sweep.irregularity import as_built
 from sweep.irregularity.config import IrregularityConfig
 from sweep.irregularity.filtering import lowpass_irregularity
 from sweep.irregularity.keypoints import keypoint_frame, sample_keypoints
@@ -113,8 +118,10 @@ def irregularity_from_record(design: CatenaryDesign, config: IrregularityConfig,
     return Window(x, raw, height, source=f"record {clean.path}", report=report)
 
 
-def process_irregularity(design: CatenaryDesign, config: IrregularityConfig, window: Window) -> IrregularityResult:
-    """Stage 2: filter on the window, crop to the section, PSDs, peak table, key points."""
+def process_irregularity(design: CatenaryDesign, config: IrregularityConfig, window: Window,
+                         keypoint_design: CatenaryDesign | None = None) -> IrregularityResult:
+    """Stage 2: filter on the window, crop to the section, PSDs, peak table, key points
+    (those of ``keypoint_design``, an as-built design of ``design``, where given)."""
     filtered = lowpass_irregularity(window.raw_m, config.grid_step_m, config.cutoff_per_m, config.filter_order,
                                     config.filter_mode)
     sec = (window.x_m >= -_TOL_M) & (window.x_m <= design.length_m + _TOL_M)
@@ -123,7 +130,7 @@ def process_irregularity(design: CatenaryDesign, config: IrregularityConfig, win
     _, p_filt = welch_psd(filt, config.grid_step_m, config.psd_segment_m)
     psd = pd.DataFrame({"frequency_per_m": f, "psd_raw": p_raw, "psd_filtered": p_filt})
     peaks = peak_table(f, p_raw, expected_peak_frequencies(design))
-    kp = sample_keypoints(design, window.x_m, filtered)
+    kp = sample_keypoints(design if keypoint_design is None else keypoint_design, window.x_m, filtered)
     height = None if window.height_m is None else window.height_m[sec]
     design_h = None if height is None else design.design_height_m(x)
     report = dict(window.report) | {
@@ -137,9 +144,11 @@ def process_irregularity(design: CatenaryDesign, config: IrregularityConfig, win
     return IrregularityResult(x, raw, filt, psd, peaks, kp, height, design_h, window.source, report)
 
 
-def analyse_record(design: CatenaryDesign, config: IrregularityConfig, record_path: str | Path) -> IrregularityResult:
-    """Stages 1 and 2 for a measured record."""
-    return process_irregularity(design, config, irregularity_from_record(design, config, record_path))
+def analyse_record(design: CatenaryDesign, config: IrregularityConfig, record_path: str | Path,
+                   keypoint_design: CatenaryDesign | None = None) -> IrregularityResult:
+    """Stages 1 and 2 for a measured record (key points of ``keypoint_design`` where given)."""
+    return process_irregularity(design, config, irregularity_from_record(design, config, record_path),
+                                keypoint_design)
 
 
 def fit_model(design: CatenaryDesign, config: IrregularityConfig, result: IrregularityResult) -> PsdModel:
@@ -212,19 +221,28 @@ class StochasticIrregularity:
         return Window(x, raw, None, source=f"realisation {k} of seed {self.config.seed} ({self.model.kind})",
                       report={"realisation": int(k), "seed": int(self.config.seed)})
 
-    def realisation(self, k: int) -> IrregularityResult:
-        """Realisation ``k`` processed (filtered, PSD, key points), RMS-scaled if asked."""
+    def realisation(self, k: int, keypoint_design: CatenaryDesign | None = None) -> IrregularityResult:
+        """Realisation ``k`` processed (filtered, PSD, key points), RMS-scaled if asked;
+        its key points those of ``keypoint_design`` (its as-built design) where given."""
         w = self.window(k)
-        res = process_irregularity(self.design, self.config, w)
+        res = process_irregularity(self.design, self.config, w, keypoint_design)
         target = self.config.target_rms_m
         if target is None:
             return res
         factor = target / res.report["filtered_rms_m"]
         return process_irregularity(self.design, self.config, Window(w.x_m, w.raw_m * factor, None, w.source,
-                                                                     w.report | {"rms_scale": factor}))
+                                                                     w.report | {"rms_scale": factor}),
+                                    keypoint_design)
 
     def keypoint_targets(self, k: int) -> pd.DataFrame:
-        return self.realisation(k).keypoints
+        """Realisation ``k``'s key points, at its as-built droppers (`realisation_design`)."""
+        return self.realisation(k, realisation_design(self.design, self.config, k)).keypoints
+
+
+def realisation_design(design: CatenaryDesign, config: IrregularityConfig, k: int) -> CatenaryDesign:
+    """Realisation ``k``'s as-built design (``config.dropper_position_std_m``, seed
+    ``config.seed``; `sweep.irregularity.as_built`): ``design`` itself while the key is 0."""
+    return as_built.realisation_design(design, config.dropper_position_std_m, config.seed, k)
 
 
 def keypoint_targets(design: CatenaryDesign, config: IrregularityConfig, base_dir: str | Path,
@@ -232,14 +250,17 @@ def keypoint_targets(design: CatenaryDesign, config: IrregularityConfig, base_di
     """TCUD targets: columns kind ("dropper" | "steady_arm"), x_m, offset_m, sorted by x.
 
     source "none": offset 0 at every key point; "record": the filtered irregularity of
-    ``config.record`` (``realisation`` ignored); "stochastic": realisation ``realisation``
-    (default 0) of the model (fitted once per call: for a Monte Carlo loop build one
-    `StochasticIrregularity` and call its ``keypoint_targets(k)``).
+    ``config.record`` (``realisation`` ignored: realisation 0); "stochastic": realisation
+    ``realisation`` (default 0) of the model (fitted once per call: for a Monte Carlo loop
+    build one `StochasticIrregularity` and call its ``keypoint_targets(k)``). The key points
+    are those of the realisation's as-built design (`realisation_design`: the design's own
+    while ``dropper_position_std_m`` is 0), which TCUD must then shape.
     """
     if config.source == "none":
-        return keypoint_frame(design, 0.0)
+        return keypoint_frame(realisation_design(design, config, 0), 0.0)
     if config.source == "record":
-        return analyse_record(design, config, config.record_path(base_dir)).keypoints
+        return analyse_record(design, config, config.record_path(base_dir),
+                              realisation_design(design, config, 0)).keypoints
     if config.source == "stochastic":
         return StochasticIrregularity.from_config(design, config, base_dir).keypoint_targets(
             0 if realisation is None else int(realisation))

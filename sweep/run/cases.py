@@ -8,9 +8,11 @@ case's result (catenary, mesh, statics, pantograph and mean-force target, dynami
 settings and backend, analysis window and filter, method, speed, realisation and, for tcud
 and rigid, the irregularity and the content of its input files;
 ``irregularity.rigid_profile`` for rigid only; a defect set other than "none", its name and
-the defects that change something; a train of more than one pantograph, its positions).
-Output options and the arch are not part of it, and the cases of "none" with one
-pantograph keep the ids they had before defect sets and trains existed.
+the defects that change something; a train of more than one pantograph, its positions;
+with ``irregularity.dropper_position_std_m`` > 0, for every method, the realisation's
+as-built dropper positions, ``as_built_droppers_m``). Output options and the arch are not
+part of it, and the cases of "none" with one pantograph (and the droppers as designed) keep
+the ids they had before defect sets, trains and as-built droppers existed.
 
 Shared computations
     The ideal method does not see the irregularity, so the ideal cases of realisations
@@ -21,10 +23,19 @@ Shared computations
     the defects it builds in (height faults: ideal and tcud; installation defects: all);
     batches group cases of one geometry so a worker solves it once and reuses it
     (`sweep.run.worker`).
+
+As-built droppers
+    With ``dropper_position_std_m`` > 0 every method of realisation k runs on k's as-built
+    design (`RunPlan.realisation_design`): the positions enter every case's id and geometry
+    id, so each realisation has its own static states (ideal and rigid share one per
+    realisation, tcud has its own) and ideal computes every realisation (its ``compute_id``
+    is its own). A batch holds one geometry, hence one realisation, and its `RunContext`
+    carries that realisation's design.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -83,12 +94,19 @@ def built_in_defects(defects: DefectSet, method: str) -> list[dict]:
     return [d.describe() for d in defects.active if method != "rigid" or d.installation]
 
 
+def _as_built_key(positions) -> list[list[float]]:
+    return [[float(x) for x in span] for span in positions]
+
+
 def geometry_id(settings: dict, irregularity: dict, method: str, realisation: int,
-                defects: DefectSet = DefectSet(NO_DEFECTS)) -> str:
-    """``settings`` = `RunPlan.settings_dict`, ``irregularity`` = `RunPlan.irregularity_dict(method)`."""
+                defects: DefectSet = DefectSet(NO_DEFECTS), as_built=None) -> str:
+    """``settings`` = `RunPlan.settings_dict`, ``irregularity`` = `RunPlan.irregularity_dict(method)`,
+    ``as_built`` = `RunPlan.as_built_positions(realisation)` (None: the droppers as designed)."""
     base = {"catenary": settings["catenary"], "mesh": settings["mesh"], "statics": settings["statics"]}
     if method == "tcud":
         base |= {"irregularity": irregularity, "realisation": int(realisation)}
+    if as_built is not None:
+        base["as_built_droppers_m"] = _as_built_key(as_built)
     built_in = built_in_defects(defects, method)
     if built_in:
         base["defects"] = built_in
@@ -96,11 +114,14 @@ def geometry_id(settings: dict, irregularity: dict, method: str, realisation: in
 
 
 def case_params(settings: dict, irregularity: dict, method: str, speed_kmh: float, realisation: int,
-                defects: DefectSet = DefectSet(NO_DEFECTS), positions_m: tuple[float, ...] = SINGLE) -> dict:
-    """What sets a case's result (see the module docstring)."""
+                defects: DefectSet = DefectSet(NO_DEFECTS), positions_m: tuple[float, ...] = SINGLE,
+                as_built=None) -> dict:
+    """What sets a case's result (see the module docstring); ``as_built`` as for `geometry_id`."""
     p = settings | {"method": method, "speed_kmh": float(speed_kmh), "realisation": int(realisation)}
     if method != "ideal":
         p["irregularity"] = irregularity
+    if as_built is not None:
+        p["as_built_droppers_m"] = _as_built_key(as_built)
     if defects.name != NO_DEFECTS:
         p["defect_set"] = {"name": defects.name, "defects": defects.describe()}
     if tuple(positions_m) != SINGLE:
@@ -118,18 +139,20 @@ def expand_cases(plan: RunPlan, realisations: tuple[int, ...] | None = None, poi
     for v in plan.speeds_kmh:
         ideal_rep: dict[tuple, str] = {}
         for k in (range(plan.n_realisations) if realisations is None else realisations):
+            as_built = plan.as_built_positions(k)  # None: as designed (ideal shared over realisations)
+            own = () if as_built is None else (k,)
             for train in plan.trains:
                 for ds in plan.defect_sets:
                     for m in plan.methods:
-                        cid = sha256_hex_sharing(case_params(settings, irr[m], m, v, k, ds, train),
+                        cid = sha256_hex_sharing(case_params(settings, irr[m], m, v, k, ds, train, as_built),
                                                  "catenary")[:CASE_ID_HEX]
                         if m == "ideal":
-                            compute = ideal_rep.setdefault((ds.name, train), cid)
+                            compute = ideal_rep.setdefault((ds.name, train, *own), cid)
                         else:
                             compute = cid
                         geo = geometry.get((m, k, ds.name))
                         if geo is None:
-                            geo = geometry[(m, k, ds.name)] = geometry_id(settings, irr[m], m, k, ds)
+                            geo = geometry[(m, k, ds.name)] = geometry_id(settings, irr[m], m, k, ds, as_built)
                         out.append(Case(cid, float(v), m, k, plan.seed, compute, geo, ds.name, train, point))
     ids = [c.case_id for c in out]
     if len(set(ids)) != len(ids):  # 64 bits: a collision means a bug in case_params
@@ -168,7 +191,9 @@ class CaseTask:
 
 @dataclass(frozen=True)
 class RunContext:
-    """What every batch of a run shares (small, picklable: sent with each batch)."""
+    """What every batch of a run shares (small, picklable: sent with each batch); ``design``
+    the catenary its static state is solved for: the plan's, or a batch's realisation's
+    as-built design (`make_study_batches`)."""
 
     design: CatenaryDesign
     contact_element_m: float
@@ -277,7 +302,7 @@ def make_study_batches(run_of, cases: list[Case], batch_cases: int, workers: int
         run = run_of(c)
         sets = {ds.name: ds for ds in run.plan.defect_sets}
         p = run.profiles[c.realisation] if c.needs_offsets else None
-        design = run.plan.design
+        design = run.plan.realisation_design(c.realisation)
         kx = keypoint_x_m.get(id(design))
         if kx is None:
             kx = keypoint_x_m[id(design)] = design.keypoints()["x_m"]
@@ -289,6 +314,11 @@ def make_study_batches(run_of, cases: list[Case], batch_cases: int, workers: int
     for chunk in chunks:
         first = run_of(chunk[0])
         context = first.context
+        design = first.plan.realisation_design(chunk[0].realisation)
+        if design is not context.design:  # as-built droppers: the batch's realisation's (one per geometry id)
+            if any(run_of(c).plan.as_built_positions(c.realisation) != design.dropper_positions_m for c in chunk):
+                raise RuntimeError("a batch mixes realisations with different as-built droppers")
+            context = dataclasses.replace(context, design=design)
         geo, _ = inputs(chunk[0])  # one geometry per batch (its id includes the built-in defects)
         sets = {ds.name: ds for ds in first.plan.defect_sets}
         installed = DefectSet(chunk[0].defect_set, sets[chunk[0].defect_set].installation)

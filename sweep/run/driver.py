@@ -156,6 +156,21 @@ def run_sweep(scenario_path: str | Path, out_dir: str | Path, arch: str = "cpu",
                 ex.close()
 
 
+def _as_built_provenance(run: StudyRun) -> dict:
+    """With ``irregularity.dropper_position_std_m`` > 0: every realisation's as-built
+    dropper positions (per span, from the span's first support), ``as_built_droppers_m``
+    (realisation -> positions), for a study ``as_built_droppers_m_by_point`` (point ->
+    that); nothing while the key is 0, so those tables' provenance stays as it was."""
+    out = {}
+    for p in run.study.points:
+        if p.plan.dropper_std_m > 0:
+            ks = range(p.plan.n_realisations) if p.realisations is None else p.realisations
+            out[str(p.index)] = {str(k): [list(x) for x in p.plan.as_built_positions(k)] for k in ks}
+    if not out:
+        return {}
+    return {"as_built_droppers_m_by_point": out} if run.study.is_study else {"as_built_droppers_m": out["0"]}
+
+
 def _warn(progress: Progress | None, message: str) -> None:
     if progress is not None and hasattr(progress, "warn"):
         progress.warn(message)
@@ -245,7 +260,7 @@ def _run_locked(scn, run: StudyRun, store: RunStore, done: set[str], arch: str, 
         settings=plan.settings_dict(), irregularity=plan.irregularity_dict(), speeds_kmh=list(plan.speeds_kmh),
         methods=list(plan.methods), defect_sets=plan.defects_dict(), n_realisations=plan.n_realisations,
         pantograph_positions_m=[list(t) for t in plan.trains], schema_version=SCHEMA_VERSION,
-        invocations=store.info["invocations"], study=run.study.describe(),
+        invocations=store.info["invocations"], study=run.study.describe(), **_as_built_provenance(run),
     )
     write_parquet_atomic(table, store.dir / "cases.parquet", meta)
     write_parquet_atomic(psd, store.dir / "psd.parquet", meta)

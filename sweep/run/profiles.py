@@ -10,6 +10,10 @@ and the workers get two compact profiles per realisation:
   by default (docs/model.md#rigid-method).
 
 ``irregularity.rigid_profile`` chooses which one a rigid case's ``z_r`` is.
+
+With ``irregularity.dropper_position_std_m`` > 0 the key points are realisation k's
+as-built ones (`RunPlan.realisation_design`): the irregularity is drawn and filtered as
+without the key and sampled at the moved droppers; ``filtered`` does not change.
 """
 
 from __future__ import annotations
@@ -53,9 +57,11 @@ def realisation_profiles(plan: RunPlan, realisations: set[int]) -> dict[int, Rea
     if not realisations:
         return {}
     if irr.source == "none":
-        zero = keypoint_profile(keypoint_frame(scn.catenary, 0.0))
+        zero = keypoint_profile(keypoint_frame(plan.realisation_design(0), 0.0))
         return {0: RealisationProfiles(zero, UniformProfile(0.0, 1.0, ZERO_PROFILE.z_m))}
     if irr.source == "stochastic":
         model = StochasticIrregularity.from_config(scn.catenary, irr, scn.base_dir)
-        return {k: result_profiles(model.realisation(k), irr.grid_step_m) for k in sorted(realisations)}
-    return {0: result_profiles(analyse_record(scn.catenary, irr, irr.record_path(scn.base_dir)), irr.grid_step_m)}
+        return {k: result_profiles(model.realisation(k, plan.realisation_design(k)), irr.grid_step_m)
+                for k in sorted(realisations)}
+    return {0: result_profiles(analyse_record(scn.catenary, irr, irr.record_path(scn.base_dir),
+                                              plan.realisation_design(0)), irr.grid_step_m)}

@@ -28,6 +28,7 @@ from pydantic.fields import FieldInfo
 from sweep.catenary.design import CatenaryDesign
 from sweep.catenary.presets import PRESET_RULES, PRESETS, DropperLayoutRule
 from sweep.errors import InputError, ScenarioError, UnknownKeyError
+from sweep.irregularity.as_built import std_problem
 from sweep.scenario.annotations import constraints as _constraints
 from sweep.scenario.annotations import strip as _strip
 from sweep.scenario.annotations import union_members as _union_members
@@ -96,6 +97,7 @@ def scenario_from_data(data: dict[str, Any], file: Path, text: str) -> Scenario:
     raw = validate_scenario_data(data, file)
     catenary = build_catenary(raw.catenary, file)
     _check_statics(raw, catenary, file)
+    _check_irregularity(raw, catenary, file)
     _check_sweep(raw, file)
     return Scenario(
         path=file,
@@ -531,6 +533,15 @@ def _check_statics(raw: ScenarioFile, catenary: CatenaryDesign, file: str | Path
         if dropper_id in seen:
             raise ScenarioError(file, f"statics.release_droppers[{i}]", dropper_id, "each dropper id once")
         seen.add(dropper_id)
+
+
+def _check_irregularity(raw: ScenarioFile, catenary: CatenaryDesign, file: str | Path) -> None:
+    """``irregularity.dropper_position_std_m`` against the catenary's dropper gaps
+    (`sweep.irregularity.as_built.std_problem`)."""
+    sigma = raw.irregularity.dropper_position_std_m
+    problem = std_problem(catenary, sigma)
+    if problem is not None:
+        raise ScenarioError(file, "irregularity.dropper_position_std_m", sigma, problem)
 
 
 def _check_sweep(raw: ScenarioFile, file: str | Path) -> None:
