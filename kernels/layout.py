@@ -1,7 +1,9 @@
 """The data layout of a batch for `kernels.newmark_batch`: lane groups, row and column
 names (units in the names), and `pack`, which turns `sweep.dynamics.linearised.PreparedCase`
-objects into a `PackedBatch`. The field order of `PackedBatch` is the kernel's signature
-(the kernel module checks it at import).
+objects into a `PackedBatch`. Every array field of `PackedBatch` declares the kernel
+argument pack it travels in (`PACKS`: the patterns' tables, the cases' values, the state
+the kernel writes), its dtype and its dimensions; the kernel module builds its argument
+packs from these declarations, so that an array is added to the kernel here, in one place.
 
 Lanes. A kernel thread advances a *group* of ``B`` cases (lanes) in lockstep. The cases of
 a group share a sparsity *pattern* (the mesh of one catenary: the same free DOFs, LU
@@ -28,7 +30,7 @@ the same results alone, in any group and in any batch (CPU).
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -109,66 +111,103 @@ F_ZP0_TRAILING = F_BETA_S + 1
 PS_BLOCK = 4 * NP
 
 
+# The kernel's argument packs (`kernels.newmark_batch`): the tables of the patterns (index
+# arrays, stored once per pattern), the cases' own values (group and lane tables, factor
+# values, per-step tables; read only) and the state the kernel writes (outputs and loop
+# state: what `kernels.suspend` snapshots).
+PATTERN, CASES, STATE = "pattern", "cases", "state"
+PACKS = (PATTERN, CASES, STATE)
+
+
+def _array(pack: str, dtype: type, ndim: int = 1):
+    """A kernel array of `PackedBatch`: the argument pack it travels in (`PACKS`), its dtype
+    and number of dimensions (the kernel's types are made from these)."""
+    if pack not in PACKS:
+        raise ValueError(f"argument pack {pack!r}: one of {PACKS}")
+    return field(metadata={"pack": pack, "dtype": np.dtype(dtype), "ndim": ndim})
+
+
 @dataclass(frozen=True)
 class PackedBatch:
-    """The kernel's arrays, in the order of its parameters (after ``k_begin, k_end,
-    n_groups``). Outputs and loop state are written in place: ``work``, ``sigma``,
-    ``tension``, ``slot_d``/``slot_t``, ``out_f`` (force, head, wire uplift per step),
-    ``out_i`` (solves, slack droppers per step), ``sa_max``, ``pstate``, ``lstate``.
-    ``lane`` (not a kernel argument) is the lane of every prepared case, in its order."""
+    """The kernel's arrays, each in its argument pack (`PACKS`, `kernel_fields`). The
+    state is written in place: ``work``, ``sigma``, ``tension``, ``slot_d``/``slot_t``,
+    ``out_f`` (force, head, wire uplift per step), ``out_i`` (solves, slack droppers per
+    step), ``sa_max``, ``pstate``, ``lstate``. ``lane`` (not a kernel array) is the lane of
+    every prepared case, in its order."""
 
-    pat_i: np.ndarray
-    grp_i: np.ndarray
-    case_i: np.ndarray
-    case_f: np.ndarray
-    pant: np.ndarray
-    perm: np.ndarray
-    L_ptr: np.ndarray
-    L_idx: np.ndarray
-    U_ptr: np.ndarray
-    U_idx: np.ndarray
-    K_ptr: np.ndarray
-    K_idx: np.ndarray
-    d_dof: np.ndarray
-    c_dof: np.ndarray
-    cw_dof: np.ndarray
-    sa_dof: np.ndarray
-    mass: np.ndarray
-    L_val: np.ndarray
-    U_val: np.ndarray
-    U_diag: np.ndarray
-    S_diag: np.ndarray
-    K_val: np.ndarray
-    d_g: np.ndarray
-    d_f: np.ndarray
-    c_d0: np.ndarray
-    c_e0: np.ndarray
-    c_par: np.ndarray
-    elem: np.ndarray
-    c_lo: np.ndarray
-    c_hi: np.ndarray
-    Nj_s: np.ndarray
-    zref: np.ndarray
-    work: np.ndarray
-    sigma: np.ndarray
-    tension: np.ndarray
-    slot_d: np.ndarray
-    slot_t: np.ndarray
-    out_f: np.ndarray
-    out_i: np.ndarray
-    sa_max: np.ndarray
-    pstate: np.ndarray
-    lstate: np.ndarray
+    pat_i: np.ndarray = _array(PATTERN, np.int32, 2)
+    grp_i: np.ndarray = _array(CASES, np.int32, 2)
+    case_i: np.ndarray = _array(CASES, np.int32, 2)
+    case_f: np.ndarray = _array(CASES, np.float64, 2)
+    pant: np.ndarray = _array(CASES, np.float64, 2)
+    perm: np.ndarray = _array(PATTERN, np.int32)
+    L_ptr: np.ndarray = _array(PATTERN, np.int32)
+    L_idx: np.ndarray = _array(PATTERN, np.int32)
+    U_ptr: np.ndarray = _array(PATTERN, np.int32)
+    U_idx: np.ndarray = _array(PATTERN, np.int32)
+    K_ptr: np.ndarray = _array(PATTERN, np.int32)
+    K_idx: np.ndarray = _array(PATTERN, np.int32)
+    d_dof: np.ndarray = _array(PATTERN, np.int32, 2)
+    c_dof: np.ndarray = _array(PATTERN, np.int32, 2)
+    cw_dof: np.ndarray = _array(PATTERN, np.int32)
+    sa_dof: np.ndarray = _array(PATTERN, np.int32)
+    mass: np.ndarray = _array(CASES, np.float64)
+    L_val: np.ndarray = _array(CASES, np.float64)
+    U_val: np.ndarray = _array(CASES, np.float64)
+    U_diag: np.ndarray = _array(CASES, np.float64)
+    S_diag: np.ndarray = _array(CASES, np.float64)
+    K_val: np.ndarray = _array(CASES, np.float64)
+    d_g: np.ndarray = _array(CASES, np.float64)
+    d_f: np.ndarray = _array(CASES, np.float64)
+    c_d0: np.ndarray = _array(CASES, np.float64)
+    c_e0: np.ndarray = _array(CASES, np.float64)
+    c_par: np.ndarray = _array(CASES, np.float64)
+    elem: np.ndarray = _array(CASES, np.int32)
+    c_lo: np.ndarray = _array(CASES, np.int32)
+    c_hi: np.ndarray = _array(CASES, np.int32)
+    Nj_s: np.ndarray = _array(CASES, np.float64)
+    zref: np.ndarray = _array(CASES, np.float64)
+    work: np.ndarray = _array(STATE, np.float64)
+    sigma: np.ndarray = _array(STATE, np.float64)
+    tension: np.ndarray = _array(STATE, np.float64)
+    slot_d: np.ndarray = _array(STATE, np.int32, 2)
+    slot_t: np.ndarray = _array(STATE, np.int32, 2)
+    out_f: np.ndarray = _array(STATE, np.float64, 2)
+    out_i: np.ndarray = _array(STATE, np.int32, 2)
+    sa_max: np.ndarray = _array(STATE, np.float64)
+    pstate: np.ndarray = _array(STATE, np.float64, 2)
+    lstate: np.ndarray = _array(STATE, np.int32, 2)
     lanes: int = 0
     lane: tuple = ()
     heads: int = 1
 
     @classmethod
-    def field_names(cls) -> list[str]:
-        return [f.name for f in fields(cls) if f.name not in ("lanes", "lane", "heads")]
+    def kernel_fields(cls, pack: str | None = None) -> list[tuple[str, np.dtype, int]]:
+        """(name, dtype, ndim) of the kernel's arrays in pack ``pack`` (None: all), in order."""
+        return [(f.name, f.metadata["dtype"], f.metadata["ndim"]) for f in fields(cls)
+                if "pack" in f.metadata and pack in (None, f.metadata["pack"])]
+
+    @classmethod
+    def field_names(cls, pack: str | None = None) -> list[str]:
+        """The kernel's arrays (of pack ``pack``; None: all), in order."""
+        return [name for name, _, _ in cls.kernel_fields(pack)]
 
     def kernel_args(self) -> list[np.ndarray]:
+        """Every kernel array, in declaration order (benchmarks/gpu.py sums their sizes; the
+        kernel takes them in packs: `pack_arrays`)."""
         return [getattr(self, n) for n in self.field_names()]
+
+    def pack_arrays(self, pack: str) -> dict[str, np.ndarray]:
+        """The arrays of argument pack ``pack`` by name, each checked against its declared
+        dtype and dimensions (the kernel's types are made from the declarations)."""
+        out = {}
+        for name, dtype, ndim in self.kernel_fields(pack):
+            a = getattr(self, name)
+            if a.dtype != dtype or a.ndim != ndim:
+                raise TypeError(f"PackedBatch.{name}: {a.dtype} with {a.ndim} dimension(s), declared {dtype} "
+                                f"with {ndim}")
+            out[name] = a
+        return out
 
     def __getitem__(self, name: str) -> np.ndarray:
         return getattr(self, name)

@@ -19,6 +19,15 @@ second-order force), `solve`, `contact`, `slack` (the slack-dropper iteration), 
 (the remainder's convergence check) and `update` (Newmark update, divergence checks,
 outputs); tests/test_kernel_stages.py compares them stage by stage.
 
+Arguments. `_run` takes what it is compiled for (`Variant`: lane width, heads, stage
+repeats), the chunk's first and last step and three argument packs, `Pattern`, `Cases` and
+`State`, whose types are made from `kernels.layout.PackedBatch`'s declarations
+(`kernel_packs` fills them). A group's offsets into the arrays are an `Offsets`; an entry of
+a lane-innermost array is at `_lane`, one of ``work`` at `_work_index` (rows by the layout's
+names: U, V, ..., UB, ZA, a slot). The stages share two bundles of a thread's local
+matrices: `Lanes` (the group's per-lane settings and status) and `Step` (the step's heads,
+forces and solves).
+
 Several pantographs: a batch's cases all carry ``NH`` heads (`PackedBatch.heads`, a
 template argument like the lane width, so one head compiles to the one-head code). Each
 head has its own S^-1 e rows, pantograph state, reference height and outputs; the contact
@@ -40,6 +49,7 @@ on the CPU), and every group's thread owns its entries anyway.
 import functools
 import inspect
 import time
+from typing import Any, NamedTuple
 
 import numpy as np
 import taichi as ti
@@ -49,55 +59,122 @@ from kernels.suspend import Monitor, StopBetweenChunks, Suspended, restore, snap
 from kernels.layout import (A, C_GEOM, C_JAC, C_MAX_SLACK, C_MAX_SOLVES, C_STEPS, F_A0, F_A1, F_A2, F_A3, F_A4,
                             F_A5, F_ALPHA_1_S, F_BETA_S, F_DT_S, F_GAMMA, F_GEOM_TOL_M, F_KS_N_M, F_MAX_U_M, F_SLACK_TOL_N,
                             F_STATIC_FORCE_N, F_ZP0_M, F_ZP0_TRAILING, G_C, G_D, G_DOF, G_K, G_L, G_PAT, G_SA,
-                            G_STEP, G_STEPS, PS_BLOCK, ZA_ROWS,
-                            G_U, H, LS_CODE, LS_STEP, LS_ZA, NP, NSLOT, P_C, P_CW, P_D,
-                            P_DOF, P_K, P_L, P_N, P_ND, P_NSA, P_PTR, P_SA, P_U, PS_W, PS_WB, PS_WD, PS_WDD, R, RN,
-                            RN2, SLOT0, UB, UC, UL, UP, ZA, PackedBatch, T, U, V, Y,
-                            choose_lanes, pack)
+                            G_STEP, G_STEPS, G_U, H, LS_CODE, LS_STEP, LS_ZA_COLS, NP, P_C, P_CW, P_D, P_DOF, P_K,
+                            P_L, P_N, P_ND, P_NSA, P_PTR, P_SA, P_U, PACKS, PS_BLOCK, PS_W, PS_WB, PS_WD, PS_WDD, R,
+                            RN, RN2, T, U, UB, UC, UL, UP, V, Y, ZA_ROWS, PackedBatch, choose_lanes, n_rows,
+                            n_slots, pack, slot_row0)
 from kernels.contract import CONTACT_NOT_SETTLED, NON_FINITE, NOT_CONVERGED, NOT_CONVERGED_GEOMETRIC, OK, TOO_LARGE
 
-i32_1 = ti.types.ndarray(dtype=ti.i32, ndim=1)
-i32_2 = ti.types.ndarray(dtype=ti.i32, ndim=2)
-f64_1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
-f64_2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
+_TI_DTYPES = {np.dtype(np.int32): ti.i32, np.dtype(np.float64): ti.f64}
+
+
+def _argpack(pack_name: str):
+    """The Taichi argument pack of `PackedBatch`'s arrays declared in pack ``pack_name``."""
+    return ti.types.argpack(**{name: ti.types.ndarray(dtype=_TI_DTYPES[dtype], ndim=ndim)
+                               for name, dtype, ndim in PackedBatch.kernel_fields(pack_name)})
+
+
+# The kernel's argument packs, one per `kernels.layout.PACKS`, made from the layout's
+# declarations. Taichi gives a kernel 64 argument slots: each scalar, pack and array takes
+# one (2 + 3 + 42 now).
+Pattern, Cases, State = (_argpack(p) for p in PACKS)
+_PACK_TYPES = dict(zip(PACKS, (Pattern, Cases, State)))
+
+
+def kernel_packs(arrays: PackedBatch) -> tuple:
+    """``arrays``' argument packs for `_run`, in `kernels.layout.PACKS` order (the arrays
+    are referenced: the state is written in place); needs the Taichi runtime (`runtime.init`)."""
+    return tuple(_PACK_TYPES[p](**arrays.pack_arrays(p)) for p in PACKS)
 
 
 @ti.dataclass
 class Offsets:
-    """A group's offsets: its pattern's (``n``, DOF-level, row pointers, L, U, K, droppers,
-    contact wire, steady arms, cables) and its lane values' (``v*``: L, U, K, droppers,
-    cables; ``wo``: the DOF-level offset, of mass/U_diag/S_diag and within a row of work;
-    steps, steady arms)."""
+    """Where a lane group's entries start in the batch's arrays: its pattern's in the
+    pattern arrays, its lanes' in the per-lane tables and, in entries, in the lane-innermost
+    arrays (entry j of lane b at ``(start + j) * B + b``: `_lane`)."""
 
-    n: ti.i32
-    do: ti.i32
-    po: ti.i32
-    lo: ti.i32
-    uo: ti.i32
-    ko: ti.i32
-    dd: ti.i32
-    nd: ti.i32
-    cwo: ti.i32
-    sao: ti.i32
-    nsa: ti.i32
-    co: ti.i32
-    vl: ti.i32
-    vu: ti.i32
-    vk: ti.i32
-    vd: ti.i32
-    vc: ti.i32
-    wo: ti.i32
-    so: ti.i32
-    gsa: ti.i32
-    ws: ti.i32  # stride of the rows of `work`
+    # The pattern: sizes, and the start of its entries in the pattern arrays named.
+    n_dofs: ti.i32
+    perm_start: ti.i32
+    row_ptr_start: ti.i32  # rows of L_ptr, U_ptr, K_ptr
+    L_idx_start: ti.i32
+    U_idx_start: ti.i32
+    K_idx_start: ti.i32
+    dropper_start: ti.i32  # rows of d_dof
+    n_droppers: ti.i32
+    cw_start: ti.i32  # cw_dof
+    sa_start: ti.i32  # sa_dof
+    n_steady_arms: ti.i32
+    cable_start: ti.i32  # rows of c_dof
+    # The group: its first lane (row of case_i, case_f, pant, pstate, lstate, slot_d, slot_t)
+    # and the first entry of its lanes' values, per entry kind.
+    lane_start: ti.i32
+    L_val_start: ti.i32
+    U_val_start: ti.i32
+    K_val_start: ti.i32
+    dropper_val_start: ti.i32  # sigma, tension; d_g 6 and d_f 3 values per dropper
+    cable_val_start: ti.i32  # c_d0, c_e0, c_par: 3 values per cable element
+    dof_start: ti.i32  # mass, U_diag, S_diag, and each row of work
+    step_start: ti.i32  # c_lo, c_hi, out_f, out_i; elem, Nj_s, zref one per head
+    sa_val_start: ti.i32  # sa_max
+    work_stride: ti.i32  # entries of a row of work (`kernels.layout.n_rows` rows)
 
 
-# Every stage below takes the lane width B as a compile-time (template) argument, so that
-# the lane loops unroll; `_run` is compiled once per width. Stages that give the same
-# result run twice (they only read the state and overwrite their output rows): `kernel`'s
-# ``twice`` runs one of them twice, so that the difference of wall times is that stage's
-# cost (benchmarks/step_profile.py).
+class Lanes(NamedTuple):
+    """A group's per-lane settings and status as local matrices (column b: lane b), loaded
+    in `_run`: case_f's and case_i's columns (cf[F_*, b], ci[C_*, b]) and the status code
+    and failing step (lstate's, stored back at the end of the launch). Bundled with
+    ``ti.static``, so that the stages get these very variables (not copies)."""
+
+    cf: Any
+    ci: Any
+    code: Any
+    fail: Any
+
+
+class Step(NamedTuple):
+    """A group's step ``k`` as local matrices (row h, column b: head h of lane b), made in
+    `_run` and filled by the stages: the contact-wire DOFs di, dj of the element under the
+    head and their shape functions Ni, Nj, and per lane the window e_lo:e_hi of cable
+    elements (`heads_at`); the gaps without contact z_free (`free_gaps`); the heads'
+    compliance matrix cc[h NH + g] (`columns`); the contact forces fc, and per lane
+    whether their active set failed to settle (`contact_heads`); per lane the step's solves
+    (out_i's). Bundled as `Lanes` is."""
+
+    k: Any
+    e_lo: Any
+    e_hi: Any
+    di: Any
+    dj: Any
+    Ni: Any
+    Nj: Any
+    z_free: Any
+    cc: Any
+    fc: Any
+    unsettled: Any
+    solves: Any
+
+
+# Stages that give the same result run twice (they only read the state and overwrite their
+# output rows): `kernel`'s ``twice`` runs one of them twice, so that the difference of wall
+# times is that stage's cost (benchmarks/step_profile.py).
 REPEATABLE_STAGES = ("rhs", "remainder", "solve")
+
+
+class Variant(NamedTuple):
+    """What `_run` is compiled for (a template argument: one instance per value, the lane
+    and head loops unrolled): lanes per group, pantographs per case, and how many times each
+    of `REPEATABLE_STAGES` runs (2 when profiling)."""
+
+    lanes: int
+    heads: int
+    rhs_runs: int = 1
+    remainder_runs: int = 1
+    solve_runs: int = 1
+
+
+# Every stage below takes the lane width B (and the heads NH) as compile-time (template)
+# arguments, so that the lane loops unroll.
 
 
 @ti.func
@@ -114,246 +191,266 @@ def _any(B: ti.template(), m: ti.template()) -> ti.i32:
             r = 1
     return r
 
+
 @ti.func
-def _row_minus(B: ti.template(), work: ti.template(), o: ti.template(), i: ti.i32, ptr: ti.template(),
-               idx: ti.template(), io: ti.i32, val: ti.template(), vo: ti.i32):
+def _lane(B: ti.template(), entry: ti.i32, b: ti.i32) -> ti.i32:
+    """Index of lane b's value of ``entry`` in a lane-innermost array (`kernels.layout`)."""
+    return entry * B + b
+
+
+@ti.func
+def _work_index(B: ti.template(), o: ti.template(), row: ti.i32, dof: ti.i32, b: ti.i32) -> ti.i32:
+    """Index in ``work`` of lane b's DOF ``dof`` in row ``row`` (`kernels.layout`: U, V, ...).
+    The lane is added last, so that LLVM folds it into the address of lane 0's entry (added
+    first, the lane costs an add per lane: 10 % slower at 4 lanes)."""
+    return row * o.work_stride + (o.dof_start + dof) * B + b
+
+
+@ti.func
+def _at(B: ti.template(), o: ti.template(), state: ti.template(), row: ti.i32, dof: ti.i32, b: ti.i32) -> ti.f64:
+    """Row ``row`` of work at DOF ``dof`` of lane b; 0 where dof < 0 (a fixed node)."""
+    v = 0.0
+    if dof >= 0:
+        v = state.work[_work_index(B, o, row, dof, b)]
+    return v
+
+
+@ti.func
+def _of_head(NH: ti.template(), table: ti.template(), h: ti.i32) -> ti.i32:
+    """``table[h]`` for a run-time head h (table: a per-head tuple of the layout, `ZA_ROWS`
+    or `LS_ZA_COLS`)."""
+    r = table[0]
+    for g in ti.static(range(1, NH)):
+        if h == g:
+            r = table[g]
+    return r
+
+
+@ti.func
+def _row_minus(B: ti.template(), o: ti.template(), state: ti.template(), i: ti.i32, ptr: ti.template(),
+               idx: ti.template(), idx_start: ti.i32, val: ti.template(), val_start: ti.i32):
     """Row i of a triangular sweep on the scratch row T, for all lanes:
     ``t_i - sum_p val_p t_idx_p`` over the row's stored entries (the pattern once)."""
-    s = ti.Vector([work[T * o.ws + (o.wo + i) * B + b] for b in ti.static(range(B))])
-    for p in range(ptr[o.po + i], ptr[o.po + i + 1]):
-        j = idx[io + p]
+    s = ti.Vector([state.work[_work_index(B, o, T, i, b)] for b in ti.static(range(B))])
+    for p in range(ptr[o.row_ptr_start + i], ptr[o.row_ptr_start + i + 1]):
+        j = idx[idx_start + p]
         for b in ti.static(range(B)):
-            s[b] -= val[(vo + p) * B + b] * work[T * o.ws + (o.wo + j) * B + b]
+            s[b] -= val[_lane(B, val_start + p, b)] * state.work[_work_index(B, o, T, j, b)]
     return s
 
 
 @ti.func
-def solve(B: ti.template(), work: ti.template(), src: ti.i32, dst: ti.template(), mask: ti.template(),
-          o: ti.template(), perm: ti.template(), L_ptr: ti.template(), L_idx: ti.template(), L_val: ti.template(),
-          U_ptr: ti.template(), U_idx: ti.template(), U_val: ti.template(), U_diag: ti.template()):
+def solve(B: ti.template(), src: ti.i32, dst: ti.template(), mask: ti.template(), o: ti.template(),
+          pattern: ti.template(), cases: ti.template(), state: ti.template()):
     """work[dst[b]] = S_b^-1 work[src] for the lanes b in ``mask`` (S = P^T L U P, see
     LinearCatenary.factor_arrays): forward sweep with L, backward with U, in row T."""
-    wo, n = o.wo, o.n
+    n = o.n_dofs
     for i in range(n):
-        pi = perm[o.do + i]
+        pi = pattern.perm[o.perm_start + i]
         for b in range(B):
-            work[T * o.ws + (wo + pi) * B + b] = work[src * o.ws + (wo + i) * B + b]
+            state.work[_work_index(B, o, T, pi, b)] = state.work[_work_index(B, o, src, i, b)]
     for i in range(n):
-        s = _row_minus(B, work, o, i, L_ptr, L_idx, o.lo, L_val, o.vl)
+        s = _row_minus(B, o, state, i, pattern.L_ptr, pattern.L_idx, o.L_idx_start, cases.L_val, o.L_val_start)
         for b in ti.static(range(B)):
-            work[T * o.ws + (wo + i) * B + b] = s[b]
+            state.work[_work_index(B, o, T, i, b)] = s[b]
     for ii in range(n):
         i = n - 1 - ii
-        s = _row_minus(B, work, o, i, U_ptr, U_idx, o.uo, U_val, o.vu)
+        s = _row_minus(B, o, state, i, pattern.U_ptr, pattern.U_idx, o.U_idx_start, cases.U_val, o.U_val_start)
         for b in ti.static(range(B)):
-            work[T * o.ws + (wo + i) * B + b] = s[b] / U_diag[(o.wo + i) * B + b]
+            state.work[_work_index(B, o, T, i, b)] = s[b] / cases.U_diag[_lane(B, o.dof_start + i, b)]
     for i in range(n):
-        pi = perm[o.do + i]
+        pi = pattern.perm[o.perm_start + i]
         for b in range(B):
             if mask[b] != 0:
-                work[dst[b] * o.ws + (wo + i) * B + b] = work[T * o.ws + (wo + pi) * B + b]
+                state.work[_work_index(B, o, dst[b], i, b)] = state.work[_work_index(B, o, T, pi, b)]
 
 
 @ti.func
-def _at(B: ti.template(), work: ti.template(), row: ti.i32, o: ti.template(), dof: ti.i32, b: ti.i32) -> ti.f64:
-    v = 0.0
-    if dof >= 0:
-        v = work[row * o.ws + (o.wo + dof) * B + b]
-    return v
-
-@ti.func
-def _za_row(h: ti.i32) -> ti.i32:
-    """Row of head h's S^-1 e_i (the next row holds its S^-1 e_j): `kernels.layout.ZA_ROWS`."""
-    r = ZA
-    if h > 0:
-        r = SLOT0 + 2 * (h - 1)
-    return r
-
-
-@ti.func
-def _za_col(h: ti.i32) -> ti.i32:
-    """lstate column of the DOF cached in head h's first row: `kernels.layout.LS_ZA_COLS`."""
-    r = LS_ZA
-    if h > 0:
-        r = LS_STEP + 1 + 2 * (h - 1)
-    return r
-
-
-@ti.func
-def columns(B: ti.template(), NH: ti.template(), work: ti.template(), act: ti.template(), di: ti.template(),
-            dj: ti.template(), Ni: ti.template(), Nj: ti.template(), cc: ti.template(), c0: ti.i32, o: ti.template(),
-            lstate: ti.template(), pant: ti.template(), perm: ti.template(), L_ptr: ti.template(),
-            L_idx: ti.template(), L_val: ti.template(), U_ptr: ti.template(), U_idx: ti.template(),
-            U_val: ti.template(), U_diag: ti.template()):
-    """S^-1 e_i of the two contact-wire nodes under each head h in its rows (`_za_row`;
+def columns(B: ti.template(), NH: ti.template(), act: ti.template(), step: ti.template(), o: ti.template(),
+            pattern: ti.template(), cases: ti.template(), state: ti.template()):
+    """S^-1 e_i of the two contact-wire nodes under each head h in its rows (`ZA_ROWS`;
     cached: a solve per node reached; a node that moves from the second to the first place
     is copied) and the heads' contact compliance matrix
     cc[h NH + g] = yp_0 [h = g] + N_h^T S^-1 N_g (one head: yp_0 + N^T S^-1 N)."""
     for h in range(NH):  # run-time loops: one copy of the solve in the code
-        ra, la = _za_row(h), _za_col(h)
+        ra, la = _of_head(NH, ZA_ROWS, h), _of_head(NH, LS_ZA_COLS, h)
         need_a = ti.Vector.zero(ti.i32, B)
         for b in range(B):
             if act[b] != 0:
-                za, zb = lstate[c0 + b, la], lstate[c0 + b, la + 1]
-                if za != di[h, b]:
-                    if zb == di[h, b]:
-                        for i in range(o.n):
-                            work[ra * o.ws + (o.wo + i) * B + b] = work[(ra + 1) * o.ws + (o.wo + i) * B + b]
-                        lstate[c0 + b, la + 1] = -2
+                c = o.lane_start + b
+                za, zb = state.lstate[c, la], state.lstate[c, la + 1]
+                if za != step.di[h, b]:
+                    if zb == step.di[h, b]:
+                        for i in range(o.n_dofs):
+                            state.work[_work_index(B, o, ra, i, b)] = state.work[_work_index(B, o, ra + 1, i, b)]
+                        state.lstate[c, la + 1] = -2
                     else:
                         need_a[b] = 1
-                    lstate[c0 + b, la] = di[h, b]
-        for step in range(2):
+                    state.lstate[c, la] = step.di[h, b]
+        for node in range(2):  # the element's first node, then its second
             need = ti.Vector.zero(ti.i32, B)
             for b in range(B):
-                if step == 0:
+                if node == 0:
                     need[b] = need_a[b]
-                elif act[b] != 0 and lstate[c0 + b, la + 1] != dj[h, b]:
+                elif act[b] != 0 and state.lstate[o.lane_start + b, la + 1] != step.dj[h, b]:
                     need[b] = 1
-                    lstate[c0 + b, la + 1] = dj[h, b]
+                    state.lstate[o.lane_start + b, la + 1] = step.dj[h, b]
             if _any(B, need) != 0:
-                for i in range(o.n):
+                for i in range(o.n_dofs):
                     for b in ti.static(range(B)):
-                        work[(R) * o.ws + (o.wo + i) * B + b] = 0.0
-                dst = _lanes(B, ra + step)
+                        state.work[_work_index(B, o, R, i, b)] = 0.0
+                dst = _lanes(B, ra + node)
                 for b in range(B):
-                    dof = di[h, b]
-                    if step == 1:
-                        dof = dj[h, b]
+                    dof = step.di[h, b]
+                    if node == 1:
+                        dof = step.dj[h, b]
                     if need[b] != 0 and dof >= 0:
-                        work[(R) * o.ws + (o.wo + dof) * B + b] = 1.0
-                solve(B, work, R, dst, need, o, perm, L_ptr, L_idx, L_val, U_ptr, U_idx, U_val, U_diag)
+                        state.work[_work_index(B, o, R, dof, b)] = 1.0
+                solve(B, R, dst, need, o, pattern, cases, state)
     for b in range(B):
-        yp0 = pant[c0 + b, NP + NP * NP]
+        yp0 = cases.pant[o.lane_start + b, NP + NP * NP]
         for h in ti.static(range(NH)):
+            Ni, Nj, di, dj = step.Ni[h, b], step.Nj[h, b], step.di[h, b], step.dj[h, b]
             for g in ti.static(range(NH)):
                 ra = ti.static(ZA_ROWS[g])
-                na = Ni[h, b] * _at(B, work, ra, o, di[h, b], b) + Nj[h, b] * _at(B, work, ra, o, dj[h, b], b)
-                nb = Ni[h, b] * _at(B, work, ra + 1, o, di[h, b], b) + Nj[h, b] * _at(B, work, ra + 1, o, dj[h, b], b)
+                na = Ni * _at(B, o, state, ra, di, b) + Nj * _at(B, o, state, ra, dj, b)
+                nb = Ni * _at(B, o, state, ra + 1, di, b) + Nj * _at(B, o, state, ra + 1, dj, b)
                 if ti.static(h == g):
-                    cc[h * NH + g, b] = yp0 + Ni[g, b] * na + Nj[g, b] * nb
+                    step.cc[h * NH + g, b] = yp0 + step.Ni[g, b] * na + step.Nj[g, b] * nb
                 else:
-                    cc[h * NH + g, b] = Ni[g, b] * na + Nj[g, b] * nb
+                    step.cc[h * NH + g, b] = step.Ni[g, b] * na + step.Nj[g, b] * nb
+
 
 @ti.func
-def rhs(B: ti.template(), work: ti.template(), cf: ti.template(), o: ti.template(), mass: ti.template(),
-        K_ptr: ti.template(), K_idx: ti.template(), K_val: ti.template()):
+def rhs(B: ti.template(), lanes: ti.template(), o: ti.template(), pattern: ti.template(), cases: ti.template(),
+        state: ti.template()):
     """Newmark right-hand side h = M (a0 u + a2 v + a3 a + alpha y) + beta Kd y with
     y = a1 u + a4 v + a5 a (row Y), and the predictor u + dt v + dt^2/2 a (row UP)."""
-    wo = o.wo
-    for i in range(o.n):
+    for i in range(o.n_dofs):
         for b in ti.static(range(B)):
-            ui, vi, ai = work[(U) * o.ws + (wo + i) * B + b], work[(V) * o.ws + (wo + i) * B + b], work[(A) * o.ws + (wo + i) * B + b]
-            work[(Y) * o.ws + (wo + i) * B + b] = cf[F_A1, b] * ui + cf[F_A4, b] * vi + cf[F_A5, b] * ai
-            dt = cf[F_DT_S, b]
-            work[(UP) * o.ws + (wo + i) * B + b] = ui + dt * vi + (0.5 * dt * dt) * ai
-    for i in range(o.n):
+            ui = state.work[_work_index(B, o, U, i, b)]
+            vi = state.work[_work_index(B, o, V, i, b)]
+            ai = state.work[_work_index(B, o, A, i, b)]
+            state.work[_work_index(B, o, Y, i, b)] = (lanes.cf[F_A1, b] * ui + lanes.cf[F_A4, b] * vi
+                                                      + lanes.cf[F_A5, b] * ai)
+            dt = lanes.cf[F_DT_S, b]
+            state.work[_work_index(B, o, UP, i, b)] = ui + dt * vi + (0.5 * dt * dt) * ai
+    for i in range(o.n_dofs):
         ky = ti.Vector.zero(ti.f64, B)
-        for p in range(K_ptr[o.po + i], K_ptr[o.po + i + 1]):
-            j = K_idx[o.ko + p]
+        for p in range(pattern.K_ptr[o.row_ptr_start + i], pattern.K_ptr[o.row_ptr_start + i + 1]):
+            j = pattern.K_idx[o.K_idx_start + p]
             for b in ti.static(range(B)):
-                ky[b] += K_val[(o.vk + p) * B + b] * work[(Y) * o.ws + (wo + j) * B + b]
+                ky[b] += cases.K_val[_lane(B, o.K_val_start + p, b)] * state.work[_work_index(B, o, Y, j, b)]
         for b in ti.static(range(B)):
-            x = (wo + i) * B + b
-            work[(H) * o.ws + x] = mass[(o.wo + i) * B + b] * (cf[F_A0, b] * work[(U) * o.ws + x] + cf[F_A2, b] * work[(V) * o.ws + x]
-                                                     + cf[F_A3, b] * work[(A) * o.ws + x] + cf[F_ALPHA_1_S, b] * work[(Y) * o.ws + x]) \
-                + cf[F_BETA_S, b] * ky[b]
+            ui = state.work[_work_index(B, o, U, i, b)]
+            vi = state.work[_work_index(B, o, V, i, b)]
+            ai = state.work[_work_index(B, o, A, i, b)]
+            yi = state.work[_work_index(B, o, Y, i, b)]
+            state.work[_work_index(B, o, H, i, b)] = cases.mass[_lane(B, o.dof_start + i, b)] * (
+                lanes.cf[F_A0, b] * ui + lanes.cf[F_A2, b] * vi + lanes.cf[F_A3, b] * ai
+                + lanes.cf[F_ALPHA_1_S, b] * yi) + lanes.cf[F_BETA_S, b] * ky[b]
+
 
 @ti.func
-def pantograph_rhs(c: ti.i32, b: ti.i32, ps: ti.i32, cf: ti.template(), pant: ti.template(),
-                   pstate: ti.template()) -> ti.f64:
+def pantograph_rhs(b: ti.i32, ps: ti.i32, lanes: ti.template(), o: ti.template(), cases: ti.template(),
+                   state: ti.template()) -> ti.f64:
     """wb = Sp^-1 [Mp (a0 w + a2 wd + a3 wdd) + Cp (a1 w + a4 wd + a5 wdd) + e0 f_s] of
     lane b's pantograph whose state starts at column ``ps`` of pstate (stored there);
     returns wb_0."""
+    c = o.lane_start + b
     hp = ti.Vector.zero(ti.f64, NP)
     yv = ti.Vector.zero(ti.f64, NP)
     for i in ti.static(range(NP)):
-        w, wd, wdd = pstate[c, ps + PS_W + i], pstate[c, ps + PS_WD + i], pstate[c, ps + PS_WDD + i]
-        hp[i] = pant[c, i] * (cf[F_A0, b] * w + cf[F_A2, b] * wd + cf[F_A3, b] * wdd)
-        yv[i] = cf[F_A1, b] * w + cf[F_A4, b] * wd + cf[F_A5, b] * wdd
+        w, wd, wdd = state.pstate[c, ps + PS_W + i], state.pstate[c, ps + PS_WD + i], state.pstate[c, ps + PS_WDD + i]
+        hp[i] = cases.pant[c, i] * (lanes.cf[F_A0, b] * w + lanes.cf[F_A2, b] * wd + lanes.cf[F_A3, b] * wdd)
+        yv[i] = lanes.cf[F_A1, b] * w + lanes.cf[F_A4, b] * wd + lanes.cf[F_A5, b] * wdd
     for i in ti.static(range(NP)):
         s = 0.0
         for j in ti.static(range(NP)):
-            s += pant[c, NP + NP * i + j] * yv[j]
+            s += cases.pant[c, NP + NP * i + j] * yv[j]
         hp[i] = hp[i] + s
-    hp[0] = hp[0] + cf[F_STATIC_FORCE_N, b]
+    hp[0] = hp[0] + lanes.cf[F_STATIC_FORCE_N, b]
     for i in ti.static(range(NP)):
         s = 0.0
         for j in ti.static(range(NP)):
-            s += pant[c, NP + NP * NP + NP * i + j] * hp[j]
-        pstate[c, ps + PS_WB + i] = s
-    return pstate[c, ps + PS_WB]
+            s += cases.pant[c, NP + NP * NP + NP * i + j] * hp[j]
+        state.pstate[c, ps + PS_WB + i] = s
+    return state.pstate[c, ps + PS_WB]
+
 
 @ti.func
-def remainder(B: ti.template(), work: ti.template(), out: ti.i32, src: ti.i32, mask: ti.template(),
-              e_lo: ti.template(), e_hi: ti.template(), o: ti.template(), c_dof: ti.template(), c_d0: ti.template(),
-              c_e0: ti.template(), c_par: ti.template()):
+def remainder(B: ti.template(), out: ti.i32, src: ti.i32, mask: ti.template(), step: ti.template(),
+              o: ti.template(), pattern: ti.template(), cases: ti.template(), state: ti.template()):
     """work[out] = the cables' second-order force
     (`sweep.dynamics.linear_model.cable_remainder`) at work[src] of the elements
     e_lo:e_hi of each lane in ``mask``; the lanes walk their own windows side by side
     (element e_lo + j of every lane at once)."""
-    wo = o.wo
-    for i in range(o.n):
+    for i in range(o.n_dofs):
         for b in ti.static(range(B)):
             if mask[b] != 0:
-                work[(out) * o.ws + (wo + i) * B + b] = 0.0
+                state.work[_work_index(B, o, out, i, b)] = 0.0
     for b in range(B):
         if mask[b] != 0:
-            for jj in range(e_lo[b], e_hi[b]):
-                e = o.co + jj
-                ev3 = (o.vc + jj) * 3
+            for jj in range(step.e_lo[b], step.e_hi[b]):
+                e = o.cable_start + jj
+                ev3 = (o.cable_val_start + jj) * 3
                 dd = ti.Vector.zero(ti.f64, 3)
                 d0 = ti.Vector.zero(ti.f64, 3)
                 e0 = ti.Vector.zero(ti.f64, 3)
                 for q in ti.static(range(3)):
                     ui, uj = 0.0, 0.0
-                    gi, gj = c_dof[e, q], c_dof[e, 3 + q]
+                    gi, gj = pattern.c_dof[e, q], pattern.c_dof[e, 3 + q]
                     if gi >= 0:
-                        ui = work[(src) * o.ws + (wo + gi) * B + b]
+                        ui = state.work[_work_index(B, o, src, gi, b)]
                     if gj >= 0:
-                        uj = work[(src) * o.ws + (wo + gj) * B + b]
+                        uj = state.work[_work_index(B, o, src, gj, b)]
                     dd[q] = uj - ui
-                    d0[q] = c_d0[(ev3 + q) * B + b]
-                    e0[q] = c_e0[(ev3 + q) * B + b]
-                k, l0, t0 = c_par[ev3 * B + b], c_par[(ev3 + 1) * B + b], c_par[(ev3 + 2) * B + b]
+                    d0[q] = cases.c_d0[_lane(B, ev3 + q, b)]
+                    e0[q] = cases.c_e0[_lane(B, ev3 + q, b)]
+                k, l0, t0 = (cases.c_par[_lane(B, ev3, b)], cases.c_par[_lane(B, ev3 + 1, b)],
+                             cases.c_par[_lane(B, ev3 + 2, b)])
                 d = d0 + dd
                 L = ti.sqrt(d.dot(d))
                 ed = e0.dot(dd)
                 r = (k * (L - l0) / L) * d - t0 * d0 - k * ed * e0 - t0 * (dd - ed * e0)
                 for q in ti.static(range(3)):
-                    gi, gj = c_dof[e, q], c_dof[e, 3 + q]
+                    gi, gj = pattern.c_dof[e, q], pattern.c_dof[e, 3 + q]
                     if gj >= 0:
-                        work[(out) * o.ws + (wo + gj) * B + b] = work[(out) * o.ws + (wo + gj) * B + b] + r[q]
+                        x = _work_index(B, o, out, gj, b)
+                        state.work[x] = state.work[x] + r[q]
                     if gi >= 0:
-                        work[(out) * o.ws + (wo + gi) * B + b] = work[(out) * o.ws + (wo + gi) * B + b] - r[q]
+                        x = _work_index(B, o, out, gi, b)
+                        state.work[x] = state.work[x] - r[q]
+
 
 @ti.func
-def contact(B: ti.template(), work: ti.template(), o: ti.template(), b: ti.i32, di: ti.i32, dj: ti.i32, Ni: ti.f64,
-            Nj: ti.f64, z_free: ti.f64, Ks: ti.f64, cc: ti.f64) -> ti.f64:
-    """Exact penalty force of the linear step at ub (the head's gap without contact z_free)."""
-    gap_b = z_free - (Ni * _at(B, work, UB, o, di, b) + Nj * _at(B, work, UB, o, dj, b))
+def contact(B: ti.template(), b: ti.i32, step: ti.template(), Ks: ti.f64, o: ti.template(),
+            state: ti.template()) -> ti.f64:
+    """Exact penalty force of the linear step at ub of lane b's one head (its gap without
+    contact z_free)."""
+    gap_b = step.z_free[0, b] - (step.Ni[0, b] * _at(B, o, state, UB, step.di[0, b], b)
+                                 + step.Nj[0, b] * _at(B, o, state, UB, step.dj[0, b], b))
     fc = 0.0
     if gap_b > 0.0:
-        fc = Ks * gap_b / (1.0 + Ks * cc)
+        fc = Ks * gap_b / (1.0 + Ks * step.cc[0, b])
     return fc
 
 
 @ti.func
-def contact_heads(B: ti.template(), NH: ti.template(), work: ti.template(), o: ti.template(), b: ti.i32,
-                  di: ti.template(), dj: ti.template(), Ni: ti.template(), Nj: ti.template(), z_free: ti.template(),
-                  Ks: ti.f64, cc: ti.template(), fc: ti.template()) -> ti.i32:
+def contact_heads(B: ti.template(), NH: ti.template(), b: ti.i32, step: ti.template(), Ks: ti.f64,
+                  o: ti.template(), state: ti.template()):
     """`contact` of every head of lane b at ub, solved together: f = K_s max(0, g - C f)
     (C: the compliance matrix ``cc``) by active sets, as the twin's `contact_heads`;
-    writes fc[h, b], returns 1 when the active set settled (one head: `contact`)."""
-    settled = 1
+    writes fc[h, b], and marks the lane unsettled when the active set did not settle
+    (one head: `contact`)."""
     if ti.static(NH == 1):
-        fc[0, b] = contact(B, work, o, b, di[0, b], dj[0, b], Ni[0, b], Nj[0, b], z_free[0, b], Ks, cc[0, b])
+        step.fc[0, b] = contact(B, b, step, Ks, o, state)
     else:
         g = ti.Vector.zero(ti.f64, NH)
         act = ti.Vector.zero(ti.i32, NH)
         for h in ti.static(range(NH)):
-            g[h] = z_free[h, b] - (Ni[h, b] * _at(B, work, UB, o, di[h, b], b)
-                                   + Nj[h, b] * _at(B, work, UB, o, dj[h, b], b))
+            g[h] = step.z_free[h, b] - (step.Ni[h, b] * _at(B, o, state, UB, step.di[h, b], b)
+                                        + step.Nj[h, b] * _at(B, o, state, UB, step.dj[h, b], b))
             if g[h] > 0.0:
                 act[h] = 1
         f = ti.Vector.zero(ti.f64, NH)
@@ -369,9 +466,9 @@ def contact_heads(B: ti.template(), NH: ti.template(), work: ti.template(), o: t
                     for q in ti.static(range(NH)):
                         if act[q] != 0:
                             if ti.static(h == q):
-                                M[h, q] = 1.0 + Ks * cc[h * NH + q, b]
+                                M[h, q] = 1.0 + Ks * step.cc[h * NH + q, b]
                             else:
-                                M[h, q] = Ks * cc[h * NH + q, b]
+                                M[h, q] = Ks * step.cc[h * NH + q, b]
                 else:
                     M[h, h] = 1.0
             for p in ti.static(range(NH)):
@@ -398,7 +495,7 @@ def contact_heads(B: ti.template(), NH: ti.template(), work: ti.template(), o: t
                     if act[h] == 0:
                         gap = g[h]
                         for q in ti.static(range(NH)):
-                            gap = gap - cc[h * NH + q, b] * f[q]
+                            gap = gap - step.cc[h * NH + q, b] * f[q]
                         if gap > 0.0:
                             act[h] = 1
                             enter = 1
@@ -406,36 +503,31 @@ def contact_heads(B: ti.template(), NH: ti.template(), work: ti.template(), o: t
                     settled = 1
                     break
         for h in ti.static(range(NH)):
-            fc[h, b] = f[h]
-    return settled
+            step.fc[h, b] = f[h]
+        if settled == 0:
+            step.unsettled[b] = 1
 
 
 @ti.func
-def _u_at(B: ti.template(), NH: ti.template(), work: ti.template(), o: ti.template(), b: ti.i32, fc: ti.template(),
-          Ni: ti.template(), Nj: ti.template(), dof: ti.i32) -> ti.f64:
+def _u_at(B: ti.template(), NH: ti.template(), b: ti.i32, dof: ti.i32, step: ti.template(), o: ti.template(),
+          state: ti.template()) -> ti.f64:
     """One entry of u = ub + sum_h fc_h (Ni_h S^-1 e_i + Nj_h S^-1 e_j), without forming u."""
-    x = (o.wo + dof) * B + b
-    u = work[UB * o.ws + x]
+    u = state.work[_work_index(B, o, UB, dof, b)]
     for h in ti.static(range(NH)):
         ra = ti.static(ZA_ROWS[h])
-        u = u + fc[h, b] * (Ni[h, b] * work[ra * o.ws + x] + Nj[h, b] * work[(ra + 1) * o.ws + x])
+        u = u + step.fc[h, b] * (step.Ni[h, b] * state.work[_work_index(B, o, ra, dof, b)]
+                                 + step.Nj[h, b] * state.work[_work_index(B, o, ra + 1, dof, b)])
     return u
 
+
 @ti.func
-def slack(B: ti.template(), NH: ti.template(), work: ti.template(), part: ti.template(), conv: ti.template(),
-          unsettled: ti.template(), fc: ti.template(), k: ti.i32, c0: ti.i32, cf: ti.template(), ci: ti.template(),
-          o: ti.template(), di: ti.template(),
-          dj: ti.template(), Ni: ti.template(), Nj: ti.template(), z_free: ti.template(), cc: ti.template(),
-          d_dof: ti.template(), d_g: ti.template(), d_f: ti.template(), sigma: ti.template(), tension: ti.template(),
-          slot_d: ti.template(), slot_t: ti.template(), perm: ti.template(), L_ptr: ti.template(),
-          L_idx: ti.template(), L_val: ti.template(), U_ptr: ti.template(), U_idx: ti.template(),
-          U_val: ti.template(), U_diag: ti.template()):
+def slack(B: ti.template(), NH: ti.template(), part: ti.template(), conv: ti.template(), lanes: ti.template(),
+          step: ti.template(), o: ti.template(), pattern: ti.template(), cases: ti.template(), state: ti.template()):
     """Slack-dropper iteration of the lanes in ``part`` at u = ub + sum_h fc_h S^-1 N_h: tensions
     and residuals; a lane has converged (``conv``) when every |r_d| <= tol (NaN is not).
     The tensions are kept: every dropper's update uses them (Jacobi, as the twin), not
     the tension after the earlier droppers' updates of ub. S^-1 g_d comes from a slot
     cache per lane (the least recently used slot replaced)."""
-    wo = o.wo
     it = 0
     for b in range(B):
         if part[b] != 0:  # the others keep theirs (a lane done earlier in the step)
@@ -443,260 +535,257 @@ def slack(B: ti.template(), NH: ti.template(), work: ti.template(), part: ti.tem
     while True:
         inn = ti.Vector.zero(ti.i32, B)
         for b in ti.static(range(B)):
-            if part[b] != 0 and conv[b] == 0 and it < ci[C_MAX_SLACK, b]:
+            if part[b] != 0 and conv[b] == 0 and it < lanes.ci[C_MAX_SLACK, b]:
                 inn[b] = 1
         if _any(B, inn) == 0:
             break
         it += 1
         bad = ti.Vector.zero(ti.i32, B)
-        for d in range(o.nd):
-            dg = o.dd + d
+        for d in range(o.n_droppers):
+            dg = o.dropper_start + d
+            dv = o.dropper_val_start + d
             for b in ti.static(range(B)):
                 if inn[b] != 0:
                     gu = 0.0
                     for q in ti.static(range(6)):
-                        g = d_dof[dg, q]
+                        g = pattern.d_dof[dg, q]
                         if g >= 0:
-                            gu += d_g[((o.vd + d) * 6 + q) * B + b] * _u_at(B, NH, work, o, b, fc, Ni, Nj, g)
-                    x = (o.vd + d) * B + b
-                    f3 = (o.vd + d) * 3
-                    Td = d_f[f3 * B + b] + d_f[(f3 + 1) * B + b] * gu
-                    tension[x] = Td
-                    if not (ti.abs(ti.min(Td, 0.0) - sigma[x]) <= cf[F_SLACK_TOL_N, b]):
+                            gu += cases.d_g[_lane(B, dv * 6 + q, b)] * _u_at(B, NH, b, g, step, o, state)
+                    x = _lane(B, dv, b)
+                    Td = cases.d_f[_lane(B, dv * 3, b)] + cases.d_f[_lane(B, dv * 3 + 1, b)] * gu
+                    state.tension[x] = Td
+                    if not (ti.abs(ti.min(Td, 0.0) - state.sigma[x]) <= lanes.cf[F_SLACK_TOL_N, b]):
                         bad[b] = 1
         upd = ti.Vector.zero(ti.i32, B)
         for b in range(B):
             if inn[b] != 0:
                 if bad[b] == 0:
                     conv[b] = 1
-                elif it < ci[C_MAX_SLACK, b]:
+                elif it < lanes.ci[C_MAX_SLACK, b]:
                     upd[b] = 1
         if _any(B, upd) != 0:
-            for d in range(o.nd):
-                dg = o.dd + d
+            for d in range(o.n_droppers):
+                dg = o.dropper_start + d
+                dv = o.dropper_val_start + d
                 ds = ti.Vector.zero(ti.f64, B)
                 slot = _lanes(B, -1)
                 miss = ti.Vector.zero(ti.i32, B)
                 use = ti.Vector.zero(ti.i32, B)
                 for b in range(B):
                     if upd[b] != 0:
-                        x = (o.vd + d) * B + b
-                        Td = tension[x]
-                        r = ti.min(Td, 0.0) - sigma[x]
+                        x = _lane(B, dv, b)
+                        Td = state.tension[x]
+                        r = ti.min(Td, 0.0) - state.sigma[x]
                         ds[b] = r
                         if Td < 0.0:
-                            f3 = (o.vd + d) * 3
-                            ds[b] = r / (1.0 - d_f[(f3 + 1) * B + b] * d_f[(f3 + 2) * B + b])
+                            ds[b] = r / (1.0 - cases.d_f[_lane(B, dv * 3 + 1, b)] * cases.d_f[_lane(B, dv * 3 + 2, b)])
                         if ds[b] != 0.0:
                             use[b] = 1
-                            c = c0 + b
-                            for q in range(NSLOT * NH):
-                                if slot_d[c, q] == d:
+                            c = o.lane_start + b
+                            for q in range(ti.static(n_slots(NH))):
+                                if state.slot_d[c, q] == d:
                                     slot[b] = q
                             if slot[b] < 0:
                                 oldest = 0
-                                for q in range(NSLOT * NH):
-                                    if slot_t[c, q] < slot_t[c, oldest]:
+                                for q in range(ti.static(n_slots(NH))):
+                                    if state.slot_t[c, q] < state.slot_t[c, oldest]:
                                         oldest = q
                                 slot[b] = oldest
                                 miss[b] = 1
-                                slot_d[c, oldest] = d
-                            slot_t[c, slot[b]] = k
+                                state.slot_d[c, oldest] = d
+                            state.slot_t[c, slot[b]] = step.k
                 if _any(B, miss) != 0:
-                    for i in range(o.n):
+                    for i in range(o.n_dofs):
                         for b in ti.static(range(B)):
-                            work[(R) * o.ws + (wo + i) * B + b] = 0.0
+                            state.work[_work_index(B, o, R, i, b)] = 0.0
                     for q in ti.static(range(6)):
-                        g = d_dof[dg, q]
+                        g = pattern.d_dof[dg, q]
                         if g >= 0:
                             for b in ti.static(range(B)):
-                                work[(R) * o.ws + (wo + g) * B + b] = work[(R) * o.ws + (wo + g) * B + b] + \
-                                    d_g[((o.vd + d) * 6 + q) * B + b]
+                                x = _work_index(B, o, R, g, b)
+                                state.work[x] = state.work[x] + cases.d_g[_lane(B, dv * 6 + q, b)]
                     dst = ti.Vector.zero(ti.i32, B)
                     for b in range(B):
-                        dst[b] = SLOT0 + 2 * (NH - 1) + ti.max(slot[b], 0)  # `kernels.layout.slot_row0`
-                    solve(B, work, R, dst, miss, o, perm, L_ptr, L_idx, L_val, U_ptr, U_idx, U_val, U_diag)
+                        dst[b] = ti.static(slot_row0(NH)) + ti.max(slot[b], 0)
+                    solve(B, R, dst, miss, o, pattern, cases, state)
                 if _any(B, use) != 0:
-                    for i in range(o.n):
+                    for i in range(o.n_dofs):
                         for b in ti.static(range(B)):
                             if use[b] != 0:
-                                x = (wo + i) * B + b
-                                row = SLOT0 + 2 * (NH - 1) + slot[b]  # `kernels.layout.slot_row0`
-                                work[(UB) * o.ws + x] = work[(UB) * o.ws + x] + ds[b] * work[row * o.ws + x]
+                                x = _work_index(B, o, UB, i, b)
+                                y = _work_index(B, o, ti.static(slot_row0(NH)) + slot[b], i, b)
+                                state.work[x] = state.work[x] + ds[b] * state.work[y]
                     for b in range(B):
                         if use[b] != 0:
-                            x = (o.vd + d) * B + b
-                            sigma[x] = sigma[x] + ds[b]
+                            x = _lane(B, dv, b)
+                            state.sigma[x] = state.sigma[x] + ds[b]
             for b in range(B):
                 if upd[b] != 0:
-                    if contact_heads(B, NH, work, o, b, di, dj, Ni, Nj, z_free, cf[F_KS_N_M, b], cc, fc) == 0:
-                        unsettled[b] = 1
+                    contact_heads(B, NH, b, step, lanes.cf[F_KS_N_M, b], o, state)
+
 
 @ti.func
-def geometric(B: ti.template(), NH: ti.template(), work: ti.template(), chk: ti.template(), done: ti.template(),
-              solves: ti.i32,
-              fc: ti.template(), Ni: ti.template(), Nj: ti.template(), e_lo: ti.template(), e_hi: ti.template(),
-              cf: ti.template(), ci: ti.template(), o: ti.template(), S_diag: ti.template(), c_dof: ti.template(),
-              c_d0: ti.template(), c_e0: ti.template(), c_par: ti.template()):
+def geometric(B: ti.template(), NH: ti.template(), chk: ti.template(), done: ti.template(), lanes: ti.template(),
+              step: ti.template(), o: ti.template(), pattern: ti.template(), cases: ti.template(),
+              state: ti.template()):
     """For the lanes in ``chk``: u = ub + sum_h fc_h S^-1 N_h (row UC), the remainder there (row
     RN2); done when a re-solve would move u by <= tol_g: estimated DOF by DOF as
     |rnew - rn|_i / S_ii where S is mass-dominated, else measured between two solves;
     otherwise the new remainder becomes the current one (row RN)."""
-    wo = o.wo
-    for i in range(o.n):
+    for i in range(o.n_dofs):
         for b in ti.static(range(B)):
             if chk[b] != 0:
-                work[(UC) * o.ws + (wo + i) * B + b] = _u_at(B, NH, work, o, b, fc, Ni, Nj, i)
-    remainder(B, work, RN2, UC, chk, e_lo, e_hi, o, c_dof, c_d0, c_e0, c_par)
+                state.work[_work_index(B, o, UC, i, b)] = _u_at(B, NH, b, i, step, o, state)
+    remainder(B, RN2, UC, chk, step, o, pattern, cases, state)
     est = ti.Vector.zero(ti.f64, B)
-    for i in range(o.n):
+    for i in range(o.n_dofs):
         for b in ti.static(range(B)):
             if chk[b] != 0:
-                x = (wo + i) * B + b
-                if ci[C_JAC, b] == 1:
-                    est[b] = ti.max(est[b], ti.abs(work[(RN2) * o.ws + x] - work[(RN) * o.ws + x]) / S_diag[(o.wo + i) * B + b])
+                if lanes.ci[C_JAC, b] == 1:
+                    est[b] = ti.max(est[b], ti.abs(state.work[_work_index(B, o, RN2, i, b)]
+                                                   - state.work[_work_index(B, o, RN, i, b)])
+                                    / cases.S_diag[_lane(B, o.dof_start + i, b)])
                 else:  # stiffness-dominated S: the change between two actual solves
-                    est[b] = ti.max(est[b], ti.abs(work[(UC) * o.ws + x] - work[(UL) * o.ws + x]))
-                    work[(UL) * o.ws + x] = work[(UC) * o.ws + x]
+                    uc, ul = _work_index(B, o, UC, i, b), _work_index(B, o, UL, i, b)
+                    est[b] = ti.max(est[b], ti.abs(state.work[uc] - state.work[ul]))
+                    state.work[ul] = state.work[uc]
     again = ti.Vector.zero(ti.i32, B)
     for b in range(B):
-        if chk[b] != 0:
-            if est[b] <= cf[F_GEOM_TOL_M, b] and (ci[C_JAC, b] == 1 or solves > 1):
+        if chk[b] != 0:  # the lanes checked are those solved last: their solves are the step's count
+            if est[b] <= lanes.cf[F_GEOM_TOL_M, b] and (lanes.ci[C_JAC, b] == 1 or step.solves[b] > 1):
                 done[b] = 1
             else:
                 again[b] = 1
     if _any(B, again) != 0:
-        for i in range(o.n):
+        for i in range(o.n_dofs):
             for b in ti.static(range(B)):
                 if again[b] != 0:
-                    work[(RN) * o.ws + (wo + i) * B + b] = work[(RN2) * o.ws + (wo + i) * B + b]
+                    state.work[_work_index(B, o, RN, i, b)] = state.work[_work_index(B, o, RN2, i, b)]
+
 
 @ti.func
-def update(B: ti.template(), NH: ti.template(), work: ti.template(), ok: ti.template(), code: ti.template(), fail: ti.template(),
-           k: ti.i32, c0: ti.i32, fc: ti.template(), solves: ti.template(), di: ti.template(), dj: ti.template(),
-           Ni: ti.template(), Nj: ti.template(), cf: ti.template(), o: ti.template(), pant: ti.template(),
-           pstate: ti.template(), sigma: ti.template(), sa_dof: ti.template(), out_f: ti.template(),
-           out_i: ti.template(), sa_max: ti.template()):
+def update(B: ti.template(), NH: ti.template(), ok: ti.template(), lanes: ti.template(), step: ti.template(),
+           o: ti.template(), pattern: ti.template(), cases: ti.template(), state: ti.template()):
     """u = ub + sum_h fc_h S^-1 N_h, the Newmark update and the divergence checks in one
     pass, then the pantographs' updates and the step's outputs, for the lanes in ``ok``."""
-    wo = o.wo
     non_finite = ti.Vector.zero(ti.i32, B)
     too_large = ti.Vector.zero(ti.i32, B)
     for b in ti.static(range(B)):
         for h in ti.static(range(NH)):
-            if fc[h, b] != fc[h, b]:
+            if step.fc[h, b] != step.fc[h, b]:
                 non_finite[b] = 1
-    for i in range(o.n):
+    for i in range(o.n_dofs):
         for b in ti.static(range(B)):
             if ok[b] != 0:
-                xi = (wo + i) * B + b
-                x = _u_at(B, NH, work, o, b, fc, Ni, Nj, i)
+                iu, iv, ia = _work_index(B, o, U, i, b), _work_index(B, o, V, i, b), _work_index(B, o, A, i, b)
+                x = _u_at(B, NH, b, i, step, o, state)
                 if x != x or ti.abs(x) > 1.0e308:
                     non_finite[b] = 1
-                elif ti.abs(x) > cf[F_MAX_U_M, b]:
+                elif ti.abs(x) > lanes.cf[F_MAX_U_M, b]:
                     too_large[b] = 1
-                a0, a2, a3, dt, gam = cf[F_A0, b], cf[F_A2, b], cf[F_A3, b], cf[F_DT_S, b], cf[F_GAMMA, b]
-                a_new = a0 * (x - work[(U) * o.ws + xi]) - a2 * work[(V) * o.ws + xi] - a3 * work[(A) * o.ws + xi]
-                work[(V) * o.ws + xi] = work[(V) * o.ws + xi] + dt * ((1.0 - gam) * work[(A) * o.ws + xi] + gam * a_new)
-                work[(A) * o.ws + xi] = a_new
-                work[(U) * o.ws + xi] = x
+                a0, a2, a3 = lanes.cf[F_A0, b], lanes.cf[F_A2, b], lanes.cf[F_A3, b]
+                dt, gam = lanes.cf[F_DT_S, b], lanes.cf[F_GAMMA, b]
+                a_new = a0 * (x - state.work[iu]) - a2 * state.work[iv] - a3 * state.work[ia]
+                state.work[iv] = state.work[iv] + dt * ((1.0 - gam) * state.work[ia] + gam * a_new)
+                state.work[ia] = a_new
+                state.work[iu] = x
     for b in range(B):
         if ok[b] != 0:
-            c = c0 + b
+            c = o.lane_start + b
             if non_finite[b] == 1:
-                code[b], fail[b] = NON_FINITE, k
+                lanes.code[b], lanes.fail[b] = NON_FINITE, step.k
             elif too_large[b] == 1:
-                code[b], fail[b] = TOO_LARGE, k
+                lanes.code[b], lanes.fail[b] = TOO_LARGE, step.k
             else:
-                a0, a2, a3, dt, gam = cf[F_A0, b], cf[F_A2, b], cf[F_A3, b], cf[F_DT_S, b], cf[F_GAMMA, b]
+                a0, a2, a3 = lanes.cf[F_A0, b], lanes.cf[F_A2, b], lanes.cf[F_A3, b]
+                dt, gam = lanes.cf[F_DT_S, b], lanes.cf[F_GAMMA, b]
                 for h in ti.static(range(NH)):
                     ps = ti.static(h * PS_BLOCK)
                     for i in ti.static(range(NP)):
-                        w, wd, wdd = pstate[c, ps + PS_W + i], pstate[c, ps + PS_WD + i], pstate[c, ps + PS_WDD + i]
-                        w_new = pstate[c, ps + PS_WB + i] - fc[h, b] * pant[c, NP + NP * NP + NP * i]
+                        w, wd, wdd = state.pstate[c, ps + PS_W + i], state.pstate[c, ps + PS_WD + i], \
+                            state.pstate[c, ps + PS_WDD + i]
+                        w_new = state.pstate[c, ps + PS_WB + i] - step.fc[h, b] * cases.pant[c, NP + NP * NP + NP * i]
                         wdd_new = a0 * (w_new - w) - a2 * wd - a3 * wdd
-                        pstate[c, ps + PS_WD + i] = wd + dt * ((1.0 - gam) * wdd + gam * wdd_new)
-                        pstate[c, ps + PS_W + i] = w_new
-                        pstate[c, ps + PS_WDD + i] = wdd_new
+                        state.pstate[c, ps + PS_WD + i] = wd + dt * ((1.0 - gam) * wdd + gam * wdd_new)
+                        state.pstate[c, ps + PS_W + i] = w_new
+                        state.pstate[c, ps + PS_WDD + i] = wdd_new
                 n_slack = 0
-                for d in range(o.nd):
-                    if sigma[(o.vd + d) * B + b] < 0.0:
+                for d in range(o.n_droppers):
+                    if state.sigma[_lane(B, o.dropper_val_start + d, b)] < 0.0:
                         n_slack += 1
-                x = (o.so + k) * B + b
+                x = _lane(B, o.step_start + step.k, b)
                 for h in ti.static(range(NH)):
-                    out_f[3 * h, x] = fc[h, b]
-                    out_f[3 * h + 1, x] = pstate[c, h * PS_BLOCK + PS_W]
-                    out_f[3 * h + 2, x] = Ni[h, b] * _at(B, work, U, o, di[h, b], b) + Nj[h, b] * _at(B, work, U, o,
-                                                                                                  dj[h, b], b)
-                out_i[0, x] = solves[b]
-                out_i[1, x] = n_slack
-                for q in range(o.nsa):
-                    y = (o.gsa + q) * B + b
-                    sa_max[y] = ti.max(sa_max[y], _at(B, work, U, o, sa_dof[o.sao + q], b))
+                    state.out_f[3 * h, x] = step.fc[h, b]
+                    state.out_f[3 * h + 1, x] = state.pstate[c, h * PS_BLOCK + PS_W]
+                    state.out_f[3 * h + 2, x] = step.Ni[h, b] * _at(B, o, state, U, step.di[h, b], b) \
+                        + step.Nj[h, b] * _at(B, o, state, U, step.dj[h, b], b)
+                state.out_i[0, x] = step.solves[b]
+                state.out_i[1, x] = n_slack
+                for q in range(o.n_steady_arms):
+                    y = _lane(B, o.sa_val_start + q, b)
+                    state.sa_max[y] = ti.max(state.sa_max[y], _at(B, o, state, U, pattern.sa_dof[o.sa_start + q], b))
 
 
 @ti.func
-def heads_at(B: ti.template(), NH: ti.template(), k: ti.i32, o: ti.template(), elem: ti.template(),
-             cw_dof: ti.template(), Nj_s: ti.template(), c_lo: ti.template(), c_hi: ti.template(),
-             e_lo: ti.template(), e_hi: ti.template(), di: ti.template(), dj: ti.template(), Ni: ti.template(),
-             Nj: ti.template()):
+def heads_at(B: ti.template(), NH: ti.template(), step: ti.template(), o: ti.template(), pattern: ti.template(),
+             cases: ti.template()):
     """Where the heads are at step k, per head h and lane b: the contact-wire z DOFs of the
     element under the head and their shape functions; the lane's window of cable elements
     (the twin's `Head.at` and `PreparedCase.c_lo`/``c_hi``)."""
     for b in range(B):
-        e_lo[b], e_hi[b] = c_lo[(o.so + k) * B + b], c_hi[(o.so + k) * B + b]
+        x = _lane(B, o.step_start + step.k, b)
+        step.e_lo[b], step.e_hi[b] = cases.c_lo[x], cases.c_hi[x]
         for h in ti.static(range(NH)):
-            kh = ((o.so + k) * NH + h) * B + b
-            e = elem[kh]
-            di[h, b], dj[h, b] = cw_dof[o.cwo + e], cw_dof[o.cwo + e + 1]
-            Nj[h, b] = Nj_s[kh]
-            Ni[h, b] = 1.0 - Nj[h, b]
+            kh = _lane(B, (o.step_start + step.k) * NH + h, b)
+            e = cases.elem[kh]
+            step.di[h, b], step.dj[h, b] = pattern.cw_dof[o.cw_start + e], pattern.cw_dof[o.cw_start + e + 1]
+            step.Nj[h, b] = cases.Nj_s[kh]
+            step.Ni[h, b] = 1.0 - step.Nj[h, b]
 
 
 @ti.func
-def free_gaps(B: ti.template(), NH: ti.template(), act: ti.template(), k: ti.i32, c0: ti.i32, o: ti.template(),
-              cf: ti.template(), case_f: ti.template(), pant: ti.template(), pstate: ti.template(),
-              zref: ti.template(), z_free: ti.template()):
+def free_gaps(B: ti.template(), NH: ti.template(), act: ti.template(), lanes: ti.template(), step: ti.template(),
+              o: ti.template(), cases: ti.template(), state: ti.template()):
     """Each head's gap without contact at the step's pantograph right-hand side:
     z_free = z_p0 + wb_0 - zref (`pantograph_rhs`, which stores wb), for the lanes in ``act``."""
     for b in range(B):
         if act[b] != 0:
             for h in ti.static(range(NH)):
-                zp0 = cf[F_ZP0_M, b]
+                zp0 = lanes.cf[F_ZP0_M, b]
                 if ti.static(h > 0):
-                    zp0 = case_f[c0 + b, F_ZP0_TRAILING + h - 1]
-                z_free[h, b] = zp0 + pantograph_rhs(c0 + b, b, h * PS_BLOCK, cf, pant, pstate) \
-                    - zref[((o.so + k) * NH + h) * B + b]
+                    zp0 = cases.case_f[o.lane_start + b, F_ZP0_TRAILING + h - 1]
+                step.z_free[h, b] = zp0 + pantograph_rhs(b, h * PS_BLOCK, lanes, o, cases, state) \
+                    - cases.zref[_lane(B, (o.step_start + step.k) * NH + h, b)]
 
 
 @ti.kernel
-def _run(B: ti.template(), NH: ti.template(), n_rhs: ti.template(), n_rem: ti.template(), n_solve: ti.template(), k_begin: ti.i32,
-         k_end: ti.i32, n_groups: ti.i32, pat_i: i32_2, grp_i: i32_2, case_i: i32_2, case_f: f64_2, pant: f64_2,
-         perm: i32_1, L_ptr: i32_1, L_idx: i32_1, U_ptr: i32_1, U_idx: i32_1, K_ptr: i32_1, K_idx: i32_1,
-         d_dof: i32_2, c_dof: i32_2, cw_dof: i32_1, sa_dof: i32_1, mass: f64_1, L_val: f64_1, U_val: f64_1,
-         U_diag: f64_1, S_diag: f64_1, K_val: f64_1, d_g: f64_1, d_f: f64_1, c_d0: f64_1, c_e0: f64_1, c_par: f64_1,
-         elem: i32_1, c_lo: i32_1, c_hi: i32_1, Nj_s: f64_1, zref: f64_1, work: f64_1, sigma: f64_1, tension: f64_1,
-         slot_d: i32_2, slot_t: i32_2, out_f: f64_2, out_i: i32_2, sa_max: f64_1, pstate: f64_2, lstate: i32_2):
-    for g in range(n_groups):
-        p = grp_i[g, G_PAT]
-        o = Offsets(n=pat_i[p, P_N], do=pat_i[p, P_DOF], po=pat_i[p, P_PTR], lo=pat_i[p, P_L], uo=pat_i[p, P_U],
-                    ko=pat_i[p, P_K], dd=pat_i[p, P_D], nd=pat_i[p, P_ND], cwo=pat_i[p, P_CW],
-                    sao=pat_i[p, P_SA], nsa=pat_i[p, P_NSA], co=pat_i[p, P_C],
-                    vl=grp_i[g, G_L], vu=grp_i[g, G_U], vk=grp_i[g, G_K], vd=grp_i[g, G_D], vc=grp_i[g, G_C],
-                    wo=grp_i[g, G_DOF], so=grp_i[g, G_STEP], gsa=grp_i[g, G_SA],
-                    ws=work.shape[0] // (SLOT0 + 2 * (NH - 1) + NSLOT * NH))  # `kernels.layout.n_rows`
-        c0 = g * B
-        # Per-lane settings, lanes in the columns.
+def _run(variant: ti.template(), k_begin: ti.i32, k_end: ti.i32, pattern: Pattern, cases: Cases, state: State):
+    B, NH = ti.static(variant.lanes, variant.heads)
+    for g in range(cases.grp_i.shape[0]):
+        p = cases.grp_i[g, G_PAT]
+        o = Offsets(n_dofs=pattern.pat_i[p, P_N], perm_start=pattern.pat_i[p, P_DOF],
+                    row_ptr_start=pattern.pat_i[p, P_PTR], L_idx_start=pattern.pat_i[p, P_L],
+                    U_idx_start=pattern.pat_i[p, P_U], K_idx_start=pattern.pat_i[p, P_K],
+                    dropper_start=pattern.pat_i[p, P_D], n_droppers=pattern.pat_i[p, P_ND],
+                    cw_start=pattern.pat_i[p, P_CW], sa_start=pattern.pat_i[p, P_SA],
+                    n_steady_arms=pattern.pat_i[p, P_NSA], cable_start=pattern.pat_i[p, P_C],
+                    lane_start=g * B, L_val_start=cases.grp_i[g, G_L], U_val_start=cases.grp_i[g, G_U],
+                    K_val_start=cases.grp_i[g, G_K], dropper_val_start=cases.grp_i[g, G_D],
+                    cable_val_start=cases.grp_i[g, G_C], dof_start=cases.grp_i[g, G_DOF],
+                    step_start=cases.grp_i[g, G_STEP], sa_val_start=cases.grp_i[g, G_SA],
+                    work_stride=state.work.shape[0] // ti.static(n_rows(NH)))
+        # Per-lane settings and status, lanes in the columns.
         cf = ti.Matrix.zero(ti.f64, F_BETA_S + 1, B)
         ci = ti.Matrix.zero(ti.i32, C_JAC + 1, B)
         for b in ti.static(range(B)):
             for q in ti.static(range(F_BETA_S + 1)):
-                cf[q, b] = case_f[c0 + b, q]
+                cf[q, b] = cases.case_f[o.lane_start + b, q]
             for q in ti.static(range(C_JAC + 1)):
-                ci[q, b] = case_i[c0 + b, q]
-        code = ti.Vector([lstate[c0 + b, LS_CODE] for b in ti.static(range(B))])
-        fail = ti.Vector([lstate[c0 + b, LS_STEP] for b in ti.static(range(B))])
-        for k in range(k_begin, ti.min(k_end, grp_i[g, G_STEPS]) + 1):
+                ci[q, b] = cases.case_i[o.lane_start + b, q]
+        code = ti.Vector([state.lstate[o.lane_start + b, LS_CODE] for b in ti.static(range(B))])
+        fail = ti.Vector([state.lstate[o.lane_start + b, LS_STEP] for b in ti.static(range(B))])
+        lanes = ti.static(Lanes(cf, ci, code, fail))
+        for k in range(k_begin, ti.min(k_end, cases.grp_i[g, G_STEPS]) + 1):
             act = ti.Vector.zero(ti.i32, B)
             for b in range(B):
                 if code[b] == OK and k <= ci[C_STEPS, b]:
@@ -704,29 +793,27 @@ def _run(B: ti.template(), NH: ti.template(), n_rhs: ti.template(), n_rem: ti.te
             if _any(B, act) == 0:
                 break
             e_lo, e_hi = ti.Vector.zero(ti.i32, B), ti.Vector.zero(ti.i32, B)
-            # Per head h and lane b: contact-wire DOFs and shape functions under the head, its
-            # gap without contact; the heads' compliance matrix cc[h NH + g] and forces.
             di, dj = ti.Matrix.zero(ti.i32, NH, B), ti.Matrix.zero(ti.i32, NH, B)
             Ni, Nj, z_free = ti.Matrix.zero(ti.f64, NH, B), ti.Matrix.zero(ti.f64, NH, B), ti.Matrix.zero(ti.f64, NH, B)
             cc = ti.Matrix.zero(ti.f64, NH * NH, B)
-            heads_at(B, NH, k, o, elem, cw_dof, Nj_s, c_lo, c_hi, e_lo, e_hi, di, dj, Ni, Nj)
-            columns(B, NH, work, act, di, dj, Ni, Nj, cc, c0, o, lstate, pant, perm, L_ptr, L_idx, L_val, U_ptr,
-                    U_idx, U_val, U_diag)
-            for _ in ti.static(range(n_rhs)):
-                rhs(B, work, cf, o, mass, K_ptr, K_idx, K_val)
-            free_gaps(B, NH, act, k, c0, o, cf, case_f, pant, pstate, zref, z_free)
+            fc = ti.Matrix.zero(ti.f64, NH, B)
+            unsettled = ti.Vector.zero(ti.i32, B)  # a lane whose heads' active set did not settle
+            solves_b = ti.Vector.zero(ti.i32, B)
+            step = ti.static(Step(k, e_lo, e_hi, di, dj, Ni, Nj, z_free, cc, fc, unsettled, solves_b))
+            heads_at(B, NH, step, o, pattern, cases)
+            columns(B, NH, act, step, o, pattern, cases, state)
+            for _ in ti.static(range(variant.rhs_runs)):
+                rhs(B, lanes, o, pattern, cases, state)
+            free_gaps(B, NH, act, lanes, step, o, cases, state)
             geo = ti.Vector.zero(ti.i32, B)
             for b in range(B):
                 if act[b] != 0 and ci[C_GEOM, b] == 1:
                     geo[b] = 1
             if _any(B, geo) != 0:  # cable remainder at the Newmark predictor
-                for _ in ti.static(range(n_rem)):
-                    remainder(B, work, RN, UP, geo, e_lo, e_hi, o, c_dof, c_d0, c_e0, c_par)
-            fc = ti.Matrix.zero(ti.f64, NH, B)
-            unsettled = ti.Vector.zero(ti.i32, B)  # a lane whose heads' active set did not settle
+                for _ in ti.static(range(variant.remainder_runs)):
+                    remainder(B, RN, UP, geo, step, o, pattern, cases, state)
             conv = ti.Vector.zero(ti.i32, B)
             done = ti.Vector.zero(ti.i32, B)
-            solves_b = ti.Vector.zero(ti.i32, B)
             for b in range(B):
                 done[b] = 1 - act[b]
             solves = 0
@@ -739,31 +826,30 @@ def _run(B: ti.template(), NH: ti.template(), n_rhs: ti.template(), n_rem: ti.te
                     break
                 solves += 1
                 # ub = S^-1 (h + sum sigma_d g_d - remainder)
-                for i in range(o.n):
+                for i in range(o.n_dofs):
                     for b in ti.static(range(B)):
-                        work[(R) * o.ws + (o.wo + i) * B + b] = work[(H) * o.ws + (o.wo + i) * B + b]
-                for d in range(o.nd):
+                        state.work[_work_index(B, o, R, i, b)] = state.work[_work_index(B, o, H, i, b)]
+                for d in range(o.n_droppers):
+                    dv = o.dropper_val_start + d
                     for q in ti.static(range(6)):
-                        gq = d_dof[o.dd + d, q]
+                        gq = pattern.d_dof[o.dropper_start + d, q]
                         if gq >= 0:
                             for b in ti.static(range(B)):
-                                x = (o.wo + gq) * B + b
-                                y = (o.vd + d) * B + b
-                                work[(R) * o.ws + x] = work[(R) * o.ws + x] + sigma[y] * d_g[((o.vd + d) * 6 + q) * B + b]
-                for i in range(o.n):
+                                x = _work_index(B, o, R, gq, b)
+                                state.work[x] = state.work[x] + state.sigma[_lane(B, dv, b)] \
+                                    * cases.d_g[_lane(B, dv * 6 + q, b)]
+                for i in range(o.n_dofs):
                     for b in ti.static(range(B)):
                         if geo[b] != 0:
-                            x = (o.wo + i) * B + b
-                            work[(R) * o.ws + x] = work[(R) * o.ws + x] - work[(RN) * o.ws + x]
-                for _ in ti.static(range(n_solve)):
-                    solve(B, work, R, _lanes(B, UB), og, o, perm, L_ptr, L_idx, L_val, U_ptr, U_idx, U_val, U_diag)
+                            x = _work_index(B, o, R, i, b)
+                            state.work[x] = state.work[x] - state.work[_work_index(B, o, RN, i, b)]
+                for _ in ti.static(range(variant.solve_runs)):
+                    solve(B, R, _lanes(B, UB), og, o, pattern, cases, state)
                 for b in range(B):
                     if og[b] != 0:
                         solves_b[b] = solves
-                        if contact_heads(B, NH, work, o, b, di, dj, Ni, Nj, z_free, cf[F_KS_N_M, b], cc, fc) == 0:
-                            unsettled[b] = 1
-                slack(B, NH, work, og, conv, unsettled, fc, k, c0, cf, ci, o, di, dj, Ni, Nj, z_free, cc, d_dof, d_g, d_f, sigma,
-                       tension, slot_d, slot_t, perm, L_ptr, L_idx, L_val, U_ptr, U_idx, U_val, U_diag)
+                        contact_heads(B, NH, b, step, cf[F_KS_N_M, b], o, state)
+                slack(B, NH, og, conv, lanes, step, o, pattern, cases, state)
                 chk = ti.Vector.zero(ti.i32, B)
                 for b in range(B):
                     if og[b] != 0:
@@ -772,8 +858,7 @@ def _run(B: ti.template(), NH: ti.template(), n_rhs: ti.template(), n_rem: ti.te
                         else:
                             chk[b] = 1
                 if _any(B, chk) != 0:
-                    geometric(B, NH, work, chk, done, solves, fc, Ni, Nj, e_lo, e_hi, cf, ci, o, S_diag, c_dof, c_d0,
-                               c_e0, c_par)
+                    geometric(B, NH, chk, done, lanes, step, o, pattern, cases, state)
             ok = ti.Vector.zero(ti.i32, B)
             for b in range(B):
                 if act[b] != 0:
@@ -785,25 +870,28 @@ def _run(B: ti.template(), NH: ti.template(), n_rhs: ti.template(), n_rem: ti.te
                         code[b], fail[b] = NOT_CONVERGED, k
                     elif code[b] == OK:
                         ok[b] = 1
-            update(B, NH, work, ok, code, fail, k, c0, fc, solves_b, di, dj, Ni, Nj, cf, o, pant, pstate, sigma,
-                    sa_dof, out_f, out_i, sa_max)
+            update(B, NH, ok, lanes, step, o, pattern, cases, state)
         for b in range(B):
-            lstate[c0 + b, LS_CODE] = code[b]
-            lstate[c0 + b, LS_STEP] = fail[b]
+            state.lstate[o.lane_start + b, LS_CODE] = code[b]
+            state.lstate[o.lane_start + b, LS_STEP] = fail[b]
 
 
-# The kernel's array parameters are the layout's fields, in order (no list kept by hand).
-if list(inspect.signature(_run).parameters)[8:] != PackedBatch.field_names():
-    raise RuntimeError("kernels.newmark_batch._run and kernels.layout.PackedBatch disagree on the arrays")
+# The kernel's argument packs are the layout's, in its order (their types made from
+# `PackedBatch`'s declarations: `kernel_packs` fills what `_run` declares).
+if [(p.name, p.annotation) for p in inspect.signature(_run).parameters.values()][-len(PACKS):] \
+        != list(_PACK_TYPES.items()):
+    raise RuntimeError("kernels.newmark_batch._run and kernels.layout.PACKS disagree on the argument packs")
 
 
 def kernel(lanes: int, twice: str = "", heads: int = 1):
     """`_run` for lane width ``lanes`` and ``heads`` pantographs per case (compiled on
-    first use, one instance per pair: the lane and head loops are unrolled); ``twice``: one
-    of `REPEATABLE_STAGES` run twice (profiling only), "" none."""
+    first use, one instance per `Variant`), to be called as
+    ``run(k_begin, k_end, *kernel_packs(arrays))``; ``twice``: one of `REPEATABLE_STAGES`
+    run twice (profiling only), "" none."""
     if twice and twice not in REPEATABLE_STAGES:
         raise ValueError(f"twice: one of {REPEATABLE_STAGES} or '', got {twice!r}")
-    return functools.partial(_run, lanes, heads, *(2 if twice == s else 1 for s in REPEATABLE_STAGES))
+    runs = {f"{s}_runs": 2 if twice == s else 1 for s in REPEATABLE_STAGES}
+    return functools.partial(_run, Variant(lanes, heads, **runs))
 
 
 # The time loop runs in chunks of launches of about this wall time, so that the Python side
@@ -833,13 +921,13 @@ def run_packed(arrays: PackedBatch, arch: str = "cpu", chunk_steps: int | None =
         # numpy arguments are copied to the device and back at every launch: one launch
         # there until the arrays live on the device (a signal then waits for the batch).
         chunk_steps = n_max
-    args = arrays.kernel_args()
+    packs = kernel_packs(arrays)
     k, launches = k_begin, 0
     size = chunk_steps or FIRST_CHUNK_STEPS
     while k <= n_max:
         t0 = time.perf_counter()
         end = min(n_max, k + size - 1)
-        run(k, end, arrays.n_groups, *args)
+        run(k, end, *packs)
         ti.sync()
         launches += 1
         if chunk_steps is None:  # aim the next launch at CHUNK_TARGET_S (at most 4x longer)

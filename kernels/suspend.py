@@ -21,8 +21,10 @@ from typing import Any, Protocol
 
 import numpy as np
 
-# The arrays the kernel writes (`kernels.layout.PackedBatch`): everything else is input.
-MUTABLE = ("work", "sigma", "tension", "slot_d", "slot_t", "out_f", "out_i", "sa_max", "pstate", "lstate")
+from kernels.layout import STATE, PackedBatch
+
+# The arrays the kernel writes (its state pack, `kernels.layout.PACKS`): everything else is input.
+MUTABLE = tuple(PackedBatch.field_names(STATE))
 
 
 class Monitor(Protocol):

@@ -42,7 +42,7 @@ def stepped(states):
     prepared = prepare_all([spec(ideal, 300.0, "ideal"), spec(tcud, 340.0, "tcud", pantograph=dsa380_like())])
     arrays = pack(prepared, lanes=2)
     runtime.init("cpu")
-    run, args = newmark_batch.kernel(arrays.lanes), arrays.kernel_args()
+    run, packs = newmark_batch.kernel(arrays.lanes), newmark_batch.kernel_packs(arrays)
     n_max = max(pc.n_steps for pc in prepared)
     records = {c: [] for c in range(len(prepared))}
 
@@ -56,7 +56,7 @@ def stepped(states):
 
     for k in range(1, n_max + 1):
         before = {c: state(c, pc) for c, pc in enumerate(prepared) if k <= pc.n_steps}
-        run(k, k, arrays.n_groups, *args)
+        run(k, k, *packs)
         for c, st in before.items():
             pc = prepared[c]
             rows = {r: arrays.row(r, c).copy() for r in (H, UP, ZA, ZB, RN, RN2, UB, U, V, A)}
