@@ -79,7 +79,7 @@ from scipy.sparse.linalg import spsolve
 from sweep.catenary.design import CatenaryDesign
 from sweep.errors import InputError
 from sweep.irregularity.psd import expected_peak_frequencies, welch_psd
-from sweep.irregularity.stochastic import PsdModel, draw_realisation, fit_psd_model
+from sweep.irregularity.stochastic import PsdModel, draw_realisation, fit_psd_model, read_model_json
 
 KIND = "span_locked"
 FORMAT = 1
@@ -248,12 +248,7 @@ class SpanLockedModel:
     @classmethod
     def load_json(cls, path: str | Path) -> SpanLockedModel:
         path = Path(path)
-        if not path.is_file():
-            raise InputError(f"{path}: span-locked model file not found")
-        try:
-            data = json.loads(path.read_text(encoding="utf-8"))
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise InputError(f"{path}: not JSON ({exc})") from None
+        data = read_model_json(path, "span-locked model")
         if not isinstance(data, dict):
             raise InputError(f"{path}: not a span-locked model (a JSON object expected)")
         return cls.from_dict(data, str(path))

@@ -47,6 +47,18 @@ from sweep.errors import InputError
 from sweep.irregularity.psd import PEAK_WINDOW
 
 SMOOTH_BINS = 5
+
+
+def read_model_json(path: str | Path, what: str):
+    """The parsed JSON of a fitted model file (``what``: "PSD model", "span-locked model");
+    `InputError` naming the file when it is missing or not JSON."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: {what} file not found")
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: not JSON ({exc})") from None
 MODEL_KINDS = ("parametric", "welch_smoothed")
 
 
@@ -119,14 +131,7 @@ class PsdModel:
 
     @classmethod
     def load_json(cls, path: str | Path) -> PsdModel:
-        path = Path(path)
-        if not path.is_file():
-            raise InputError(f"{path}: PSD model file not found")
-        try:
-            data = json.loads(path.read_text(encoding="utf-8"))
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise InputError(f"{path}: not JSON ({exc})") from None
-        return cls.from_dict(data, str(path))
+        return cls.from_dict(read_model_json(path, "PSD model"), str(path))
 
 
 # --- fitting ----------------------------------------------------------------------------------
