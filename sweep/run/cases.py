@@ -44,7 +44,7 @@ from typing import TYPE_CHECKING
 from sweep.catenary.design import CatenaryDesign
 from sweep.defects.model import NO_DEFECTS, DefectSet
 from sweep.dynamics.methods import LinearProfile, StaticsOptions, method_inputs
-from sweep.dynamics.types import CaseSpec, DynamicsSettings
+from sweep.dynamics.types import CaseSpec
 from sweep.io.hashing import sha256_hex, sha256_hex_sharing
 
 if TYPE_CHECKING:  # the plan (and the scenario machinery) only where batches are made
@@ -199,7 +199,6 @@ class RunContext:
     contact_element_m: float
     messenger_element_m: float | None
     statics: StaticsOptions
-    settings: DynamicsSettings
     backend: str
     arch: str
     start_x_m: float
@@ -240,7 +239,7 @@ def run_context(plan: RunPlan, arch: str) -> RunContext:
         messenger_element_m=scn.mesh.messenger_element_m,
         statics=StaticsOptions(scn.statics.max_iterations, scn.statics.tolerance_N,
                                tuple(scn.statics.release_droppers)),
-        settings=plan.settings, backend=plan.backend, arch=arch, start_x_m=plan.start_x_m, end_x_m=plan.end_x_m,
+        backend=plan.backend, arch=arch, start_x_m=plan.start_x_m, end_x_m=plan.end_x_m,
         window_m=plan.window_m, cutoff_hz=plan.cutoff_hz, filter_order=plan.filter_order,
         filter_mode=plan.filter_mode, psd_segment_m=plan.psd_segment_m,
         timeseries=plan.timeseries, timeseries_decimation=plan.timeseries_decimation,
@@ -297,10 +296,14 @@ def make_study_batches(run_of, cases: list[Case], batch_cases: int, workers: int
         size = max(1, min(size, math.ceil(len(cases) / workers)))
     batches = []
     keypoint_x_m: dict[int, object] = {}  # per design (points share theirs): its key points
+    defect_sets: dict[int, dict] = {}  # per plan: its defect sets by name
 
     def inputs(c: Case):
+        """``(geometry offsets, z_r)`` of a case (`method_inputs`)."""
         run = run_of(c)
-        sets = {ds.name: ds for ds in run.plan.defect_sets}
+        sets = defect_sets.get(id(run.plan))
+        if sets is None:
+            sets = defect_sets[id(run.plan)] = {ds.name: ds for ds in run.plan.defect_sets}
         p = run.profiles[c.realisation] if c.needs_offsets else None
         design = run.plan.realisation_design(c.realisation)
         kx = keypoint_x_m.get(id(design))
@@ -319,14 +322,14 @@ def make_study_batches(run_of, cases: list[Case], batch_cases: int, workers: int
             if any(run_of(c).plan.as_built_positions(c.realisation) != design.dropper_positions_m for c in chunk):
                 raise RuntimeError("a batch mixes realisations with different as-built droppers")
             context = dataclasses.replace(context, design=design)
-        geo, _ = inputs(chunk[0])  # one geometry per batch (its id includes the built-in defects)
-        sets = {ds.name: ds for ds in first.plan.defect_sets}
-        installed = DefectSet(chunk[0].defect_set, sets[chunk[0].defect_set].installation)
+        per_case = [inputs(c) for c in chunk]
+        geo = per_case[0][0]  # one geometry per batch (its id includes the built-in defects)
+        installed = DefectSet(chunk[0].defect_set, defect_sets[id(first.plan)][chunk[0].defect_set].installation)
         tasks = []
-        for c in chunk:
+        for c, (_, z_r) in zip(chunk, per_case):
             plan = run_of(c).plan
             spec = CaseSpec(c.case_id, None, plan.pantograph_at(c.speed_kmh), c.speed_kmh, context.start_x_m,
-                            context.end_x_m, inputs(c)[1], plan.settings, pantograph_offsets_m=c.positions_m)
+                            context.end_x_m, z_r, plan.settings, pantograph_offsets_m=c.positions_m)
             tasks.append(CaseTask(spec, c.method, plan.passage_steps(c.speed_kmh, c.positions_m)))
         batches.append(Batch(context, chunk[0].geometry_id, geo, tuple(tasks), installed,
                              key=batch_key(context, (c.case_id for c in chunk))))

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import itertools
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -61,7 +61,11 @@ class Study:
     sample: SampleSpec | None
     points: tuple[Point, ...]
     warnings: tuple[str, ...] = ()
-    keys: tuple[str, ...] = field(default=())
+
+    @property
+    def keys(self) -> tuple[str, ...]:
+        """The study's keys: the grid's, then the sampled ones."""
+        return tuple(self.grid) + (tuple(k.text for k in self.sample.keys) if self.sample else ())
 
     @property
     def is_study(self) -> bool:
@@ -113,7 +117,6 @@ def build_study(scn: Scenario) -> Study:
         if k.text in sampled:
             raise ScenarioError(scn.path, _sample_where(k.text), k.text,
                                 f'a key either in [sweep.grid] or in [sweep.sample], not both ({k.text} is in both)')
-    keys = [k.text for k in grid_keys] + [k.text for k in sample.keys] if sample else [k.text for k in grid_keys]
     own = {k.text: own_list(base_scn, base, k, pantograph) for k in grid_keys + list(sample.keys if sample else [])}
 
     combos = list(itertools.product(*[list(enumerate(grid_table[k.text])) for k in grid_keys]))
@@ -150,8 +153,7 @@ def build_study(scn: Scenario) -> Study:
                         f"{'' if plan.seed >= 0 else ', source ' + repr(plan.scenario.irregularity.source)})")
                 realisations = (k,)
             points.append(Point(len(points), k if sample else NO_SAMPLE, values, plan, realisations))
-    return Study({k.text: list(grid_table[k.text]) for k in grid_keys}, sample, tuple(points), warnings,
-                 tuple(keys))
+    return Study({k.text: list(grid_table[k.text]) for k in grid_keys}, sample, tuple(points), warnings)
 
 
 def _without_study(data: dict) -> dict:
