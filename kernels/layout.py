@@ -6,23 +6,29 @@ the kernel writes), its dtype and its dimensions; the kernel module builds its a
 packs from these declarations, so that an array is added to the kernel here, in one place.
 
 Lanes. A kernel thread advances a *group* of ``B`` cases (lanes) in lockstep. The cases of
-a group share a sparsity *pattern* (the mesh of one catenary: the same free DOFs, LU
-ordering and factor structure, dropper and cable DOFs), not necessarily their values: the
-TCUD realisations of one catenary, its ideal state and every speed and time step on them
-share one pattern, each lane with its own factor values. Every per-lane vector is stored
-case-innermost, entry ``j`` of lane ``b`` of group ``g`` at ``(offset_g + j) * B + b``
-(a per-dropper or per-element row of q values: ``((offset_g + j) * q + column) * B + b``), so
-that the lanes' arithmetic on one entry is one SIMD operation on the CPU (the lane loop is
-unrolled at compile time) and coalesced on a GPU. Pattern arrays (``perm``, the factors'
-``*_ptr``/``*_idx``, the DOF tables) are stored once per pattern.
+a group share one *factor*: one `sweep.dynamics.linear_model.LinearCatenary` (a static state
+and the settings its system depends on, `system_key`: the time step, Rayleigh damping,
+steady-arm spring), so its values (mass, the factors L and U, the Rayleigh stiffness, the
+droppers' and cables' linearisation) are stored once per factor and every step streams them
+once for all its lanes; the lanes differ in speed, pantograph, contact stiffness, reference
+heights (the rigid method's z_r) and their own state. Every speed of the ideal and rigid
+methods runs on the nominal factor, every speed of one TCUD realisation on that
+realisation's. Cases of different factors that share a sparsity *pattern* (the mesh of one
+catenary: the same free DOFs, LU ordering and factor structure, dropper and cable DOFs) go
+in different groups that share the pattern arrays (``perm``, the factors' ``*_ptr``/``*_idx``,
+the DOF tables), stored once per pattern. Every per-lane vector is stored case-innermost,
+entry ``j`` of lane ``b`` of group ``g`` at ``(offset_g + j) * B + b`` (a per-dropper row
+of q values: ``((offset_g + j) * q + column) * B + b``), so that the lanes' arithmetic on one
+entry is one SIMD operation on the CPU (the lane loop is unrolled at compile time) and
+coalesced on a GPU; a factor's value is at ``offset_f + j`` and is read once for the lanes.
 
 A batch holds cases with one number of pantographs (`PackedBatch.heads`): the per-step
 tables of the heads (element, shape function, reference height) sit head-innermost, the
 other heads' S^-1 e rows before the slot rows (`ZA_ROWS`; NSLOT slots per head), their pantograph states one block
 each (`PS_BLOCK`), their forces, head and wire histories in rows 3 h .. 3 h + 2 of out_f.
 
-A case's arithmetic does not depend on its lane-mates: a lane's values are its own, its
-loops run in its own order, and a lane that has finished (steps done, converged, failed,
+A case's arithmetic does not depend on its lane-mates: a lane's values are its own (the
+factor's are the values it would have alone), its loops run in its own order, and a lane that has finished (steps done, converged, failed,
 or a padding lane) is carried along without its state changing; so a case gives bitwise
 the same results alone, in any group and in any batch (CPU).
 """
@@ -83,10 +89,12 @@ def n_rows(heads: int) -> int:
 # arms, cable elements), counts.
 P_N, P_DOF, P_PTR, P_L, P_U, P_K, P_D, P_ND, P_CW, P_SA, P_NSA, P_C = range(12)
 # Per-group integer table columns (grp_i): its pattern; offsets (in entries, times B for
-# the index) of its lane-innermost values: DOF-level (mass, U_diag, S_diag, and the work
-# vectors within each row of `work`), L, U, K, dropper-level (d_g, d_f, sigma, tension),
-# cable elements, steps, steady arms; the longest lane's step count.
-G_PAT, G_DOF, G_L, G_U, G_K, G_D, G_C, G_STEP, G_SA, G_STEPS = range(10)
+# the index) of its lane-innermost values: DOF-level (the work vectors within each row of
+# `work`), then, stored once per factor (not times B), the starts of its factor's L, U, K
+# and cable-element values; its lane-innermost dropper-level values (sigma, tension), steps,
+# steady arms; the longest lane's step count; its factor's DOF-level (mass, U_diag, S_diag)
+# and dropper-level (d_g, d_f) values.
+G_PAT, G_DOF, G_L, G_U, G_K, G_D, G_C, G_STEP, G_SA, G_STEPS, G_FDOF, G_FD = range(12)
 # Per-lane integer table columns (case_i): steps (0: a padding lane), solve budget per
 # step, slack iterations per solve, geometric nonlinearity on, the Jacobi estimate allowed
 # (mass-dominated S).
@@ -252,16 +260,15 @@ def pattern_key(cat) -> str:
 
 def group_cases(prepared, lanes: int) -> list[list[int]]:
     """Lane groups (lists of case indices, at most ``lanes`` each) of cases that share a
-    pattern; within a pattern, cases of similar length go together (longest first), so
-    that few lanes sit idle while the longest of a group runs."""
-    by_pattern: dict[str, list[int]] = {}
-    keys: dict[int, str] = {}
+    factor (one `LinearCatenary`: `kernels.layout`); within a factor, cases of similar
+    length go together (longest first; equal step counts side by side, such as the ideal
+    and rigid cases of one speed), so that few lanes sit idle while the longest of a group
+    runs."""
+    by_factor: dict[int, list[int]] = {}
     for c, pc in enumerate(prepared):
-        if id(pc.cat) not in keys:
-            keys[id(pc.cat)] = pattern_key(pc.cat)
-        by_pattern.setdefault(keys[id(pc.cat)], []).append(c)
+        by_factor.setdefault(id(pc.cat), []).append(c)
     groups = []
-    for cases in by_pattern.values():
+    for cases in by_factor.values():
         cases = sorted(cases, key=lambda c: (-prepared[c].n_steps, c))
         groups += [cases[i: i + lanes] for i in range(0, len(cases), lanes)]
     return groups
@@ -324,15 +331,25 @@ def _patterns(prepared, groups: list[list[int]]) -> tuple[list[int], dict[str, n
     )
 
 
-# Per-lane vectors (lane-innermost in the flat arrays), in `_lane_vectors`'s order.
-_LANE_VECTORS = ("mass", "U_diag", "S_diag", "L_val", "U_val", "K_val", "d_g", "d_f", "c_d0", "c_e0", "c_par", "elem",
-                 "c_lo", "c_hi", "Nj_s", "zref", "u0", "sigma0", "sa0")
+# A factor's values (stored once per factor) and a lane's vectors (lane-innermost), in the
+# orders of `_factor_vectors` and `_lane_vectors`.
+_FACTOR_VECTORS = ("mass", "U_diag", "S_diag", "L_val", "U_val", "K_val", "d_g", "d_f", "c_d0", "c_e0", "c_par")
+_LANE_VECTORS = ("elem", "c_lo", "c_hi", "Nj_s", "zref", "u0", "sigma0", "sa0")
+
+
+def _factor_vectors(cat) -> dict[str, np.ndarray]:
+    """One factor's values (`LinearCatenary`), each flat."""
+    fa = cat.factor_arrays()
+    v = dict(mass=cat.mass_kg, U_diag=fa["U_diag"], S_diag=cat.S_diag, L_val=fa["L_val"], U_val=fa["U_val"],
+             K_val=cat.K_damp.data, d_g=cat.dropper_g,
+             d_f=np.stack([cat.dropper_T0_N, cat.dropper_k_N_m, cat.dropper_c_m_N], 1),
+             c_d0=cat.cable_d0_m, c_e0=cat.cable_e0, c_par=cat.cable_par)
+    return {k: np.asarray(v[k], float).ravel() for k in _FACTOR_VECTORS}
 
 
 def _lane_vectors(pc, n_t: int) -> dict[str, np.ndarray]:
     """One case's per-lane vectors; per-step tables padded to the group's ``n_t`` (the last
     entry repeated), those of the heads (n_t, heads) with the head innermost."""
-    cat, fa = pc.cat, pc.cat.factor_arrays()
 
     def steps(a):
         return np.concatenate([a, np.repeat(a[-1:], n_t - len(a), axis=0)])
@@ -340,12 +357,8 @@ def _lane_vectors(pc, n_t: int) -> dict[str, np.ndarray]:
     def per_head(name):
         return steps(np.stack([getattr(tr, name) for tr in pc.tracks], axis=1))
 
-    v = dict(mass=cat.mass_kg, U_diag=fa["U_diag"], S_diag=cat.S_diag, L_val=fa["L_val"], U_val=fa["U_val"],
-             K_val=cat.K_damp.data, d_g=cat.dropper_g,
-             d_f=np.stack([cat.dropper_T0_N, cat.dropper_k_N_m, cat.dropper_c_m_N], 1),
-             c_d0=cat.cable_d0_m, c_e0=cat.cable_e0, c_par=cat.cable_par, elem=per_head("element"),
-             c_lo=steps(pc.c_lo), c_hi=steps(pc.c_hi), Nj_s=per_head("N_j"), zref=per_head("zref_m"), u0=pc.u0,
-             sigma0=pc.sigma0, sa0=pc.initial_sa_uplift_m)
+    v = dict(elem=per_head("element"), c_lo=steps(pc.c_lo), c_hi=steps(pc.c_hi), Nj_s=per_head("N_j"),
+             zref=per_head("zref_m"), u0=pc.u0, sigma0=pc.sigma0, sa0=pc.initial_sa_uplift_m)
     return {k: np.asarray(v[k], float) for k in _LANE_VECTORS}
 
 
@@ -378,28 +391,44 @@ def pack(prepared, lanes: int = LANE_WIDTH) -> PackedBatch:
     groups = group_cases(prepared, lanes)
     grp_pat, out = _patterns(prepared, groups)
 
+    # Factors: each one's values once, in the order their first groups come.
+    factor_of: dict[int, int] = {}
+    fvals: dict[str, list[np.ndarray]] = {k: [] for k in _FACTOR_VECTORS}
+    fo: list[tuple[int, ...]] = []  # per factor: starts of its DOF, L, U, K, dropper and cable values
+    fn = dict(dof=0, L=0, U=0, K=0, d=0, c=0)
+    for grp in groups:
+        cat = prepared[grp[0]].cat
+        if id(cat) in factor_of:
+            continue
+        factor_of[id(cat)] = len(fo)
+        fo.append((fn["dof"], fn["L"], fn["U"], fn["K"], fn["d"], fn["c"]))
+        for k, v in _factor_vectors(cat).items():
+            fvals[k].append(v)
+        fa = cat.factor_arrays()
+        fn["dof"] += cat.n
+        fn["L"] += len(fa["L_val"])
+        fn["U"] += len(fa["U_val"])
+        fn["K"] += cat.K_damp.nnz
+        fn["d"] += len(cat.dropper_T0_N)
+        fn["c"] += len(cat.cable_dof)
+
     # Groups: per-lane values, lane-innermost.
     n_lanes = len(groups) * lanes
-    grp_i = np.zeros((len(groups), G_STEPS + 1), np.int32)
+    grp_i = np.zeros((len(groups), G_FD + 1), np.int32)
     case_i = np.zeros((n_lanes, C_JAC + 1), np.int32)
     case_f = np.zeros((n_lanes, F_ZP0_TRAILING + heads - 1))
     case_f[:, F_A0:F_BETA_S + 1] = 1.0  # padding lanes: finite coefficients
     pant = np.zeros((n_lanes, NP + 2 * NP * NP))
     lane = [0] * len(prepared)
     vals: dict[str, list[np.ndarray]] = {k: [] for k in _LANE_VECTORS}
-    go = dict(dof=0, L=0, U=0, K=0, d=0, c=0, step=0, sa=0)
+    go = dict(dof=0, d=0, step=0, sa=0)
     for g, grp in enumerate(groups):
         cat0 = prepared[grp[0]].cat
-        f0 = cat0.factor_arrays()
+        f_dof, f_L, f_U, f_K, f_d, f_c = fo[factor_of[id(cat0)]]
         n_t = max(prepared[c].n_steps for c in grp) + 1
-        grp_i[g] = (grp_pat[g], go["dof"], go["L"], go["U"], go["K"], go["d"], go["c"], go["step"], go["sa"],
-                    n_t - 1)
+        grp_i[g] = (grp_pat[g], go["dof"], f_L, f_U, f_K, go["d"], f_c, go["step"], go["sa"], n_t - 1, f_dof, f_d)
         go["dof"] += cat0.n
-        go["L"] += len(f0["L_val"])
-        go["U"] += len(f0["U_val"])
-        go["K"] += cat0.K_damp.nnz
         go["d"] += len(cat0.dropper_T0_N)
-        go["c"] += len(cat0.cable_dof)
         go["step"] += n_t
         go["sa"] += len(cat0.sa_dof)
         block: dict[str, list[np.ndarray]] = {k: [] for k in vals}
@@ -410,6 +439,10 @@ def pack(prepared, lanes: int = LANE_WIDTH) -> PackedBatch:
                 block[k].append(v)
         for k in vals:
             vals[k].append(_lanes_block(block[k], lanes))
+
+    def factor(key):  # the factors' values, one after another
+        a = np.concatenate(fvals[key]) if fvals[key] else np.zeros(0)
+        return a if a.size else np.zeros(1)
 
     def flat(key, dtype=float):  # (m, [q,] lanes) blocks -> one flat array, lanes innermost
         bl = vals[key]
@@ -428,9 +461,7 @@ def pack(prepared, lanes: int = LANE_WIDTH) -> PackedBatch:
         lstate[:, LS_ZA_COLS[h]] = lstate[:, LS_ZA_COLS[h] + 1] = -2
     out.update(  # work: its rows one after another (one flat array indexes faster than a 2-D one)
         grp_i=grp_i, case_i=case_i, case_f=case_f, pant=pant,
-        mass=flat("mass"), L_val=flat("L_val"), U_val=flat("U_val"), U_diag=flat("U_diag"), S_diag=flat("S_diag"),
-        K_val=flat("K_val"), d_g=flat("d_g"), d_f=flat("d_f"), c_d0=flat("c_d0"), c_e0=flat("c_e0"),
-        c_par=flat("c_par"), elem=flat("elem", np.int32), c_lo=flat("c_lo", np.int32), c_hi=flat("c_hi", np.int32),
+        **{k: factor(k) for k in _FACTOR_VECTORS}, elem=flat("elem", np.int32), c_lo=flat("c_lo", np.int32), c_hi=flat("c_hi", np.int32),
         Nj_s=flat("Nj_s"), zref=flat("zref"), work=work.ravel(),
         sigma=flat("sigma0"), tension=np.zeros(max(go["d"] * lanes, 1)),
         slot_d=np.full((max(n_lanes, 1), n_slots(heads)), -1, np.int32),

@@ -3,7 +3,7 @@ lane groups.
 
 A launch runs every lane group of a batch (`kernels.layout`): the outermost loop is over
 groups (one thread each, in parallel on the CPU cores or the GPU), and a thread advances
-its ``B`` lanes (cases that share a sparsity pattern) in lockstep through a chunk of the
+its ``B`` lanes (cases that share a factor) in lockstep through a chunk of the
 time loop. Every per-lane operation is a loop over the lanes unrolled at compile time
 (``ti.static(range(B))``) on case-innermost arrays, which LLVM turns into SIMD on the CPU;
 a triangular solve walks the shared pattern once for all lanes. `run_packed` launches the
@@ -58,7 +58,7 @@ from kernels import runtime
 from kernels.suspend import Monitor, StopBetweenChunks, Suspended, restore, snapshot
 from kernels.layout import (A, C_GEOM, C_JAC, C_MAX_SLACK, C_MAX_SOLVES, C_STEPS, F_A0, F_A1, F_A2, F_A3, F_A4,
                             F_A5, F_ALPHA_1_S, F_BETA_S, F_DT_S, F_GAMMA, F_GEOM_TOL_M, F_KS_N_M, F_MAX_U_M, F_SLACK_TOL_N,
-                            F_STATIC_FORCE_N, F_ZP0_M, F_ZP0_TRAILING, G_C, G_D, G_DOF, G_K, G_L, G_PAT, G_SA,
+                            F_STATIC_FORCE_N, F_ZP0_M, F_ZP0_TRAILING, G_C, G_D, G_DOF, G_FD, G_FDOF, G_K, G_L, G_PAT, G_SA,
                             G_STEP, G_STEPS, G_U, H, LS_CODE, LS_STEP, LS_ZA_COLS, NP, P_C, P_CW, P_D, P_DOF, P_K,
                             P_L, P_N, P_ND, P_NSA, P_PTR, P_SA, P_U, PACKS, PS_BLOCK, PS_W, PS_WB, PS_WD, PS_WDD, R,
                             RN, RN2, T, U, UB, UC, UL, UP, V, Y, ZA_ROWS, PackedBatch, choose_lanes, n_rows,
@@ -106,15 +106,19 @@ class Offsets:
     sa_start: ti.i32  # sa_dof
     n_steady_arms: ti.i32
     cable_start: ti.i32  # rows of c_dof
-    # The group: its first lane (row of case_i, case_f, pant, pstate, lstate, slot_d, slot_t)
-    # and the first entry of its lanes' values, per entry kind.
-    lane_start: ti.i32
+    # The group's factor (`kernels.layout`: its values stored once, entry j at start + j):
+    # the first entry of its values, per entry kind.
     L_val_start: ti.i32
     U_val_start: ti.i32
     K_val_start: ti.i32
-    dropper_val_start: ti.i32  # sigma, tension; d_g 6 and d_f 3 values per dropper
+    factor_dof_start: ti.i32  # mass, U_diag, S_diag
+    factor_dropper_start: ti.i32  # d_g 6 and d_f 3 values per dropper
     cable_val_start: ti.i32  # c_d0, c_e0, c_par: 3 values per cable element
-    dof_start: ti.i32  # mass, U_diag, S_diag, and each row of work
+    # The group: its first lane (row of case_i, case_f, pant, pstate, lstate, slot_d, slot_t)
+    # and the first entry of its lanes' values, per entry kind.
+    lane_start: ti.i32
+    dropper_val_start: ti.i32  # sigma, tension
+    dof_start: ti.i32  # each row of work
     step_start: ti.i32  # c_lo, c_hi, out_f, out_i; elem, Nj_s, zref one per head
     sa_val_start: ti.i32  # sa_max
     work_stride: ti.i32  # entries of a row of work (`kernels.layout.n_rows` rows)
@@ -230,19 +234,21 @@ def _of_head(NH: ti.template(), table: ti.template(), h: ti.i32) -> ti.i32:
 def _row_minus(B: ti.template(), o: ti.template(), state: ti.template(), i: ti.i32, ptr: ti.template(),
                idx: ti.template(), idx_start: ti.i32, val: ti.template(), val_start: ti.i32):
     """Row i of a triangular sweep on the scratch row T, for all lanes:
-    ``t_i - sum_p val_p t_idx_p`` over the row's stored entries (the pattern once)."""
+    ``t_i - sum_p val_p t_idx_p`` over the row's stored entries (the pattern and the
+    factor's values read once for the lanes)."""
     s = ti.Vector([state.work[_work_index(B, o, T, i, b)] for b in ti.static(range(B))])
     for p in range(ptr[o.row_ptr_start + i], ptr[o.row_ptr_start + i + 1]):
         j = idx[idx_start + p]
+        v = val[val_start + p]
         for b in ti.static(range(B)):
-            s[b] -= val[_lane(B, val_start + p, b)] * state.work[_work_index(B, o, T, j, b)]
+            s[b] -= v * state.work[_work_index(B, o, T, j, b)]
     return s
 
 
 @ti.func
 def solve(B: ti.template(), src: ti.i32, dst: ti.template(), mask: ti.template(), o: ti.template(),
           pattern: ti.template(), cases: ti.template(), state: ti.template()):
-    """work[dst[b]] = S_b^-1 work[src] for the lanes b in ``mask`` (S = P^T L U P, see
+    """work[dst[b]] = S^-1 work[src] for the lanes b in ``mask`` (S = P^T L U P, see
     LinearCatenary.factor_arrays): forward sweep with L, backward with U, in row T."""
     n = o.n_dofs
     for i in range(n):
@@ -256,8 +262,9 @@ def solve(B: ti.template(), src: ti.i32, dst: ti.template(), mask: ti.template()
     for ii in range(n):
         i = n - 1 - ii
         s = _row_minus(B, o, state, i, pattern.U_ptr, pattern.U_idx, o.U_idx_start, cases.U_val, o.U_val_start)
+        d = cases.U_diag[o.factor_dof_start + i]
         for b in ti.static(range(B)):
-            state.work[_work_index(B, o, T, i, b)] = s[b] / cases.U_diag[_lane(B, o.dof_start + i, b)]
+            state.work[_work_index(B, o, T, i, b)] = s[b] / d
     for i in range(n):
         pi = pattern.perm[o.perm_start + i]
         for b in range(B):
@@ -339,14 +346,16 @@ def rhs(B: ti.template(), lanes: ti.template(), o: ti.template(), pattern: ti.te
         ky = ti.Vector.zero(ti.f64, B)
         for p in range(pattern.K_ptr[o.row_ptr_start + i], pattern.K_ptr[o.row_ptr_start + i + 1]):
             j = pattern.K_idx[o.K_idx_start + p]
+            kv = cases.K_val[o.K_val_start + p]
             for b in ti.static(range(B)):
-                ky[b] += cases.K_val[_lane(B, o.K_val_start + p, b)] * state.work[_work_index(B, o, Y, j, b)]
+                ky[b] += kv * state.work[_work_index(B, o, Y, j, b)]
+        mi = cases.mass[o.factor_dof_start + i]
         for b in ti.static(range(B)):
             ui = state.work[_work_index(B, o, U, i, b)]
             vi = state.work[_work_index(B, o, V, i, b)]
             ai = state.work[_work_index(B, o, A, i, b)]
             yi = state.work[_work_index(B, o, Y, i, b)]
-            state.work[_work_index(B, o, H, i, b)] = cases.mass[_lane(B, o.dof_start + i, b)] * (
+            state.work[_work_index(B, o, H, i, b)] = mi * (
                 lanes.cf[F_A0, b] * ui + lanes.cf[F_A2, b] * vi + lanes.cf[F_A3, b] * ai
                 + lanes.cf[F_ALPHA_1_S, b] * yi) + lanes.cf[F_BETA_S, b] * ky[b]
 
@@ -405,10 +414,9 @@ def remainder(B: ti.template(), out: ti.i32, src: ti.i32, mask: ti.template(), s
                     if gj >= 0:
                         uj = state.work[_work_index(B, o, src, gj, b)]
                     dd[q] = uj - ui
-                    d0[q] = cases.c_d0[_lane(B, ev3 + q, b)]
-                    e0[q] = cases.c_e0[_lane(B, ev3 + q, b)]
-                k, l0, t0 = (cases.c_par[_lane(B, ev3, b)], cases.c_par[_lane(B, ev3 + 1, b)],
-                             cases.c_par[_lane(B, ev3 + 2, b)])
+                    d0[q] = cases.c_d0[ev3 + q]
+                    e0[q] = cases.c_e0[ev3 + q]
+                k, l0, t0 = cases.c_par[ev3], cases.c_par[ev3 + 1], cases.c_par[ev3 + 2]
                 d = d0 + dd
                 L = ti.sqrt(d.dot(d))
                 ed = e0.dot(dd)
@@ -544,15 +552,16 @@ def slack(B: ti.template(), NH: ti.template(), part: ti.template(), conv: ti.tem
         for d in range(o.n_droppers):
             dg = o.dropper_start + d
             dv = o.dropper_val_start + d
+            df = o.factor_dropper_start + d
             for b in ti.static(range(B)):
                 if inn[b] != 0:
                     gu = 0.0
                     for q in ti.static(range(6)):
                         g = pattern.d_dof[dg, q]
                         if g >= 0:
-                            gu += cases.d_g[_lane(B, dv * 6 + q, b)] * _u_at(B, NH, b, g, step, o, state)
+                            gu += cases.d_g[df * 6 + q] * _u_at(B, NH, b, g, step, o, state)
                     x = _lane(B, dv, b)
-                    Td = cases.d_f[_lane(B, dv * 3, b)] + cases.d_f[_lane(B, dv * 3 + 1, b)] * gu
+                    Td = cases.d_f[df * 3] + cases.d_f[df * 3 + 1] * gu
                     state.tension[x] = Td
                     if not (ti.abs(ti.min(Td, 0.0) - state.sigma[x]) <= lanes.cf[F_SLACK_TOL_N, b]):
                         bad[b] = 1
@@ -567,6 +576,7 @@ def slack(B: ti.template(), NH: ti.template(), part: ti.template(), conv: ti.tem
             for d in range(o.n_droppers):
                 dg = o.dropper_start + d
                 dv = o.dropper_val_start + d
+                df = o.factor_dropper_start + d
                 ds = ti.Vector.zero(ti.f64, B)
                 slot = _lanes(B, -1)
                 miss = ti.Vector.zero(ti.i32, B)
@@ -578,7 +588,7 @@ def slack(B: ti.template(), NH: ti.template(), part: ti.template(), conv: ti.tem
                         r = ti.min(Td, 0.0) - state.sigma[x]
                         ds[b] = r
                         if Td < 0.0:
-                            ds[b] = r / (1.0 - cases.d_f[_lane(B, dv * 3 + 1, b)] * cases.d_f[_lane(B, dv * 3 + 2, b)])
+                            ds[b] = r / (1.0 - cases.d_f[df * 3 + 1] * cases.d_f[df * 3 + 2])
                         if ds[b] != 0.0:
                             use[b] = 1
                             c = o.lane_start + b
@@ -603,7 +613,7 @@ def slack(B: ti.template(), NH: ti.template(), part: ti.template(), conv: ti.tem
                         if g >= 0:
                             for b in ti.static(range(B)):
                                 x = _work_index(B, o, R, g, b)
-                                state.work[x] = state.work[x] + cases.d_g[_lane(B, dv * 6 + q, b)]
+                                state.work[x] = state.work[x] + cases.d_g[df * 6 + q]
                     dst = ti.Vector.zero(ti.i32, B)
                     for b in range(B):
                         dst[b] = ti.static(slot_row0(NH)) + ti.max(slot[b], 0)
@@ -644,7 +654,7 @@ def geometric(B: ti.template(), NH: ti.template(), chk: ti.template(), done: ti.
                 if lanes.ci[C_JAC, b] == 1:
                     est[b] = ti.max(est[b], ti.abs(state.work[_work_index(B, o, RN2, i, b)]
                                                    - state.work[_work_index(B, o, RN, i, b)])
-                                    / cases.S_diag[_lane(B, o.dof_start + i, b)])
+                                    / cases.S_diag[o.factor_dof_start + i])
                 else:  # stiffness-dominated S: the change between two actual solves
                     uc, ul = _work_index(B, o, UC, i, b), _work_index(B, o, UL, i, b)
                     est[b] = ti.max(est[b], ti.abs(state.work[uc] - state.work[ul]))
@@ -769,9 +779,10 @@ def _run(variant: ti.template(), k_begin: ti.i32, k_end: ti.i32, pattern: Patter
                     dropper_start=pattern.pat_i[p, P_D], n_droppers=pattern.pat_i[p, P_ND],
                     cw_start=pattern.pat_i[p, P_CW], sa_start=pattern.pat_i[p, P_SA],
                     n_steady_arms=pattern.pat_i[p, P_NSA], cable_start=pattern.pat_i[p, P_C],
-                    lane_start=g * B, L_val_start=cases.grp_i[g, G_L], U_val_start=cases.grp_i[g, G_U],
-                    K_val_start=cases.grp_i[g, G_K], dropper_val_start=cases.grp_i[g, G_D],
-                    cable_val_start=cases.grp_i[g, G_C], dof_start=cases.grp_i[g, G_DOF],
+                    L_val_start=cases.grp_i[g, G_L], U_val_start=cases.grp_i[g, G_U],
+                    K_val_start=cases.grp_i[g, G_K], factor_dof_start=cases.grp_i[g, G_FDOF],
+                    factor_dropper_start=cases.grp_i[g, G_FD], cable_val_start=cases.grp_i[g, G_C],
+                    lane_start=g * B, dropper_val_start=cases.grp_i[g, G_D], dof_start=cases.grp_i[g, G_DOF],
                     step_start=cases.grp_i[g, G_STEP], sa_val_start=cases.grp_i[g, G_SA],
                     work_stride=state.work.shape[0] // ti.static(n_rows(NH)))
         # Per-lane settings and status, lanes in the columns.
@@ -831,13 +842,14 @@ def _run(variant: ti.template(), k_begin: ti.i32, k_end: ti.i32, pattern: Patter
                         state.work[_work_index(B, o, R, i, b)] = state.work[_work_index(B, o, H, i, b)]
                 for d in range(o.n_droppers):
                     dv = o.dropper_val_start + d
+                    df = o.factor_dropper_start + d
                     for q in ti.static(range(6)):
                         gq = pattern.d_dof[o.dropper_start + d, q]
                         if gq >= 0:
+                            dgq = cases.d_g[df * 6 + q]
                             for b in ti.static(range(B)):
                                 x = _work_index(B, o, R, gq, b)
-                                state.work[x] = state.work[x] + state.sigma[_lane(B, dv, b)] \
-                                    * cases.d_g[_lane(B, dv * 6 + q, b)]
+                                state.work[x] = state.work[x] + state.sigma[_lane(B, dv, b)] * dgq
                 for i in range(o.n_dofs):
                     for b in ti.static(range(B)):
                         if geo[b] != 0:

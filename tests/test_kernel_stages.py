@@ -35,11 +35,12 @@ def _rel(a, b) -> float:
 
 @pytest.fixture(scope="module")
 def stepped(states):
-    """Two lanes of one group (ideal at 300 km/h, tcud with the DSA pantograph at 340), the
-    kernel launched one step at a time; per case and step the state before and the rows
-    after."""
-    _, ideal, tcud, _ = states
-    prepared = prepare_all([spec(ideal, 300.0, "ideal"), spec(tcud, 340.0, "tcud", pantograph=dsa380_like())])
+    """Two lanes of one group (the ideal state's factor: at 300 km/h with the Faiveley CX,
+    at 340 with the DSA pantograph and the rigid method's reference heights), the kernel
+    launched one step at a time; per case and step the state before and the rows after."""
+    _, ideal, _, z_r = states
+    prepared = prepare_all([spec(ideal, 300.0, "ideal"), spec(ideal, 340.0, "rigid", pantograph=dsa380_like(),
+                                                              z_r=z_r)])
     arrays = pack(prepared, lanes=2)
     runtime.init("cpu")
     run, packs = newmark_batch.kernel(arrays.lanes), newmark_batch.kernel_packs(arrays)

@@ -312,25 +312,32 @@ def test_kernel_matches_twin_on_every_branch(states):
 
 
 def test_lane_position_and_group_do_not_change_a_case(states):
-    """Lanes (`kernels.layout`): four cases of one pattern (ideal, tcud and rigid states, two
-    pantographs, all at 300 km/h) fill one group of four; the same case in lane 0 and in
-    lane 3, alone at width 1, and next to lane-mates that differ (another speed and window,
-    a failing case) gives bit-identical histories. A state with a released dropper has
-    another pattern, so it gets its own group."""
-    from kernels.layout import choose_lanes, group_cases
+    """Lanes (`kernels.layout`): four cases of one factor (the ideal state: ideal and rigid
+    at 300 km/h, ideal with the DSA pantograph at 320 and at 280 km/h) fill one group of
+    four, whose factor values are stored once; a TCUD case has another factor, so another
+    group (on the same pattern, stored once). The same case in lane 1 and in lane 2, alone
+    at width 1, and next to lane-mates that differ (another speed and window, a failing
+    case) gives bit-identical histories. A state with a released dropper has another
+    pattern."""
+    from kernels.layout import choose_lanes, group_cases, pack
     from sweep.dynamics.linearised import prepare_all, run_prepared_taichi
 
     _, ideal, tcud, z_r = states
-    four = [spec(ideal, 300.0, "ideal"), spec(tcud, 300.0, "tcud"), spec(ideal, 300.0, "rigid", z_r=z_r),
-            spec(tcud, 300.0, "dsa", pantograph=dsa380_like())]
+    four = [spec(ideal, 300.0, "ideal"), spec(ideal, 300.0, "rigid", z_r=z_r),
+            spec(ideal, 320.0, "dsa", pantograph=dsa380_like()), spec(ideal, 280.0, "slow")]
     prepared = prepare_all(four)
-    assert group_cases(prepared, 4) == [[0, 1, 2, 3]]
-    assert len({id(pc.cat) for pc in prepared}) == 2  # two static states in one group
+    assert len({id(pc.cat) for pc in prepared}) == 1
+    assert group_cases(prepared, 4) == [[3, 0, 1, 2]]  # the longest first, equal step counts side by side
     assert choose_lanes(prepared, 4) == 4 and choose_lanes(prepared[:1], 4) == 1
-    first = run_prepared_taichi(prepared, lanes=4)  # "ideal" in lane 0
-    last = run_prepared_taichi(prepared[1:] + prepared[:1], lanes=4)  # in lane 3
+    with_tcud = prepare_all(four + [spec(tcud, 300.0, "tcud")])
+    arrays = pack(with_tcud, 4)
+    fa = with_tcud[0].cat.factor_arrays()
+    assert arrays.n_groups == 2 and len(arrays.pat_i) == 1  # two factors, one pattern
+    assert len(arrays.L_val) == 2 * len(fa["L_val"]) and len(arrays.mass) == 2 * with_tcud[0].cat.n
+    first = run_prepared_taichi(prepared, lanes=4)  # "ideal" in lane 1 (after the slower "slow")
+    last = run_prepared_taichi(prepared[1:3] + prepared[3:] + prepared[:1], lanes=4)  # in lane 2
     alone = run_prepared_taichi(prepared[:1], lanes=1)
-    bad = replace(four[1], case_id="bad", speed_kmh=250.0, settings=settings_of(max_displacement_m=1e-3,
+    bad = replace(four[0], case_id="bad", speed_kmh=250.0, settings=settings_of(max_displacement_m=1e-3,
                                                                                 geometric_window_m=15.0))
     mixed = run_prepared_taichi(prepare_all([four[0], bad, spec(ideal, 320.0, "fast")]), lanes=4)
     assert mixed[1][0] != 0 and mixed[0][0] == 0
