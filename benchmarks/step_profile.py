@@ -7,7 +7,9 @@ Case: the throughput case (benchmarks/throughput.py: the paper's catenary cut to
 cases in one lane group, one Taichi thread. The kernel is compiled once as it is and once
 per stage of `kernels.newmark_batch.REPEATABLE_STAGES` with that stage run twice (the
 stages that only read the state and overwrite their output rows: the results are checked
-bitwise equal); the difference of the best of ``--reps`` wall times is the stage's cost.
+bitwise equal); the variants run interleaved ``--reps`` times, and a stage's cost is the
+median over the repetitions of its variant's time less the plain kernel's in the same
+repetition (the range says how far one repetition can be off).
 ``solve`` is the step's main solve (``rhs``: the Newmark right-hand side with the Rayleigh
 product; ``remainder``: the cables' second-order force at the predictor, one of the
 step's evaluations). The rest of the step (the contact-wire columns, the slack and
@@ -49,31 +51,36 @@ def main() -> None:
     prepared = prepare_all([spec] * args.lanes)
     n_steps = prepared[0].n_steps
 
-    def timed(twice: str):
-        newmark_batch.run_packed(pack(prepared[:1], args.lanes), chunk_steps=2, twice=twice)  # compile
-        best, out = np.inf, None
-        for _ in range(args.reps):
+    variants = ("",) + newmark_batch.REPEATABLE_STAGES
+    for twice in variants:  # compile every variant first
+        newmark_batch.run_packed(pack(prepared[:1], args.lanes), chunk_steps=2, twice=twice)
+    ms: dict[str, list[float]] = {v: [] for v in variants}
+    ref = None
+    for _ in range(args.reps):  # the variants interleaved: a slow spell of the machine hits them all
+        for twice in variants:
             arrays = pack(prepared, args.lanes)
             t0 = time.perf_counter()
             newmark_batch.run_packed(arrays, twice=twice)
-            best = min(best, time.perf_counter() - t0)
-            out = arrays.out_f.copy()
-        return 1e3 * best / (n_steps * args.lanes), out
-
-    total_ms, ref = timed("")
-    stages = {}
-    for stage in newmark_batch.REPEATABLE_STAGES:
-        ms, out = timed(stage)
-        if not np.array_equal(out, ref):
-            raise SystemExit(f"stage {stage} run twice changed the results: it is not repeatable")
-        stages[stage] = ms - total_ms
-    rest = total_ms - sum(stages.values())
-    print(f"{n_steps} steps, {args.lanes} lane(s), one thread: {total_ms:.3f} ms per step and case")
-    for name, ms in list(stages.items()) + [("rest", rest)]:
-        print(f"  {name:10s} {ms:7.3f} ms  {100 * ms / total_ms:5.1f} %")
+            ms[twice].append(1e3 * (time.perf_counter() - t0) / (n_steps * args.lanes))
+            if ref is None:
+                ref = arrays.out_f.copy()
+            elif not np.array_equal(arrays.out_f, ref):
+                raise SystemExit(f"stage {twice} run twice changed the results: it is not repeatable")
+    total = ms[""]
+    # A stage's cost in each repetition: its variant less the plain kernel of the same repetition.
+    stage_reps = {st: [a - t for a, t in zip(ms[st], total)] for st in newmark_batch.REPEATABLE_STAGES}
+    stage_reps["rest"] = [t - sum(stage_reps[st][r] for st in newmark_batch.REPEATABLE_STAGES)
+                          for r, t in enumerate(total)]
+    med = {k: float(np.median(v)) for k, v in stage_reps.items()}
+    total_ms = float(np.median(total))
+    print(f"{n_steps} steps, {args.lanes} lane(s), one thread: {total_ms:.3f} ms per step and case "
+          f"(median of {args.reps}; range {min(total):.3f}-{max(total):.3f})")
+    for name, v in stage_reps.items():
+        print(f"  {name:10s} {med[name]:7.3f} ms  {100 * med[name] / total_ms:5.1f} %   range {min(v):.3f} to "
+              f"{max(v):.3f}")
     if args.json:
-        print(json.dumps(dict(steps=n_steps, lanes=args.lanes, ms_per_step=total_ms,
-                              stage_ms=stages | {"rest": rest})))
+        print(json.dumps(dict(steps=n_steps, lanes=args.lanes, ms_per_step=total_ms, ms_per_step_all=total,
+                              stage_ms=med, stage_ms_all=stage_reps)))
 
 
 if __name__ == "__main__":

@@ -15,22 +15,33 @@ Everything runs in this process, one after another, so the figures are comparabl
 machine is shared, so read ratios. Memory per case is the growth of the peak RSS from the
 compile run to the last batch, divided by its cases.
 
-The realistic mix (the kernels' lane groups, `kernels.layout`): 8 speeds 250, 270, ...,
-390 km/h on the ideal catenary and 8 TCUD realisations (two 3 mm waves of random length
-and phase at the key points) at 300 km/h, 16 cases in one batch, run at every ``--lane-widths`` width with
-``--threads`` Taichi threads (1: what a core delivers). ``core_s_per_case`` is the
-best width's wall time per case, ``core_s_per_case_single`` one case alone (width 1).
+Two mixes, each one batch, run at every ``--lane-widths`` width with ``--threads`` Taichi
+threads (1: what a core delivers), the widths interleaved ``--reps`` times (the median
+counts); a lane group is cases of one factor (`kernels.layout`):
+
+- the study mix (what a study runs): 5 speeds 300, 320, ..., 380 km/h x {ideal on the
+  nominal state (once per speed, as a study computes it), rigid and tcud per realisation} x
+  ``--study-realisations`` realisations (two 3 mm waves of random length and phase at the
+  key points); ``1 + R`` factors (the nominal one and one per realisation);
+- the realistic mix of the earlier measurements: 8 speeds 250, 270, ..., 390 km/h on the
+  ideal catenary and 8 TCUD realisations at 300 km/h, 16 cases, 9 factors.
+
+``core_s_per_case`` is the study mix's best width's wall time per case,
+``core_s_per_case_single`` one case alone (width 1), ``real_time_factor`` the study mix's
+simulated seconds (every case's run at its speed) per wall second at that width.
 
 With ``--json`` the last line is a JSON object with taichi_cases_per_s (best batch of
-identical cases), reference_cases_per_s, ratio (the reference's time per case over
-core_s_per_case), single_case_wall_s, threads, lane_width (best), core_s_per_case,
-core_s_per_case_single, per-width and per-batch figures and memory per case.
+identical cases), reference_cases_per_s, ratio (the reference's time per 300 km/h case over
+core_s_per_case), single_case_wall_s, threads, lane_width (best), factors, core_s_per_case,
+core_s_per_case_single, real_time_factor, per-width figures of both mixes (``lane_widths``:
+the study mix; ``realistic_mix``), per-batch figures and memory per case.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import os
 import resource
 import time
@@ -50,6 +61,8 @@ SPEED_KMH = 300.0
 START_M, RUN_M = 50.0, 1000.0
 MIX_SPEEDS_KMH = tuple(250.0 + 20.0 * i for i in range(8))
 MIX_REALISATIONS = 8
+STUDY_SPEEDS_KMH = (300.0, 320.0, 340.0, 360.0, 380.0)
+STUDY_REALISATIONS = 4
 
 
 def paper_1km():
@@ -65,7 +78,12 @@ def main() -> None:
     ap.add_argument("--batches", default="1,8", help="batches of identical cases")
     ap.add_argument("--threads", type=int, default=1, help="Taichi CPU threads (1: a core's throughput)")
     ap.add_argument("--lane-widths", default="1,4,8")
-    ap.add_argument("--realisations", type=int, default=MIX_REALISATIONS, help="TCUD realisations in the mix")
+    ap.add_argument("--realisations", type=int, default=MIX_REALISATIONS,
+                    help="TCUD realisations in the realistic mix")
+    ap.add_argument("--study-realisations", type=int, default=STUDY_REALISATIONS,
+                    help="realisations in the study mix (each: rigid and tcud at every speed)")
+    ap.add_argument("--reps", type=int, default=1, help="interleaved repetitions of every width (median)")
+    ap.add_argument("--skip-realistic", action="store_true", help="the study mix only")
     ap.add_argument("--arch", default="cpu")
     ap.add_argument("--reference-m", type=float, default=20.0)
     ap.add_argument("--element-m", type=float, default=0.25)
@@ -99,33 +117,66 @@ def main() -> None:
         print(f"taichi {args.arch}: batch {m:3d}: {wall:7.1f} s, {m / wall:.4f} cases/s", flush=True)
     mem_per_case_MiB = max(0.0, (rows[-1]["peak_rss_MiB"] - rss0 / 1024) / max(rows[-1]["batch"], 1))
 
-    # The realistic mix, at every lane width (one prepared batch, packed anew each time).
+    # The mixes, at every lane width (one prepared batch each, packed anew each time).
     kp = keypoint_frame(design)
-    rng = np.random.default_rng(13)
     x = kp["x_m"].to_numpy()
+    rngs = {"realistic": np.random.default_rng(13), "study": np.random.default_rng(14)}  # 13: the earlier mix's
 
-    def offsets():  # a smooth random irregularity: 2 x 3 mm waves of 20-60 m, random phases
+    def offsets(mix):  # a smooth random irregularity: 2 x 3 mm waves of 20-60 m, random phases
+        rng = rngs[mix]
         lam, ph = rng.uniform(20.0, 60.0, 2), rng.uniform(0.0, 2 * np.pi, 2)
         return kp.assign(offset_m=0.003 * np.sin(2 * np.pi * x[:, None] / lam + ph).sum(axis=1))
 
-    tcud = [prepare_case(design, offsets(), "tcud", args.element_m)[0] for _ in range(args.realisations)]
-    mix = [CaseSpec(f"v{v:g}", state, tune_uplift(faiveley_cx(), v), v, START_M, START_M + args.run_m, None,
-                    DynamicsSettings()) for v in MIX_SPEEDS_KMH]
-    mix += [CaseSpec(f"r{i}", s, p, SPEED_KMH, START_M, START_M + args.run_m, None, DynamicsSettings())
-            for i, s in enumerate(tcud)]
-    prepared = prepare_all(mix)
-    lanes_rows = []
-    for width in (int(b) for b in args.lane_widths.split(",")):
-        run_prepared_taichi(prepared[:1], arch=args.arch, lanes=width, chunk_steps=2)  # compile outside the timing
-        t0 = time.perf_counter()
-        res = run_prepared_taichi(prepared, arch=args.arch, lanes=width)
-        wall = time.perf_counter() - t0
-        assert all(code == 0 for code, _, _ in res), [code for code, _, _ in res]
-        lanes_rows.append(dict(lane_width=width, cases=len(prepared), wall_s=wall, s_per_case=wall / len(prepared)))
-        print(f"mix of {len(prepared)} cases, lane width {width:2d}: {wall:7.1f} s, {wall / len(prepared):.2f} s "
-              "per case", flush=True)
+    def case(name, st, v, z_r=None):
+        return CaseSpec(name, st, tune_uplift(faiveley_cx(), v), v, START_M, START_M + args.run_m, z_r,
+                        DynamicsSettings())
+
+    study = [case(f"ideal-{v:g}", state, v) for v in STUDY_SPEEDS_KMH]
+    for k in range(args.study_realisations):
+        off = offsets("study")
+        st = prepare_case(design, off, "tcud", args.element_m)[0]
+        z_r = prepare_case(design, off, "rigid", args.element_m, ideal_state=state)[1]
+        study += [case(f"rigid-{k}-{v:g}", state, v, z_r) for v in STUDY_SPEEDS_KMH]
+        study += [case(f"tcud-{k}-{v:g}", st, v) for v in STUDY_SPEEDS_KMH]
+    mixes = {"study": prepare_all(study)}
+    if not args.skip_realistic:
+        tcud = [prepare_case(design, offsets("realistic"), "tcud", args.element_m)[0]
+                for _ in range(args.realisations)]
+        mix = [case(f"v{v:g}", state, v) for v in MIX_SPEEDS_KMH]
+        mix += [CaseSpec(f"r{i}", s, p, SPEED_KMH, START_M, START_M + args.run_m, None, DynamicsSettings())
+                for i, s in enumerate(tcud)]
+        mixes["realistic"] = prepare_all(mix)
+    widths = [int(b) for b in args.lane_widths.split(",")]
+    for width in widths:  # compile outside the timing
+        run_prepared_taichi(mixes["study"][:1], arch=args.arch, lanes=width, chunk_steps=2)
+    walls: dict[tuple[str, int], list[float]] = {}
+    for rep in range(args.reps):
+        for name, prepared in mixes.items():
+            for width in widths:
+                t0 = time.perf_counter()
+                res = run_prepared_taichi(prepared, arch=args.arch, lanes=width)
+                wall = time.perf_counter() - t0
+                assert all(code == 0 for code, _, _ in res), [code for code, _, _ in res]
+                walls.setdefault((name, width), []).append(wall)
+                print(f"{name} mix of {len(prepared)} cases, lane width {width:2d} (rep {rep + 1}): {wall:7.1f} s, "
+                      f"{wall / len(prepared):.2f} s per case", flush=True)
+
+    def width_rows(name):
+        prepared = mixes[name]
+        sim_s = sum(pc.n_steps * pc.cat.coefficients.dt for pc in prepared)
+        rows_ = []
+        for width in widths:
+            w = walls[(name, width)]
+            med = statistics.median(w)
+            rows_.append(dict(lane_width=width, cases=len(prepared), factors=len({id(pc.cat) for pc in prepared}),
+                              wall_s=med, wall_s_all=w, s_per_case=med / len(prepared),
+                              real_time_factor=sim_s / med))
+        return rows_
+
+    lanes_rows = width_rows("study")
+    realistic_rows = width_rows("realistic") if "realistic" in mixes else []
     t0 = time.perf_counter()
-    run_prepared_taichi(prepared[:1], arch=args.arch, lanes=1)
+    run_prepared_taichi(mixes["study"][:1], arch=args.arch, lanes=1)
     single_s = time.perf_counter() - t0
     best_lanes = min(lanes_rows, key=lambda x: x["s_per_case"])
 
@@ -157,12 +208,17 @@ def main() -> None:
         taichi_cases_per_s=best["cases_per_s"], taichi_best_batch=best["batch"],
         reference_cases_per_s=1.0 / ref_case_s, ratio=ref_case_s / core_s,
         ratio_identical_batches=best["cases_per_s"] * ref_case_s,
-        threads=args.threads, lane_width=best_lanes["lane_width"], core_s_per_case=core_s,
-        core_s_per_case_single=single_s, lane_widths=lanes_rows,
+        threads=args.threads, lane_width=best_lanes["lane_width"], factors=best_lanes["factors"],
+        core_s_per_case=core_s, core_s_per_case_single=single_s, real_time_factor=best_lanes["real_time_factor"],
+        lane_widths=lanes_rows, realistic_mix=realistic_rows, study_cases=len(mixes["study"]),
         single_case_wall_s=rows[0]["wall_s"] if rows[0]["batch"] == 1 else None,
         compile_or_cache_s=compile_s, memory_per_case_MiB=mem_per_case_MiB, batches=rows,
         reference_run_m=[args.reference_m / 4, args.reference_m], reference_wall_s=ref_walls, **step,
     )
+    for name, rws in (("study", lanes_rows), ("realistic", realistic_rows)):
+        for r in rws:
+            print(f"{name} mix: width {r['lane_width']}: {r['s_per_case']:.2f} s per case (median of "
+                  f"{len(r['wall_s_all'])}), real-time factor {r['real_time_factor']:.3f}")
     print(f"core s per case {core_s:.2f} (lane width {best_lanes['lane_width']}, {args.threads} thread(s)), alone "
           f"{single_s:.2f}; ratio (reference / core s per case) = {out['ratio']:.1f}; memory per case ~ "
           f"{mem_per_case_MiB:.1f} MiB")

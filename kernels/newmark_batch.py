@@ -253,7 +253,7 @@ def solve(B: ti.template(), src: ti.i32, dst: ti.template(), mask: ti.template()
     n = o.n_dofs
     for i in range(n):
         pi = pattern.perm[o.perm_start + i]
-        for b in range(B):
+        for b in ti.static(range(B)):
             state.work[_work_index(B, o, T, pi, b)] = state.work[_work_index(B, o, src, i, b)]
     for i in range(n):
         s = _row_minus(B, o, state, i, pattern.L_ptr, pattern.L_idx, o.L_idx_start, cases.L_val, o.L_val_start)
@@ -267,9 +267,9 @@ def solve(B: ti.template(), src: ti.i32, dst: ti.template(), mask: ti.template()
             state.work[_work_index(B, o, T, i, b)] = s[b] / d
     for i in range(n):
         pi = pattern.perm[o.perm_start + i]
-        for b in range(B):
-            if mask[b] != 0:
-                state.work[_work_index(B, o, dst[b], i, b)] = state.work[_work_index(B, o, T, pi, b)]
+        for b in ti.static(range(B)):
+            x = _work_index(B, o, dst[b], i, b)
+            state.work[x] = ti.select(mask[b] != 0, state.work[_work_index(B, o, T, pi, b)], state.work[x])
 
 
 @ti.func
@@ -396,8 +396,8 @@ def remainder(B: ti.template(), out: ti.i32, src: ti.i32, mask: ti.template(), s
     (element e_lo + j of every lane at once)."""
     for i in range(o.n_dofs):
         for b in ti.static(range(B)):
-            if mask[b] != 0:
-                state.work[_work_index(B, o, out, i, b)] = 0.0
+            x = _work_index(B, o, out, i, b)
+            state.work[x] = ti.select(mask[b] != 0, 0.0, state.work[x])
     for b in range(B):
         if mask[b] != 0:
             for jj in range(step.e_lo[b], step.e_hi[b]):
@@ -644,21 +644,22 @@ def geometric(B: ti.template(), NH: ti.template(), chk: ti.template(), done: ti.
     otherwise the new remainder becomes the current one (row RN)."""
     for i in range(o.n_dofs):
         for b in ti.static(range(B)):
-            if chk[b] != 0:
-                state.work[_work_index(B, o, UC, i, b)] = _u_at(B, NH, b, i, step, o, state)
+            x = _work_index(B, o, UC, i, b)
+            state.work[x] = ti.select(chk[b] != 0, _u_at(B, NH, b, i, step, o, state), state.work[x])
     remainder(B, RN2, UC, chk, step, o, pattern, cases, state)
     est = ti.Vector.zero(ti.f64, B)
     for i in range(o.n_dofs):
+        s_ii = cases.S_diag[o.factor_dof_start + i]
         for b in ti.static(range(B)):
-            if chk[b] != 0:
-                if lanes.ci[C_JAC, b] == 1:
-                    est[b] = ti.max(est[b], ti.abs(state.work[_work_index(B, o, RN2, i, b)]
-                                                   - state.work[_work_index(B, o, RN, i, b)])
-                                    / cases.S_diag[o.factor_dof_start + i])
-                else:  # stiffness-dominated S: the change between two actual solves
-                    uc, ul = _work_index(B, o, UC, i, b), _work_index(B, o, UL, i, b)
-                    est[b] = ti.max(est[b], ti.abs(state.work[uc] - state.work[ul]))
-                    state.work[ul] = state.work[uc]
+            # Jacobi: |rnew - rn|_i / S_ii; a stiffness-dominated S: the change between two
+            # actual solves (and u at this check kept for the next one).
+            uc, ul = _work_index(B, o, UC, i, b), _work_index(B, o, UL, i, b)
+            jac = lanes.ci[C_JAC, b] == 1
+            e = ti.select(jac, ti.abs(state.work[_work_index(B, o, RN2, i, b)]
+                                      - state.work[_work_index(B, o, RN, i, b)]) / s_ii,
+                          ti.abs(state.work[uc] - state.work[ul]))
+            est[b] = ti.select(chk[b] != 0, ti.max(est[b], e), est[b])
+            state.work[ul] = ti.select((chk[b] != 0) & (not jac), state.work[uc], state.work[ul])
     again = ti.Vector.zero(ti.i32, B)
     for b in range(B):
         if chk[b] != 0:  # the lanes checked are those solved last: their solves are the step's count
@@ -669,8 +670,8 @@ def geometric(B: ti.template(), NH: ti.template(), chk: ti.template(), done: ti.
     if _any(B, again) != 0:
         for i in range(o.n_dofs):
             for b in ti.static(range(B)):
-                if again[b] != 0:
-                    state.work[_work_index(B, o, RN, i, b)] = state.work[_work_index(B, o, RN2, i, b)]
+                x = _work_index(B, o, RN, i, b)
+                state.work[x] = ti.select(again[b] != 0, state.work[_work_index(B, o, RN2, i, b)], state.work[x])
 
 
 @ti.func
@@ -682,23 +683,23 @@ def update(B: ti.template(), NH: ti.template(), ok: ti.template(), lanes: ti.tem
     too_large = ti.Vector.zero(ti.i32, B)
     for b in ti.static(range(B)):
         for h in ti.static(range(NH)):
-            if step.fc[h, b] != step.fc[h, b]:
+            if not (ti.abs(step.fc[h, b]) <= 1.0e308):  # NaN or infinite (Taichi's != is ordered: NaN != NaN is false)
                 non_finite[b] = 1
     for i in range(o.n_dofs):
-        for b in ti.static(range(B)):
-            if ok[b] != 0:
-                iu, iv, ia = _work_index(B, o, U, i, b), _work_index(B, o, V, i, b), _work_index(B, o, A, i, b)
-                x = _u_at(B, NH, b, i, step, o, state)
-                if x != x or ti.abs(x) > 1.0e308:
-                    non_finite[b] = 1
-                elif ti.abs(x) > lanes.cf[F_MAX_U_M, b]:
-                    too_large[b] = 1
-                a0, a2, a3 = lanes.cf[F_A0, b], lanes.cf[F_A2, b], lanes.cf[F_A3, b]
-                dt, gam = lanes.cf[F_DT_S, b], lanes.cf[F_GAMMA, b]
-                a_new = a0 * (x - state.work[iu]) - a2 * state.work[iv] - a3 * state.work[ia]
-                state.work[iv] = state.work[iv] + dt * ((1.0 - gam) * state.work[ia] + gam * a_new)
-                state.work[ia] = a_new
-                state.work[iu] = x
+        for b in ti.static(range(B)):  # every lane computed, the lanes outside ``ok`` keep theirs
+            iu, iv, ia = _work_index(B, o, U, i, b), _work_index(B, o, V, i, b), _work_index(B, o, A, i, b)
+            m = ok[b] != 0
+            x = _u_at(B, NH, b, i, step, o, state)
+            bad = not (ti.abs(x) <= 1.0e308)  # a NaN or an infinity (x != x is false for NaN in Taichi)
+            non_finite[b] = non_finite[b] | (m & bad)
+            too_large[b] = too_large[b] | (m & (ti.abs(x) > lanes.cf[F_MAX_U_M, b]))  # NON_FINITE wins
+            a0, a2, a3 = lanes.cf[F_A0, b], lanes.cf[F_A2, b], lanes.cf[F_A3, b]
+            dt, gam = lanes.cf[F_DT_S, b], lanes.cf[F_GAMMA, b]
+            u_old, v_old, a_old = state.work[iu], state.work[iv], state.work[ia]
+            a_new = a0 * (x - u_old) - a2 * v_old - a3 * a_old
+            state.work[iv] = ti.select(m, v_old + dt * ((1.0 - gam) * a_old + gam * a_new), v_old)
+            state.work[ia] = ti.select(m, a_new, a_old)
+            state.work[iu] = ti.select(m, x, u_old)
     for b in range(B):
         if ok[b] != 0:
             c = o.lane_start + b
@@ -852,9 +853,9 @@ def _run(variant: ti.template(), k_begin: ti.i32, k_end: ti.i32, pattern: Patter
                                 state.work[x] = state.work[x] + state.sigma[_lane(B, dv, b)] * dgq
                 for i in range(o.n_dofs):
                     for b in ti.static(range(B)):
-                        if geo[b] != 0:
-                            x = _work_index(B, o, R, i, b)
-                            state.work[x] = state.work[x] - state.work[_work_index(B, o, RN, i, b)]
+                        x = _work_index(B, o, R, i, b)
+                        state.work[x] = ti.select(geo[b] != 0, state.work[x] - state.work[_work_index(B, o, RN, i, b)],
+                                                  state.work[x])
                 for _ in ti.static(range(variant.solve_runs)):
                     solve(B, R, _lanes(B, UB), og, o, pattern, cases, state)
                 for b in range(B):
