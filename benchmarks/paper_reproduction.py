@@ -4,14 +4,19 @@ confidence: writes ``docs/paper_reproduction.md``.
     .venv/bin/pantosweep run scenarios/paper.toml --out results/paper
     .venv/bin/pantosweep run scenarios/paper_monte_carlo.toml --out results/paper_mc
     .venv/bin/pantosweep run scenarios/paper_record_14_spans.toml --out results/paper_record14
+    .venv/bin/pantosweep run scenarios/paper_span_locked.toml --out results/paper_span_locked
+    .venv/bin/pantosweep run scenarios/paper_dropper_positions.toml --out results/paper_droppers
     .venv/bin/python benchmarks/paper_reproduction.py [--paper results/paper] [--mc results/paper_mc]
                                                       [--out docs/paper_reproduction.md]
 
-Reads the two run directories (their cases, comparison and PSD tables and provenance); runs
+Reads the run directories (their cases, comparison and PSD tables and provenance); runs
 nothing. Evidence columns: (1) the shipped synthetic record on the paper's section
 (``scenarios/paper.toml``: one realisation, so no interval), (2) the Monte Carlo study
-(``scenarios/paper_monte_carlo.toml``): per speed, the mean paired difference over the
-realisations with its Student-t 95 % interval and the share of realisations where it is > 0.
+(``scenarios/paper_monte_carlo.toml``, PSD-model realisations): per speed, the mean paired
+difference over the realisations with its Student-t 95 % interval and the share of
+realisations where it is > 0, (3) the same with span-locked realisations
+(``scenarios/paper_span_locked.toml``; optional). A section on as-built dropper positions
+reads ``scenarios/paper_dropper_positions.toml``'s run (optional).
 
 Findings (paper §4.2-4.3):
   (a) sigma(tcud) > sigma(ideal) at every speed (+3.74 % at 300 km/h, Fig. 13; +9.64 % at 340, Fig. 15)
@@ -70,6 +75,12 @@ def paired(run: dict, a: str, b: str, column: str, relative: bool) -> pd.DataFra
     return pd.DataFrame(rows, columns=["speed_kmh", "realisation", "value"])
 
 
+def at_point(run: dict, key: str, value: float) -> dict:
+    """The cases of a study's grid point where grid key ``key`` is ``value`` (a run of its own)."""
+    ok, cases = run["ok"], run["cases"]
+    return {**run, "cases": cases[np.isclose(cases[key], value)], "ok": ok[np.isclose(ok[key], value)]}
+
+
 def per_speed(run: dict, a: str, b: str, column: str, relative: bool) -> dict[float, tuple]:
     d = paired(run, a, b, column, relative)
     return {float(v): interval(g["value"].to_numpy()) for v, g in d.groupby("speed_kmh")}
@@ -111,6 +122,22 @@ def psd_peak_ratio(run: dict, speed: float, a: str, b: str) -> dict[str, np.ndar
             vals.append(peaks[0] / peaks[1])
         out[name] = np.asarray(vals, float)
     return out
+
+
+def realisation_measures(scenario: Path, n_realisations: int) -> dict:
+    """Synchronous, total and second-difference RMS and the mid-span sag term of every
+    realisation of a stochastic scenario (its pipeline rerun here, as the sweep runs it)."""
+    from sweep.run.plan import build_plan
+    from sweep.run.profiles import realisation_profiles
+    from sweep.scenario import load_scenario
+
+    plan = build_plan(load_scenario(scenario))
+    mc = realisation_profiles(plan, set(range(n_realisations)))
+    return {
+        "sync_mm": [synchronous_rms_mm(plan.design, mc[k].keypoints, plan.window_m) for k in sorted(mc)],
+        "rms_mm": [total_rms_mm(mc[k].keypoints, plan.window_m) for k in sorted(mc)],
+        "sag_mm": [span_sag_mm(plan.design, mc[k].keypoints, plan.window_m) for k in sorted(mc)],
+    }
 
 
 def synchronous_study(paper_scenario: Path, mc_scenario: Path, n_realisations: int) -> dict:
@@ -160,6 +187,109 @@ def psd_spread(run: dict, speed: float, freqs: dict[str, float]) -> dict:
             "ratios": [float(mean_t.iloc[i] / ideal.iloc[i]) for i in picked]}
 
 
+def span_locked_section(w, numbers: dict, sl: dict, mc: dict, scenario: Path, speeds: list[float], a14: dict,
+                        sync: dict, mc_a: bool, sl_a: bool) -> None:
+    """Does the span-locked model close the gap between the record and the PSD Monte Carlo
+    on (a)? The record on the study's 14 spans against both kinds of realisation."""
+    meas = realisation_measures(scenario, sl["meta"]["n_realisations"])
+    numbers["span_locked_measures"] = meas
+    w("### The span-locked realisations\n")
+    w("The same measures of the key-point offsets for the span-locked realisations "
+      "(`scenarios/paper_span_locked.toml`, fitted on its 14 spans), the record's on the paper's section:\n")
+    w("| | synchronous RMS (mm) | mid-span sag term (mm) | total RMS (mm) |\n|---|---|---|---|")
+    w(f"| record (paper section) | {sync['record_sync_mm']:.2f} | {sync['record_sag_mm']:+.2f} | "
+      f"{sync['record_rms_mm']:.2f} |")
+    for label, m in (("PSD realisations", {"sync_mm": sync["mc_sync_mm"], "sag_mm": sync["mc_sag_mm"],
+                                            "rms_mm": sync["mc_rms_mm"]}), ("span-locked realisations", meas)):
+        q = {k: np.percentile(m[k], [10, 50, 90]) for k in ("sync_mm", "sag_mm", "rms_mm")}
+        w(f"| {label}: median (10–90 %) | {q['sync_mm'][1]:.2f} ({q['sync_mm'][0]:.2f}–{q['sync_mm'][2]:.2f}) | "
+          f"{q['sag_mm'][1]:+.2f} ({q['sag_mm'][0]:+.2f}–{q['sag_mm'][2]:+.2f}) | {q['rms_mm'][1]:.2f} "
+          f"({q['rms_mm'][0]:.2f}–{q['rms_mm'][2]:.2f}) |")
+    w("")
+    w("The record on the study's 14 spans (`scenarios/paper_record_14_spans.toml`) among the two kinds of "
+      "realisation: Δσ(tcud − ideal), the mean with its 95 % interval, the 10–90 % range of the realisations "
+      "and the share of them below the record:\n")
+    w("| speed (km/h) | record, 14 spans | PSD: mean [95 %] | PSD: 10–90 % | PSD: below record | "
+      "span-locked: mean [95 %] | span-locked: 10–90 % | span-locked: below record |\n|---|---|---|---|---|---|---|---|")
+    pm, ps = paired(mc, "tcud", "ideal", "std_N", True), paired(sl, "tcud", "ideal", "std_N", True)
+    inside = {"psd": 0, "span_locked": 0}
+    numbers["span_locked_gap"] = {}
+    for v in speeds:
+        r = a14.get(v, (np.nan,))[0]
+        row = [f"| {v:g} | {fmt_record(a14.get(v), '%')} |"]
+        numbers["span_locked_gap"][v] = {}
+        for name, d in (("psd", pm), ("span_locked", ps)):
+            x = d[d["speed_kmh"] == v]["value"].to_numpy()
+            m, lo, hi, _, _ = interval(x)
+            q10, q90 = np.percentile(x, [10, 90]) if x.size else (np.nan, np.nan)
+            below = float(np.mean(x < r)) if x.size else np.nan
+            inside[name] += bool(q10 <= r <= q90)
+            numbers["span_locked_gap"][v][name] = {"mean": m, "ci": (lo, hi), "q10_q90": (q10, q90),
+                                                   "below_record": below}
+            row.append(f" {m:+.2f} % [{lo:+.2f}, {hi:+.2f}] | {q10:+.2f} to {q90:+.2f} % | {100 * below:.0f} % |")
+        w("".join(row))
+    above_psd = sum(interval(pm[pm["speed_kmh"] == v]["value"].to_numpy())[1] > 0 for v in speeds)
+    above_sl = sum(interval(ps[ps["speed_kmh"] == v]["value"].to_numpy())[1] > 0 for v in speeds)
+    if sl_a and not mc_a:
+        closes = "closes the gap on (a): its interval is above 0 at every speed, as the record's Δσ is"
+    elif above_sl > above_psd:
+        closes = (f"narrows the gap on (a) without closing it: its interval is above 0 at {above_sl} of "
+                  f"{len(speeds)} speeds, the PSD model's at {above_psd}")
+    elif sl_a and mc_a:
+        closes = "leaves no gap to close on (a): both kinds of realisation hold it"
+    else:
+        closes = (f"does not close the gap on (a): its interval is above 0 at {above_sl} of {len(speeds)} speeds, "
+                  f"the PSD model's at {above_psd}")
+    numbers["span_locked_closes_a"] = closes
+    w(f"\nIn a sentence (computed from the tables): the span-locked model {closes}; the 14-span record lies "
+      f"inside the span-locked realisations' 10–90 % range at {inside['span_locked']} of {len(speeds)} speeds "
+      f"and inside the PSD realisations' at {inside['psd']}.\n")
+
+
+def dropper_section(w, numbers: dict, dr: dict, mc: dict) -> None:
+    """As-built dropper positions: tcud and ideal on the moved droppers (a grid of sigma_x),
+    against each other and against the design positions (the PSD study's cases of the same
+    realisation and speed: the same irregularity draws, `scenarios/paper_dropper_positions.toml`)."""
+    key = "irregularity.dropper_position_std_m"
+    sigmas = sorted(float(x) for x in dr["cases"][key].unique())
+    speeds = sorted(float(v) for v in dr["cases"]["speed_kmh"].unique())
+    n_fail = int((dr["cases"]["status"] != "ok").sum())
+    w("## As-built dropper positions\n")
+    w(f"`scenarios/paper_dropper_positions.toml`: the Monte Carlo study's {dr['meta']['n_realisations']} "
+      f"realisations with every dropper's chainage drawn per realisation from a Gaussian of standard deviation "
+      f"σ_x about its design position (±3σ_x, 0.5 m clearance; [model.md](model.md#as-built-dropper-positions)); "
+      f"tcud and ideal, both on the as-built line, at {', '.join(f'{v:g}' for v in speeds)} km/h; {n_fail} "
+      f"failed case(s). Columns: Δσ(tcud − ideal) on the as-built line; the as-built line against the design one "
+      f"for each method (the Monte Carlo study's case of the same realisation and speed; its ideal case is the "
+      f"design line's, shared over the realisations); Δmax(tcud − ideal). Mean over the realisations, 95 % "
+      f"interval, share > 0.\n")
+    w("| σ_x (m) | speed (km/h) | Δσ tcud − ideal (as-built) | Δσ ideal: as-built − design | "
+      "Δσ tcud: as-built − design | Δmax tcud − ideal (as-built) |\n|---|---|---|---|---|---|")
+    mc_ok = mc["ok"].set_index(["speed_kmh", "realisation", "method"])["std_N"]
+    numbers["dropper_positions"] = {}
+    for sx in sigmas:
+        run = at_point(dr, key, sx)
+        a = per_speed(run, "tcud", "ideal", "std_N", True)
+        dm = per_speed(run, "tcud", "ideal", "max_N", False)
+        ok = run["ok"]
+        for v in speeds:
+            vs = {}
+            for m in ("ideal", "tcud"):
+                x = []
+                for _, r in ok[(ok["speed_kmh"] == v) & (ok["method"] == m)].iterrows():
+                    base = mc_ok.get((v, int(r["realisation"]), m))  # ideal: every realisation's row, one case
+                    if base is not None:
+                        x.append(100 * (r["std_N"] - base) / base)
+                vs[m] = interval(np.asarray(x))
+            numbers["dropper_positions"][f"{sx:g}/{v:g}"] = {"tcud_vs_ideal_std_pct": a.get(v),
+                                                            "ideal_asbuilt_vs_design_std_pct": vs["ideal"],
+                                                            "tcud_asbuilt_vs_design_std_pct": vs["tcud"],
+                                                            "tcud_vs_ideal_max_N": dm.get(v)}
+            w(f"| {sx:g} | {v:g} | {fmt_mc(a.get(v), '%')} | {fmt_mc(vs['ideal'], '%')} | "
+              f"{fmt_mc(vs['tcud'], '%')} | {fmt_mc(dm.get(v), 'N')} |")
+    w("")
+
+
 def verdict(holds: bool | None) -> str:
     return {True: "**holds**", False: "**does not hold**", None: "**not decided**"}[holds]
 
@@ -173,9 +303,15 @@ def main() -> None:
                     help="run of scenarios/paper_record_14_spans.toml (optional)")
     ap.add_argument("--paper-scenario", default=str(REPO / "scenarios" / "paper.toml"))
     ap.add_argument("--mc-scenario", default=str(REPO / "scenarios" / "paper_monte_carlo.toml"))
+    ap.add_argument("--span-locked", default=str(REPO / "results" / "paper_span_locked"),
+                    help="run of scenarios/paper_span_locked.toml (optional: the third column)")
+    ap.add_argument("--span-locked-scenario", default=str(REPO / "scenarios" / "paper_span_locked.toml"))
+    ap.add_argument("--droppers", default=str(REPO / "results" / "paper_droppers"),
+                    help="run of scenarios/paper_dropper_positions.toml (optional)")
     ap.add_argument("--json", default=None, help="also write the numbers as JSON")
     args = ap.parse_args()
     rec, mc = load(Path(args.paper)), load(Path(args.mc))
+    sl = load(Path(args.span_locked)) if (Path(args.span_locked) / "cases.parquet").exists() else None
     speeds = sorted(float(v) for v in rec["cases"]["speed_kmh"].unique())
     numbers: dict = {}
     L: list[str] = []
@@ -185,18 +321,28 @@ def main() -> None:
         r, m = per_speed(rec, a, b, column, relative), per_speed(mc, a, b, column, relative)
         return r, m
 
+    def span_locked(a, b, column, relative):
+        return per_speed(sl, a, b, column, relative) if sl is not None else {}
+
     da_r, da_m = both("tcud", "ideal", "std_N", True)
     dc_r, dc_m = both("rigid", "tcud", "std_N", True)
     mean_ti_r, mean_ti_m = both("tcud", "ideal", "mean_N", True)
     mean_rt_r, mean_rt_m = both("rigid", "tcud", "mean_N", True)
     dmax_r, dmax_m = both("tcud", "ideal", "max_N", False)
-    numbers.update(tcud_vs_ideal_std_pct={"record": da_r, "mc": da_m}, rigid_vs_tcud_std_pct={"record": dc_r, "mc": dc_m},
-                   tcud_vs_ideal_mean_pct={"record": mean_ti_r, "mc": mean_ti_m},
-                   rigid_vs_tcud_mean_pct={"record": mean_rt_r, "mc": mean_rt_m},
-                   tcud_vs_ideal_max_N={"record": dmax_r, "mc": dmax_m})
+    da_s, dc_s = span_locked("tcud", "ideal", "std_N", True), span_locked("rigid", "tcud", "std_N", True)
+    mean_ti_s, mean_rt_s = span_locked("tcud", "ideal", "mean_N", True), span_locked("rigid", "tcud", "mean_N", True)
+    dmax_s = span_locked("tcud", "ideal", "max_N", False)
+    numbers.update(tcud_vs_ideal_std_pct={"record": da_r, "mc": da_m, "span_locked": da_s},
+                   rigid_vs_tcud_std_pct={"record": dc_r, "mc": dc_m, "span_locked": dc_s},
+                   tcud_vs_ideal_mean_pct={"record": mean_ti_r, "mc": mean_ti_m, "span_locked": mean_ti_s},
+                   rigid_vs_tcud_mean_pct={"record": mean_rt_r, "mc": mean_rt_m, "span_locked": mean_rt_s},
+                   tcud_vs_ideal_max_N={"record": dmax_r, "mc": dmax_m, "span_locked": dmax_s})
+    has_sl = sl is not None
+    sl_head, sl_rule = (" span-locked MC |", "---|") if has_sl else ("", "")
 
     rec_meta, mc_meta = rec["meta"], mc["meta"]
-    n_fail = {n: int((r["cases"]["status"] != "ok").sum()) for n, r in (("record", rec), ("mc", mc))}
+    n_fail = {n: int((r["cases"]["status"] != "ok").sum()) for n, r in (("record", rec), ("mc", mc), ("sl", sl))
+              if r is not None}
     w("# The paper's findings reproduced\n")
     w("Generated by `benchmarks/paper_reproduction.py` (the reading at the end, between its markers, is "
       "hand-written and kept when the page is regenerated; edit nothing else by hand). Commands, from a clean "
@@ -204,6 +350,8 @@ def main() -> None:
     w("```sh\nmake install\n.venv/bin/pantosweep run scenarios/paper.toml --out results/paper\n"
       ".venv/bin/pantosweep run scenarios/paper_monte_carlo.toml --out results/paper_mc\n"
       ".venv/bin/pantosweep run scenarios/paper_record_14_spans.toml --out results/paper_record14\n"
+      ".venv/bin/pantosweep run scenarios/paper_span_locked.toml --out results/paper_span_locked\n"
+      ".venv/bin/pantosweep run scenarios/paper_dropper_positions.toml --out results/paper_droppers\n"
       ".venv/bin/python benchmarks/paper_reproduction.py\n```\n")
     filt = rec_meta["settings"]["analysis"].get("filter", {})
     rigid_profile = rec_meta.get("irregularity", {}).get("config", {}).get("rigid_profile", "keypoints (old run)")
@@ -216,7 +364,13 @@ def main() -> None:
       f"of a PSD model fitted to that record, on {len(mc_meta['settings']['catenary']['span_lengths_m'])} spans of "
       f"the paper's catenary, window {mc_meta['settings']['analysis']['window_m']} m; per speed the mean paired "
       f"difference, its Student-t 95 % interval in brackets and the share of realisations where it is > 0; "
-      f"{n_fail['mc']} failed case(s).\n")
+      f"{n_fail['mc']} failed case(s)." + ("" if has_sl else "\n"))
+    if has_sl:
+        w(f"3. **span-locked MC**: `scenarios/paper_span_locked.toml`, {sl['meta']['n_realisations']} span-locked "
+          f"realisations (the record's mean span shape, random per-span shapes fitted to its spans and a residual "
+          f"PSD; [model.md](model.md#span-locked-realisations)) fitted on the study's "
+          f"{len(sl['meta']['settings']['catenary']['span_lengths_m'])} spans, as column 2 otherwise; "
+          f"{n_fail['sl']} failed case(s).\n")
     w(f"Both: Faiveley CX tuned to the EN 50367 mean force, K_s = 50 000 N/m, Δt = 1 ms, 0.25 m contact-wire "
       f"elements; the previous method's z_r is `rigid_profile = \"{rigid_profile}\"`; the force filter is "
       f"{filt.get('mode', '?')} Butterworth of order {filt.get('order', '?')}, −3 dB at {filt.get('cutoff', '?')} Hz "
@@ -228,71 +382,89 @@ def main() -> None:
     # (a)
     w("## (a) σ(tcud) > σ(ideal) at every speed\n")
     w("Paper: the irregularity always raises σ: +3.74 % at 300 km/h (Fig. 13), +9.64 % at 340 km/h (Fig. 15).\n")
-    w("| speed (km/h) | paper | record | Monte Carlo |\n|---|---|---|---|")
+    w(f"| speed (km/h) | paper | record | Monte Carlo |{sl_head}\n|---|---|---|---|{sl_rule}")
     paper_a = {300.0: "+3.74 %", 340.0: "+9.64 %"}
     for v in speeds:
-        w(f"| {v:g} | {paper_a.get(v, '> 0')} | {fmt_record(da_r.get(v), '%')} | {fmt_mc(da_m.get(v), '%')} |")
+        w(f"| {v:g} | {paper_a.get(v, '> 0')} | {fmt_record(da_r.get(v), '%')} | {fmt_mc(da_m.get(v), '%')} |"
+          + (f" {fmt_mc(da_s.get(v), '%')} |" if has_sl else ""))
     rec_a = all(da_r.get(v, (np.nan,))[0] > 0 for v in speeds)
     mc_a = all(da_m.get(v, (np.nan,) * 2)[1] > 0 for v in speeds)  # the whole interval above 0
+    sl_a = all(da_s.get(v, (np.nan,) * 2)[1] > 0 for v in speeds) if has_sl else None
     w(f"\nRecord: {verdict(rec_a)} (Δσ > 0 at every speed: {rec_a}). Monte Carlo: {verdict(mc_a)} "
-      f"(95 % interval above 0 at every speed: {mc_a}).\n")
-    summary.append(("(a) σ(tcud) > σ(ideal)", rec_a, mc_a))
+      f"(95 % interval above 0 at every speed: {mc_a})."
+      + (f" Span-locked Monte Carlo: {verdict(sl_a)} (interval above 0 at every speed: {sl_a})." if has_sl else "")
+      + "\n")
+    summary.append(("(a) σ(tcud) > σ(ideal)", rec_a, mc_a, sl_a))
 
     # (b)
     w("## (b) The mean force is unchanged by the irregularity and by the method\n")
     w("Paper: Figs. 16 and 21 show the same mean for every method (the pantograph is tuned to EN 50367).\n")
-    w("| speed (km/h) | record tcud vs ideal | record rigid vs tcud | MC tcud vs ideal | MC rigid vs tcud |\n"
-      "|---|---|---|---|---|")
+    w("| speed (km/h) | record tcud vs ideal | record rigid vs tcud | MC tcud vs ideal | MC rigid vs tcud |"
+      + (" span-locked tcud vs ideal | span-locked rigid vs tcud |" if has_sl else "")
+      + "\n|---|---|---|---|---|" + ("---|---|" if has_sl else ""))
     for v in speeds:
         w(f"| {v:g} | {fmt_record(mean_ti_r.get(v), '%')} | {fmt_record(mean_rt_r.get(v), '%')} | "
-          f"{fmt_mc(mean_ti_m.get(v), '%')} | {fmt_mc(mean_rt_m.get(v), '%')} |")
+          f"{fmt_mc(mean_ti_m.get(v), '%')} | {fmt_mc(mean_rt_m.get(v), '%')} |"
+          + (f" {fmt_mc(mean_ti_s.get(v), '%')} | {fmt_mc(mean_rt_s.get(v), '%')} |" if has_sl else ""))
     tol_pct = 1.0
     rec_b = all(abs(d.get(v, (np.nan,))[0]) < tol_pct for d in (mean_ti_r, mean_rt_r) for v in speeds)
     mc_b = all(abs(d.get(v, (np.nan,))[0]) < tol_pct for d in (mean_ti_m, mean_rt_m) for v in speeds)
+    sl_b = all(abs(d.get(v, (np.nan,))[0]) < tol_pct for d in (mean_ti_s, mean_rt_s) for v in speeds) \
+        if has_sl else None
     w(f"\n'Unchanged' read as |Δmean| < {tol_pct:g} % at every speed. Record: {verdict(rec_b)}. "
-      f"Monte Carlo: {verdict(mc_b)}.\n")
-    summary.append(("(b) mean unchanged", rec_b, mc_b))
+      f"Monte Carlo: {verdict(mc_b)}." + (f" Span-locked Monte Carlo: {verdict(sl_b)}." if has_sl else "") + "\n")
+    summary.append(("(b) mean unchanged", rec_b, mc_b, sl_b))
 
     # (c)
     w("## (c) σ(rigid) > σ(tcud): the previous method overestimates\n")
     w("Paper: the previous method's σ is generally higher, by 9.07 % at 300 km/h (Fig. 20).\n")
-    w("| speed (km/h) | paper | record | Monte Carlo |\n|---|---|---|---|")
+    w(f"| speed (km/h) | paper | record | Monte Carlo |{sl_head}\n|---|---|---|---|{sl_rule}")
     for v in speeds:
         w(f"| {v:g} | {'+9.07 %' if v == 300.0 else 'generally > 0'} | {fmt_record(dc_r.get(v), '%')} | "
-          f"{fmt_mc(dc_m.get(v), '%')} |")
+          f"{fmt_mc(dc_m.get(v), '%')} |" + (f" {fmt_mc(dc_s.get(v), '%')} |" if has_sl else ""))
     n_rec_c = sum(dc_r.get(v, (np.nan,))[0] > 0 for v in speeds)
     n_mc_c = sum(dc_m.get(v, (np.nan,) * 2)[1] > 0 for v in speeds)
+    n_sl_c = sum(dc_s.get(v, (np.nan,) * 2)[1] > 0 for v in speeds)
     rec_c = n_rec_c > len(speeds) / 2
     mc_c = n_mc_c > len(speeds) / 2
+    sl_c = n_sl_c > len(speeds) / 2 if has_sl else None
     w(f"\n'Generally' read as at most speeds. Record: Δσ > 0 at {n_rec_c} of {len(speeds)} speeds, "
-      f"{verdict(rec_c)}. Monte Carlo: interval above 0 at {n_mc_c} of {len(speeds)} speeds, {verdict(mc_c)}.\n")
-    summary.append(("(c) σ(rigid) > σ(tcud)", rec_c, mc_c))
+      f"{verdict(rec_c)}. Monte Carlo: interval above 0 at {n_mc_c} of {len(speeds)} speeds, {verdict(mc_c)}."
+      + (f" Span-locked Monte Carlo: at {n_sl_c} of {len(speeds)} speeds, {verdict(sl_c)}." if has_sl else "")
+      + "\n")
+    summary.append(("(c) σ(rigid) > σ(tcud)", rec_c, mc_c, sl_c))
 
     # (d)
     w("## (d) The maximum force grows with the irregularity\n")
     w("Paper: by more than 10 N at 300 and 340 km/h, and above 350 N at 380 km/h (Fig. 19).\n")
     w("| speed (km/h) | record Δmax tcud − ideal | MC Δmax tcud − ideal | record max tcud / ideal | "
-      "MC mean max tcud (range) |\n|---|---|---|---|---|")
+      "MC mean max tcud (range) |" + (" span-locked Δmax tcud − ideal |" if has_sl else "")
+      + "\n|---|---|---|---|---|" + sl_rule)
     ok_r, ok_m = rec["ok"], mc["ok"]
     for v in speeds:
         mr = ok_r[ok_r["speed_kmh"] == v].set_index("method")["max_N"]
         mt = ok_m[(ok_m["speed_kmh"] == v) & (ok_m["method"] == "tcud")]["max_N"]
         rec_max = f"{mr.get('tcud', np.nan):.1f} / {mr.get('ideal', np.nan):.1f} N"
         mc_max = f"{mt.mean():.1f} N ({mt.min():.1f}–{mt.max():.1f})" if len(mt) else "—"
-        w(f"| {v:g} | {fmt_record(dmax_r.get(v), 'N')} | {fmt_mc(dmax_m.get(v), 'N')} | {rec_max} | {mc_max} |")
+        w(f"| {v:g} | {fmt_record(dmax_r.get(v), 'N')} | {fmt_mc(dmax_m.get(v), 'N')} | {rec_max} | {mc_max} |"
+          + (f" {fmt_mc(dmax_s.get(v), 'N')} |" if has_sl else ""))
     rec_d10 = all(dmax_r.get(v, (np.nan,))[0] > 10 for v in (300.0, 340.0))
     mc_d10 = all(dmax_m.get(v, (np.nan,) * 2)[0] > 10 for v in (300.0, 340.0))
     rec_d_grow = all(dmax_r.get(v, (np.nan,))[0] > 0 for v in speeds)
     mc_d_grow = all(dmax_m.get(v, (np.nan,) * 2)[1] > 0 for v in speeds)
+    sl_d10 = all(dmax_s.get(v, (np.nan,) * 2)[0] > 10 for v in (300.0, 340.0)) if has_sl else None
+    sl_d_grow = all(dmax_s.get(v, (np.nan,) * 2)[1] > 0 for v in speeds) if has_sl else None
     max380_r = float(ok_r[(ok_r["speed_kmh"] == 380.0) & (ok_r["method"] == "tcud")]["max_N"].max())
     mt380 = ok_m[(ok_m["speed_kmh"] == 380.0) & (ok_m["method"] == "tcud")]["max_N"]
     w(f"\nGrowth at every speed — record: {verdict(rec_d_grow)}; Monte Carlo (interval above 0): "
       f"{verdict(mc_d_grow)}. More than 10 N at 300 and 340 km/h — record: {verdict(rec_d10)}; Monte Carlo "
       f"(mean): {verdict(mc_d10)}. Above 350 N at 380 km/h — record: max {max380_r:.1f} N, "
       f"{verdict(max380_r > 350)}; Monte Carlo: {100 * float(np.mean(mt380 > 350)) if len(mt380) else float('nan'):.0f} % "
-      f"of the realisations above 350 N.\n")
-    summary.append(("(d) max grows (> 0 at every speed)", rec_d_grow, mc_d_grow))
-    summary.append(("(d) max grows by > 10 N at 300, 340 km/h", rec_d10, mc_d10))
+      f"of the realisations above 350 N."
+      + (f" Span-locked Monte Carlo: growth at every speed {verdict(sl_d_grow)}, more than 10 N at 300 and 340 "
+         f"km/h {verdict(sl_d10)}." if has_sl else "") + "\n")
+    summary.append(("(d) max grows (> 0 at every speed)", rec_d_grow, mc_d_grow, sl_d_grow))
+    summary.append(("(d) max grows by > 10 N at 300, 340 km/h", rec_d10, mc_d10, sl_d10))
 
     # (e)
     w("## (e) The contact-force PSD peaks near 1/span and 1/dropper spacing grow (300 km/h)\n")
@@ -301,21 +473,35 @@ def main() -> None:
       f"frequency, tcud over ideal (Welch, {rec_meta['settings']['analysis']['psd_segment_m']:g} m segments); "
       f"Monte Carlo: the geometric mean of the ratio over the realisations, its 95 % interval, and the share "
       f"of realisations where it exceeds 1.\n")
-    w("| peak | frequency (1/m) | record tcud / ideal | Monte Carlo tcud / ideal |\n|---|---|---|---|")
+    w(f"| peak | frequency (1/m) | record tcud / ideal | Monte Carlo tcud / ideal |{sl_head}\n|---|---|---|---|"
+      f"{sl_rule}")
     pr, pm = psd_peak_ratio(rec, 300.0, "tcud", "ideal"), psd_peak_ratio(mc, 300.0, "tcud", "ideal")
+    ps = psd_peak_ratio(sl, 300.0, "tcud", "ideal") if has_sl else {}
     freqs = peak_frequencies(rec_meta)
-    rec_e, mc_e = True, True
+    rec_e, mc_e, sl_e = True, True, (True if has_sl else None)
     numbers["psd_peak_ratio_300"] = {}
+
+    def geometric(x):  # geometric mean, its 95 % interval and the share > 1
+        lm = interval(np.log(x))
+        return np.exp(lm[0]), np.exp(lm[1]), np.exp(lm[2]), float(np.mean(x > 1)) if x.size else np.nan
+
     for name in freqs:
         r = pr[name][0] if pr[name].size else np.nan
-        lm = interval(np.log(pm[name]))
-        g = (np.exp(lm[0]), np.exp(lm[1]), np.exp(lm[2]), float(np.mean(pm[name] > 1)) if pm[name].size else np.nan)
+        g = geometric(pm[name])
         numbers["psd_peak_ratio_300"][name] = {"record": r, "mc": g}
         rec_e &= bool(r > 1)
         mc_e &= bool(g[1] > 1)
-        w(f"| {name} | {freqs[name]:.4f} | {r:.2f} | {g[0]:.2f} [{g[1]:.2f}, {g[2]:.2f}], {100 * g[3]:.0f} % > 1 |")
-    w(f"\nRecord: {verdict(rec_e)}. Monte Carlo (interval above 1 for both): {verdict(mc_e)}.\n")
-    summary.append(("(e) PSD peaks grow (300 km/h)", rec_e, mc_e))
+        cell = ""
+        if has_sl:
+            gs = geometric(ps[name])
+            numbers["psd_peak_ratio_300"][name]["span_locked"] = gs
+            sl_e &= bool(gs[1] > 1)
+            cell = f" {gs[0]:.2f} [{gs[1]:.2f}, {gs[2]:.2f}], {100 * gs[3]:.0f} % > 1 |"
+        w(f"| {name} | {freqs[name]:.4f} | {r:.2f} | {g[0]:.2f} [{g[1]:.2f}, {g[2]:.2f}], {100 * g[3]:.0f} % > 1 |"
+          + cell)
+    w(f"\nRecord: {verdict(rec_e)}. Monte Carlo (interval above 1 for both): {verdict(mc_e)}."
+      + (f" Span-locked Monte Carlo: {verdict(sl_e)}." if has_sl else "") + "\n")
+    summary.append(("(e) PSD peaks grow (300 km/h)", rec_e, mc_e, sl_e))
     spread = psd_spread(mc, 300.0, freqs)
     numbers["psd_spread_300"] = spread
     w("Where the dropper-spacing line goes (Monte Carlo, 300 km/h): the power integrated over the same bands, "
@@ -394,10 +580,17 @@ def main() -> None:
         parts.append(f"{label} {rho:+.2f} ({pval:.2g})")
     w("; ".join(parts) + ".\n")
 
+    if has_sl:
+        span_locked_section(w, numbers, sl, mc, Path(args.span_locked_scenario), speeds,
+                            numbers.get("record_on_mc_section", {}).get("tcud_vs_ideal_std_pct", {}), sync,
+                            mc_a, sl_a)
+    if (Path(args.droppers) / "cases.parquet").exists():
+        dropper_section(w, numbers, load(Path(args.droppers)), mc)
+
     w("## Summary\n")
-    w("| finding | record | Monte Carlo |\n|---|---|---|")
-    for name, a, b in summary:
-        w(f"| {name} | {verdict(a)} | {verdict(b)} |")
+    w(f"| finding | record | Monte Carlo |{sl_head}\n|---|---|---|{sl_rule}")
+    for name, a, b, c in summary:
+        w(f"| {name} | {verdict(a)} | {verdict(b)} |" + (f" {verdict(c)} |" if has_sl else ""))
     w("")
     w("<!-- reading:begin -->\n<!-- reading:end -->\n")
     out = Path(args.out)

@@ -392,43 +392,46 @@ def remainder(B: ti.template(), out: ti.i32, src: ti.i32, mask: ti.template(), s
               o: ti.template(), pattern: ti.template(), cases: ti.template(), state: ti.template()):
     """work[out] = the cables' second-order force
     (`sweep.dynamics.linear_model.cable_remainder`) at work[src] of the elements
-    e_lo:e_hi of each lane in ``mask``; the lanes walk their own windows side by side
-    (element e_lo + j of every lane at once)."""
+    e_lo:e_hi of each lane in ``mask``. One walk over the union of the lanes' windows, every
+    element evaluated for all lanes at once (its factor values and DOFs are the group's), a
+    lane's sum taking only its own window's elements, in the order it takes them alone."""
     for i in range(o.n_dofs):
         for b in ti.static(range(B)):
             x = _work_index(B, o, out, i, b)
             state.work[x] = ti.select(mask[b] != 0, 0.0, state.work[x])
-    for b in range(B):
+    lo, hi = 2147483647, 0
+    for b in ti.static(range(B)):
         if mask[b] != 0:
-            for jj in range(step.e_lo[b], step.e_hi[b]):
-                e = o.cable_start + jj
-                ev3 = (o.cable_val_start + jj) * 3
-                dd = ti.Vector.zero(ti.f64, 3)
-                d0 = ti.Vector.zero(ti.f64, 3)
-                e0 = ti.Vector.zero(ti.f64, 3)
-                for q in ti.static(range(3)):
-                    ui, uj = 0.0, 0.0
-                    gi, gj = pattern.c_dof[e, q], pattern.c_dof[e, 3 + q]
-                    if gi >= 0:
-                        ui = state.work[_work_index(B, o, src, gi, b)]
-                    if gj >= 0:
-                        uj = state.work[_work_index(B, o, src, gj, b)]
-                    dd[q] = uj - ui
-                    d0[q] = cases.c_d0[ev3 + q]
-                    e0[q] = cases.c_e0[ev3 + q]
-                k, l0, t0 = cases.c_par[ev3], cases.c_par[ev3 + 1], cases.c_par[ev3 + 2]
-                d = d0 + dd
-                L = ti.sqrt(d.dot(d))
-                ed = e0.dot(dd)
-                r = (k * (L - l0) / L) * d - t0 * d0 - k * ed * e0 - t0 * (dd - ed * e0)
-                for q in ti.static(range(3)):
-                    gi, gj = pattern.c_dof[e, q], pattern.c_dof[e, 3 + q]
-                    if gj >= 0:
-                        x = _work_index(B, o, out, gj, b)
-                        state.work[x] = state.work[x] + r[q]
-                    if gi >= 0:
-                        x = _work_index(B, o, out, gi, b)
-                        state.work[x] = state.work[x] - r[q]
+            lo, hi = ti.min(lo, step.e_lo[b]), ti.max(hi, step.e_hi[b])
+    for jj in range(lo, hi):
+        e = o.cable_start + jj
+        ev3 = (o.cable_val_start + jj) * 3
+        d0 = ti.Vector([cases.c_d0[ev3 + q] for q in ti.static(range(3))])
+        e0 = ti.Vector([cases.c_e0[ev3 + q] for q in ti.static(range(3))])
+        k, l0, t0 = cases.c_par[ev3], cases.c_par[ev3 + 1], cases.c_par[ev3 + 2]
+        for b in ti.static(range(B)):
+            take = (mask[b] != 0) & (jj >= step.e_lo[b]) & (jj < step.e_hi[b])
+            dd = ti.Vector.zero(ti.f64, 3)
+            for q in ti.static(range(3)):
+                ui, uj = 0.0, 0.0
+                gi, gj = pattern.c_dof[e, q], pattern.c_dof[e, 3 + q]
+                if gi >= 0:
+                    ui = state.work[_work_index(B, o, src, gi, b)]
+                if gj >= 0:
+                    uj = state.work[_work_index(B, o, src, gj, b)]
+                dd[q] = uj - ui
+            d = d0 + dd
+            L = ti.sqrt(d.dot(d))
+            ed = e0.dot(dd)
+            r = (k * (L - l0) / L) * d - t0 * d0 - k * ed * e0 - t0 * (dd - ed * e0)
+            for q in ti.static(range(3)):
+                gi, gj = pattern.c_dof[e, q], pattern.c_dof[e, 3 + q]
+                if gj >= 0:
+                    x = _work_index(B, o, out, gj, b)
+                    state.work[x] = ti.select(take, state.work[x] + r[q], state.work[x])
+                if gi >= 0:
+                    x = _work_index(B, o, out, gi, b)
+                    state.work[x] = ti.select(take, state.work[x] - r[q], state.work[x])
 
 
 @ti.func
