@@ -17,7 +17,8 @@ compile run to the last batch, divided by its cases.
 
 Two mixes, each one batch, run at every ``--lane-widths`` width with ``--threads`` Taichi
 threads (1: what a core delivers), the widths interleaved ``--reps`` times (the median
-counts); a lane group is cases of one factor (`kernels.layout`):
+counts), each as a sweep runs a batch at that `kernels.layout.LANE_WIDTH` (`lane_parts`:
+full groups of cases of one factor and one step count run wide, the others one wide):
 
 - the study mix (what a study runs): 5 speeds 300, 320, ..., 380 km/h x {ideal on the
   nominal state (once per speed, as a study computes it), rigid and tcud per realisation} x
@@ -49,6 +50,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from kernels import layout
 from sweep.catenary.presets import PRESETS
 from sweep.dynamics import DynamicsSettings, prepare_case
 from sweep.dynamics.batch import CaseSpec, run_cases
@@ -147,14 +149,30 @@ def main() -> None:
                 for i, s in enumerate(tcud)]
         mixes["realistic"] = prepare_all(mix)
     widths = [int(b) for b in args.lane_widths.split(",")]
+    if 1 not in widths:
+        widths.insert(0, 1)
+    default_width = layout.LANE_WIDTH
     for width in widths:  # compile outside the timing
         run_prepared_taichi(mixes["study"][:1], arch=args.arch, lanes=width, chunk_steps=2)
+
+    def run_at(prepared, width):  # as a sweep runs a batch: kernels.layout.lane_parts at this width
+        layout.LANE_WIDTH = width
+        try:
+            return run_prepared_taichi(prepared, arch=args.arch)
+        finally:
+            layout.LANE_WIDTH = default_width
+
+    def n_wide(prepared, width):
+        return sum(len(idx) for idx, lw in layout.lane_parts(prepared, width) if lw > 1)
+
     walls: dict[tuple[str, int], list[float]] = {}
     for rep in range(args.reps):
         for name, prepared in mixes.items():
             for width in widths:
+                if width > 1 and n_wide(prepared, width) == 0:
+                    continue  # every case one wide: width 1's run (not run again)
                 t0 = time.perf_counter()
-                res = run_prepared_taichi(prepared, arch=args.arch, lanes=width)
+                res = run_at(prepared, width)
                 wall = time.perf_counter() - t0
                 assert all(code == 0 for code, _, _ in res), [code for code, _, _ in res]
                 walls.setdefault((name, width), []).append(wall)
@@ -166,10 +184,11 @@ def main() -> None:
         sim_s = sum(pc.n_steps * pc.cat.coefficients.dt for pc in prepared)
         rows_ = []
         for width in widths:
-            w = walls[(name, width)]
+            wide = n_wide(prepared, width)
+            w = walls[(name, width if wide or width == 1 else 1)]
             med = statistics.median(w)
             rows_.append(dict(lane_width=width, cases=len(prepared), factors=len({id(pc.cat) for pc in prepared}),
-                              wall_s=med, wall_s_all=w, s_per_case=med / len(prepared),
+                              cases_run_wide=wide, wall_s=med, wall_s_all=w, s_per_case=med / len(prepared),
                               real_time_factor=sim_s / med))
         return rows_
 
@@ -217,8 +236,9 @@ def main() -> None:
     )
     for name, rws in (("study", lanes_rows), ("realistic", realistic_rows)):
         for r in rws:
-            print(f"{name} mix: width {r['lane_width']}: {r['s_per_case']:.2f} s per case (median of "
-                  f"{len(r['wall_s_all'])}), real-time factor {r['real_time_factor']:.3f}")
+            print(f"{name} mix: width {r['lane_width']} ({r['cases_run_wide']} of {r['cases']} cases wide): "
+                  f"{r['s_per_case']:.2f} s per case (median of {len(r['wall_s_all'])}), real-time factor "
+                  f"{r['real_time_factor']:.3f}")
     print(f"core s per case {core_s:.2f} (lane width {best_lanes['lane_width']}, {args.threads} thread(s)), alone "
           f"{single_s:.2f}; ratio (reference / core s per case) = {out['ratio']:.1f}; memory per case ~ "
           f"{mem_per_case_MiB:.1f} MiB")

@@ -274,6 +274,26 @@ def group_cases(prepared, lanes: int) -> list[list[int]]:
     return groups
 
 
+def lane_parts(prepared, lanes: int) -> list[tuple[list[int], int]]:
+    """The launches (case indices, lane width) that run a batch ``lanes`` wide where that
+    wins: the cases of one factor and one step count (the ideal and rigid cases of one
+    speed, the rigid cases of many realisations) in full groups of ``lanes``; every other
+    case one wide, because lanes that differ in speed or length wait for each other and
+    solve for each other's contact-wire columns (`LANE_WIDTH` says what was measured).
+    Every case's result is bitwise the same in any part (`kernels.layout`)."""
+    if lanes <= 1:
+        return [(list(range(len(prepared))), 1)] if prepared else []
+    alike: dict[tuple[int, int], list[int]] = {}
+    for c, pc in enumerate(prepared):
+        alike.setdefault((id(pc.cat), pc.n_steps), []).append(c)
+    wide, single = [], []
+    for cases in alike.values():
+        n_wide = len(cases) - len(cases) % lanes
+        wide += cases[:n_wide]
+        single += cases[n_wide:]
+    return [(idx, w) for idx, w in ((wide, lanes), (single, 1)) if idx]
+
+
 def choose_lanes(prepared, lanes: int = LANE_WIDTH) -> int:
     """``lanes`` (default `LANE_WIDTH`) where two cases of the batch share a pattern, else 1."""
     groups = group_cases(prepared, lanes)

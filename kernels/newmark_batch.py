@@ -54,14 +54,14 @@ from typing import Any, NamedTuple
 import numpy as np
 import taichi as ti
 
-from kernels import runtime
+from kernels import layout, runtime
 from kernels.suspend import Monitor, StopBetweenChunks, Suspended, restore, snapshot
 from kernels.layout import (A, C_GEOM, C_JAC, C_MAX_SLACK, C_MAX_SOLVES, C_STEPS, F_A0, F_A1, F_A2, F_A3, F_A4,
                             F_A5, F_ALPHA_1_S, F_BETA_S, F_DT_S, F_GAMMA, F_GEOM_TOL_M, F_KS_N_M, F_MAX_U_M, F_SLACK_TOL_N,
                             F_STATIC_FORCE_N, F_ZP0_M, F_ZP0_TRAILING, G_C, G_D, G_DOF, G_FD, G_FDOF, G_K, G_L, G_PAT, G_SA,
                             G_STEP, G_STEPS, G_U, H, LS_CODE, LS_STEP, LS_ZA_COLS, NP, P_C, P_CW, P_D, P_DOF, P_K,
                             P_L, P_N, P_ND, P_NSA, P_PTR, P_SA, P_U, PACKS, PS_BLOCK, PS_W, PS_WB, PS_WD, PS_WDD, R,
-                            RN, RN2, T, U, UB, UC, UL, UP, V, Y, ZA_ROWS, PackedBatch, choose_lanes, n_rows,
+                            RN, RN2, T, U, UB, UC, UL, UP, V, Y, ZA_ROWS, PackedBatch, lane_parts, n_rows,
                             n_slots, pack, slot_row0)
 from kernels.contract import CONTACT_NOT_SETTLED, NON_FINITE, NOT_CONVERGED, NOT_CONVERGED_GEOMETRIC, OK, TOO_LARGE
 
@@ -964,9 +964,10 @@ def run_prepared_batch(prepared, arch: str = "cpu", chunk_steps: int | None = No
     (n_t,) arrays ``contact_force_N``, ``head_displacement_m``, ``contact_wire_uplift_m``,
     ``solves``, ``slack_droppers`` (step 0 left for the caller: the start-up), the (n_sa,)
     ``steady_arm_max_uplift_m`` and ``heads``: per pantograph (the leading one first) the
-    three (n_t,) head histories. ``lanes``: the lane width (None:
-    `kernels.layout.choose_lanes`). Cases with different numbers of pantographs run in
-    separate launches (the head loops are unrolled): the batch's launch parts.
+    three (n_t,) head histories. ``lanes``: the lane width of every group (None:
+    `kernels.layout.LANE_WIDTH` where it wins, one elsewhere: `kernels.layout.lane_parts`).
+    Cases with different numbers of pantographs run in separate launches (the head loops
+    are unrolled), as do the lane widths: the batch's launch parts.
 
     ``monitor`` (`kernels.suspend.Monitor`) hears of every chunk, may stop the batch
     between chunks (`kernels.suspend.Suspended` is raised with a snapshot of every part
@@ -975,11 +976,18 @@ def run_prepared_batch(prepared, arch: str = "cpu", chunk_steps: int | None = No
     by_heads: dict[int, list[int]] = {}
     for c, pc in enumerate(prepared):
         by_heads.setdefault(len(pc.tracks), []).append(c)
+    parts: list[tuple[list[int], int]] = []  # (case indices, lane width) per launch part
+    for idx in by_heads.values():
+        if lanes is None:
+            parts += [([idx[c] for c in sub], w) for sub, w in lane_parts([prepared[c] for c in idx],
+                                                                           layout.LANE_WIDTH)]
+        else:
+            parts.append((idx, lanes))
     res: list[tuple | None] = [None] * len(prepared)
     launched: dict[int, tuple[PackedBatch, int]] = {}  # part -> arrays and next step (finished: n_max + 1)
-    for idx in by_heads.values():
+    for idx, width in parts:
         part = [prepared[c] for c in idx]
-        arrays = pack(part, lanes or choose_lanes(part))
+        arrays = pack(part, width)
         if monitor is None:
             run_packed(arrays, arch, chunk_steps)
         else:

@@ -353,3 +353,29 @@ def test_lane_position_and_group_do_not_change_a_case(states):
     mesh = build_mesh(design, 0.5, None, off["x_m"].to_numpy(), off["offset_m"].to_numpy())
     released = solve_tcud(mesh, release_droppers=tuple(range(mesh.n_droppers)))
     assert len(group_cases(prepare_all([four[0], spec(released, 300.0, "released")]), 4)) == 2
+
+
+def test_lanes_run_wide_only_where_cases_are_alike(states, monkeypatch):
+    """`kernels.layout.lane_parts`: cases of one factor and one step count go wide in full
+    groups, every other case one wide; a batch run so (`LANE_WIDTH` 4) is bitwise the batch
+    run one wide."""
+    from kernels import layout
+    from sweep.dynamics.linearised import prepare_all, run_prepared_taichi
+
+    _, ideal, tcud, z_r = states
+    specs = [spec(ideal, 300.0, "ideal"), spec(ideal, 300.0, "rigid", z_r=z_r), spec(tcud, 300.0, "tcud"),
+             spec(ideal, 300.0, "rigid-half", z_r=replace(z_r, z_m=0.5 * z_r.z_m)),
+             spec(ideal, 320.0, "ideal-320"), spec(ideal, 300.0, "dsa", pantograph=dsa380_like())]
+    prepared = prepare_all(specs)
+    assert layout.lane_parts(prepared, 4) == [([0, 1, 3, 5], 4), ([2, 4], 1)]
+    assert layout.lane_parts(prepared, 3) == [([0, 1, 3], 3), ([5, 2, 4], 1)]
+    assert layout.lane_parts(prepared, 8) == [([0, 1, 3, 5, 2, 4], 1)]
+    assert layout.lane_parts(prepared, 1) == [([0, 1, 2, 3, 4, 5], 1)]
+    one = run_prepared_taichi(prepared, lanes=1)
+    monkeypatch.setattr(layout, "LANE_WIDTH", 4)
+    policy = run_prepared_taichi(prepared)
+    for a, b in zip(one, policy):
+        assert a[0] == b[0] == 0
+        for f in FIELDS:
+            np.testing.assert_array_equal(getattr(a[2], f), getattr(b[2], f))
+        np.testing.assert_array_equal(a[2].solves, b[2].solves)

@@ -19,7 +19,7 @@ def run_prepared_taichi(prepared: list[PreparedCase], arch: str = "cpu", chunk_s
                         lanes: int | None = None, monitor=None) -> list[tuple[int, int, CaseOutput | None]]:
     """The kernels on prepared cases: ``(status code, failing step, CaseOutput or None)``
     each, the start-up (step 0) recorded here as the twin records it; ``lanes``: the lane
-    width (None: `kernels.layout.choose_lanes`); ``monitor``: `kernels.suspend.Monitor`."""
+    width of every group (None: `kernels.layout.lane_parts`); ``monitor``: `kernels.suspend.Monitor`."""
     from kernels import newmark_batch
 
     out = []
