@@ -964,8 +964,9 @@ def run_prepared_batch(prepared, arch: str = "cpu", chunk_steps: int | None = No
     (n_t,) arrays ``contact_force_N``, ``head_displacement_m``, ``contact_wire_uplift_m``,
     ``solves``, ``slack_droppers`` (step 0 left for the caller: the start-up), the (n_sa,)
     ``steady_arm_max_uplift_m`` and ``heads``: per pantograph (the leading one first) the
-    three (n_t,) head histories. ``lanes``: the lane width of every group (None:
-    `kernels.layout.LANE_WIDTH` where it wins, one elsewhere: `kernels.layout.lane_parts`).
+    three (n_t,) head histories. ``lanes``: the lane width of every group (None: on the CPU
+    `kernels.layout.LANE_WIDTH` where it wins and one elsewhere, `kernels.layout.lane_parts`;
+    one on CUDA, where lanes have not been measured).
     Cases with different numbers of pantographs run in separate launches (the head loops
     are unrolled), as do the lane widths: the batch's launch parts.
 
@@ -978,9 +979,9 @@ def run_prepared_batch(prepared, arch: str = "cpu", chunk_steps: int | None = No
         by_heads.setdefault(len(pc.tracks), []).append(c)
     parts: list[tuple[list[int], int]] = []  # (case indices, lane width) per launch part
     for idx in by_heads.values():
-        if lanes is None:
-            parts += [([idx[c] for c in sub], w) for sub, w in lane_parts([prepared[c] for c in idx],
-                                                                           layout.LANE_WIDTH)]
+        if lanes is None:  # lanes measured on the CPU only: one wide on CUDA (one thread per case)
+            width = layout.LANE_WIDTH if arch == "cpu" else 1
+            parts += [([idx[c] for c in sub], w) for sub, w in lane_parts([prepared[c] for c in idx], width)]
         else:
             parts.append((idx, lanes))
     res: list[tuple | None] = [None] * len(prepared)
