@@ -602,8 +602,8 @@ def main() -> None:
     out.write_text(text)
     if args.json:
         Path(args.json).write_text(json.dumps({k: {s: {str(kk): vv for kk, vv in d.items()} if isinstance(d, dict)
-                                                   else d for s, d in v.items()} for k, v in numbers.items()},
-                                              default=float, indent=1))
+                                                   else d for s, d in v.items()} if isinstance(v, dict) else v
+                                               for k, v in numbers.items()}, default=float, indent=1))
     print(f"written {out}")
 
 
