@@ -42,15 +42,15 @@ import numpy as np
 
 from kernels.contract import MAX_PANTOGRAPH_MASSES, MAX_PANTOGRAPHS
 
-# Lanes per group: 1 by default, because wider groups lost on the realistic mix.
-# benchmarks/throughput.py --batches 1 --lane-widths 1,4,8 --json (2026-12-15, this 2-core
-# machine, one thread, 1 km cases): the mix of 8 speeds and 8 TCUD realisations took 7.31 s
-# per case at width 1, 8.87 s at width 4. Lanes of one group idle while its longest case
-# runs, per-lane factor values are 4x the memory traffic, and the cable remainder, the
-# largest part of a step after the solves, runs lane by lane (each lane its own window).
-# On 8 identical 50 m cases (an ad-hoc script, not kept) width 4 was 1.3x faster than width
-# 1 (0.46 against 0.59 ms per step and case). Each width is compiled once (about 10 s for 1, 30 s for 4, 77 s for 8
-# here; Taichi's offline cache keeps them).
+# Lanes per group where a sweep runs cases wide (`lane_parts`): 1, because wider groups did
+# not win. benchmarks/throughput.py --threads 1 --lane-widths 1,2,4,8 --json (2026-12-17,
+# this 2-core machine, quiet, 1 km cases, groups of one factor and one step count): the
+# study mix of 45 cases (5 speeds x ideal, rigid and tcud of 4 realisations) took 9.22 s per
+# case one wide, 9.21 at width 2 and 9.42 at width 4 (20 of the 45 cases run wide). Lanes
+# alike in factor and length still diverge in their small solves (contact-wire columns,
+# slack droppers, geometric re-solves), each a full solve for every lane of the group. Each
+# width is compiled once (about 14 s for 1, 24 s for 2, 54 s for 4 here, cold cache, another job running;
+# Taichi's offline cache keeps them).
 LANE_WIDTH = 1
 
 # Work vectors of a lane (rows of `work`): displacement, velocity, acceleration from the
