@@ -295,7 +295,8 @@ def lane_parts(prepared, lanes: int) -> list[tuple[list[int], int]]:
 
 
 def choose_lanes(prepared, lanes: int = LANE_WIDTH) -> int:
-    """``lanes`` (default `LANE_WIDTH`) where two cases of the batch share a pattern, else 1."""
+    """``lanes`` (default `LANE_WIDTH`) where two cases of the batch share a factor, else 1 (every
+    group that wide: benchmarks/gpu.py; a sweep uses `lane_parts`)."""
     groups = group_cases(prepared, lanes)
     return lanes if any(len(g) > 1 for g in groups) else 1
 
