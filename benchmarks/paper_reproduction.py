@@ -133,34 +133,30 @@ def realisation_measures(scenario: Path, n_realisations: int) -> dict:
 
     plan = build_plan(load_scenario(scenario))
     mc = realisation_profiles(plan, set(range(n_realisations)))
+    kps = [mc[k].keypoints for k in sorted(mc)]
     return {
-        "sync_mm": [synchronous_rms_mm(plan.design, mc[k].keypoints, plan.window_m) for k in sorted(mc)],
-        "rms_mm": [total_rms_mm(mc[k].keypoints, plan.window_m) for k in sorted(mc)],
-        "sag_mm": [span_sag_mm(plan.design, mc[k].keypoints, plan.window_m) for k in sorted(mc)],
+        "sync_mm": [synchronous_rms_mm(plan.design, kp, plan.window_m) for kp in kps],
+        "rms_mm": [total_rms_mm(kp, plan.window_m) for kp in kps],
+        "d2_rms_mm": [second_difference_rms_mm(plan.design, kp, plan.window_m) for kp in kps],
+        "sag_mm": [span_sag_mm(plan.design, kp, plan.window_m) for kp in kps],
     }
 
 
 def synchronous_study(paper_scenario: Path, mc_scenario: Path, n_realisations: int) -> dict:
     """Synchronous and total RMS of the key-point offsets TCUD builds in: the record on the
-    paper's section and every realisation of the Monte Carlo scenario (their pipelines rerun
-    here, as the sweep runs them)."""
+    paper's section and every realisation of the Monte Carlo scenario (`realisation_measures`)."""
     from sweep.run.plan import build_plan
     from sweep.run.profiles import realisation_profiles
     from sweep.scenario import load_scenario
 
     rec_plan = build_plan(load_scenario(paper_scenario))
-    mc_plan = build_plan(load_scenario(mc_scenario))
     rec = realisation_profiles(rec_plan, {0})[0].keypoints
-    mc = realisation_profiles(mc_plan, set(range(n_realisations)))
+    mc = realisation_measures(mc_scenario, n_realisations)
     return {
         "record_sync_mm": synchronous_rms_mm(rec_plan.design, rec, rec_plan.window_m),
         "record_rms_mm": total_rms_mm(rec, rec_plan.window_m),
-        "mc_sync_mm": [synchronous_rms_mm(mc_plan.design, mc[k].keypoints, mc_plan.window_m) for k in sorted(mc)],
-        "mc_rms_mm": [total_rms_mm(mc[k].keypoints, mc_plan.window_m) for k in sorted(mc)],
-        "mc_d2_rms_mm": [second_difference_rms_mm(mc_plan.design, mc[k].keypoints, mc_plan.window_m)
-                         for k in sorted(mc)],
         "record_sag_mm": span_sag_mm(rec_plan.design, rec, rec_plan.window_m),
-        "mc_sag_mm": [span_sag_mm(mc_plan.design, mc[k].keypoints, mc_plan.window_m) for k in sorted(mc)],
+        **{f"mc_{k}": v for k, v in mc.items()},
     }
 
 
@@ -199,8 +195,8 @@ def span_locked_section(w, numbers: dict, sl: dict, mc: dict, scenario: Path, sp
     w("| | synchronous RMS (mm) | mid-span sag term (mm) | total RMS (mm) |\n|---|---|---|---|")
     w(f"| record (paper section) | {sync['record_sync_mm']:.2f} | {sync['record_sag_mm']:+.2f} | "
       f"{sync['record_rms_mm']:.2f} |")
-    for label, m in (("PSD realisations", {"sync_mm": sync["mc_sync_mm"], "sag_mm": sync["mc_sag_mm"],
-                                            "rms_mm": sync["mc_rms_mm"]}), ("span-locked realisations", meas)):
+    psd = {k: sync[f"mc_{k}"] for k in meas}
+    for label, m in (("PSD realisations", psd), ("span-locked realisations", meas)):
         q = {k: np.percentile(m[k], [10, 50, 90]) for k in ("sync_mm", "sag_mm", "rms_mm")}
         w(f"| {label}: median (10–90 %) | {q['sync_mm'][1]:.2f} ({q['sync_mm'][0]:.2f}–{q['sync_mm'][2]:.2f}) | "
           f"{q['sag_mm'][1]:+.2f} ({q['sag_mm'][0]:+.2f}–{q['sag_mm'][2]:+.2f}) | {q['rms_mm'][1]:.2f} "

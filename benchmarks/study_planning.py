@@ -30,23 +30,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests"))
 
-from helpers import tiny_scenario, write  # noqa: E402
-
-TABLE = """
-[sweep.sample]
-design = "sobol"
-n = {n}
-seed = 1
-[sweep.sample.parameters."pantograph.mass_kg[0]"]
-distribution = "uniform"
-low = 0.9
-high = 1.1
-relative = true
-[sweep.sample.parameters."dynamics.contact_stiffness_N_m"]
-distribution = "uniform"
-low = 40000
-high = 60000
-"""
+from helpers import PANTOGRAPH_SAMPLE, tiny_scenario, write  # noqa: E402
 
 
 def _plan(path: Path):
@@ -113,7 +97,8 @@ def main() -> None:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for n in args.points:
-            path = write(Path(tmp) / f"study_{n}.toml", tiny_scenario((250, 300), ("tcud",), extra=TABLE.format(n=n)))
+            sample = PANTOGRAPH_SAMPLE.format(design="sobol", n=n, seed=1)
+            path = write(Path(tmp) / f"study_{n}.toml", tiny_scenario((250, 300), ("tcud",), extra=sample))
             rows.append(plan_once(path))
             print(json.dumps(rows[-1]), flush=True)
     print("\n| points | cases | wall s | CPU s | held MB | kB per point | peak MB | designs built | irregularity runs "

@@ -49,8 +49,8 @@ from kernels.contract import MAX_PANTOGRAPH_MASSES, MAX_PANTOGRAPHS
 # case one wide, 9.21 at width 2 and 9.42 at width 4 (20 of the 45 cases run wide). Lanes
 # alike in factor and length still diverge in their small solves (contact-wire columns,
 # slack droppers, geometric re-solves), each a full solve for every lane of the group. Each
-# width is compiled once (about 14 s for 1, 24 s for 2, 54 s for 4 here, cold cache, another job running;
-# Taichi's offline cache keeps them).
+# width is compiled once: 12.9 s for 1, 23.4 s for 2, 55.7 s for 4 with an empty cache
+# (benchmarks/compile_time.py, 2026-12-17, this machine); Taichi's offline cache keeps them.
 LANE_WIDTH = 1
 
 # Work vectors of a lane (rows of `work`): displacement, velocity, acceleration from the
@@ -314,8 +314,12 @@ def _patterns(prepared, groups: list[list[int]]) -> tuple[list[int], dict[str, n
     pat_of: dict[str, int] = {}
     pat_cats = []
     grp_pat = []
+    keys: dict[int, str] = {}  # one digest per factor (its groups share it)
     for grp in groups:
-        key = pattern_key(prepared[grp[0]].cat)
+        cat = prepared[grp[0]].cat
+        if id(cat) not in keys:
+            keys[id(cat)] = pattern_key(cat)
+        key = keys[id(cat)]
         if key not in pat_of:
             pat_of[key] = len(pat_cats)
             pat_cats.append(prepared[grp[0]].cat)

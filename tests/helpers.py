@@ -112,6 +112,25 @@ SPEEDS = (240, 260, 280, 300)
 RUN_M = (20.0, 120.0)
 WINDOW_M = (40.0, 110.0)
 
+# A sample of the pantograph's inputs only (the head's mass, relative, and the contact
+# stiffness): cases that share one static state (tests/test_run_dask.py,
+# benchmarks/study_planning.py).
+PANTOGRAPH_SAMPLE = """
+[sweep.sample]
+design = "{design}"
+n = {n}
+seed = {seed}
+[sweep.sample.parameters."pantograph.mass_kg[0]"]
+distribution = "uniform"
+low = 0.9
+high = 1.1
+relative = true
+[sweep.sample.parameters."dynamics.contact_stiffness_N_m"]
+distribution = "uniform"
+low = 40000
+high = 60000
+"""
+
 FIELDS = ("contact_force_N", "head_displacement_m", "contact_wire_uplift_m", "steady_arm_max_uplift_m")
 
 # Kernel vs twin on the mixed batch, about 10x what is observed here (2026-12-15): forces

@@ -334,8 +334,10 @@ def test_lane_position_and_group_do_not_change_a_case(states):
     fa = with_tcud[0].cat.factor_arrays()
     assert arrays.n_groups == 2 and len(arrays.pat_i) == 1  # two factors, one pattern
     assert len(arrays.L_val) == 2 * len(fa["L_val"]) and len(arrays.mass) == 2 * with_tcud[0].cat.n
-    first = run_prepared_taichi(prepared, lanes=4)  # "ideal" in lane 1 (after the slower "slow")
-    last = run_prepared_taichi(prepared[1:3] + prepared[3:] + prepared[:1], lanes=4)  # in lane 2
+    reordered = prepared[1:3] + prepared[3:] + prepared[:1]
+    assert pack(prepared, 4).lane[0] == 1 and pack(reordered, 4).lane[3] == 2  # after the slower "slow"
+    first = run_prepared_taichi(prepared, lanes=4)
+    last = run_prepared_taichi(reordered, lanes=4)
     alone = run_prepared_taichi(prepared[:1], lanes=1)
     bad = replace(four[0], case_id="bad", speed_kmh=250.0, settings=settings_of(max_displacement_m=1e-3,
                                                                                 geometric_window_m=15.0))
@@ -372,8 +374,13 @@ def test_lanes_run_wide_only_where_cases_are_alike(states, monkeypatch):
     assert layout.lane_parts(prepared, 8) == [([0, 1, 3, 5, 2, 4], 1)]
     assert layout.lane_parts(prepared, 1) == [([0, 1, 2, 3, 4, 5], 1)]
     one = run_prepared_taichi(prepared, lanes=1)
+    from kernels import newmark_batch
+
+    widths = []  # the lane width of every launch part the policy packs
+    monkeypatch.setattr(newmark_batch, "pack", lambda part, lanes: widths.append(lanes) or layout.pack(part, lanes))
     monkeypatch.setattr(layout, "LANE_WIDTH", 4)
     policy = run_prepared_taichi(prepared)
+    assert widths == [4, 1]
     for a, b in zip(one, policy):
         assert a[0] == b[0] == 0
         for f in FIELDS:

@@ -19,7 +19,7 @@ import pytest
 
 distributed = pytest.importorskip("distributed")
 
-from helpers import assert_same_tables, write  # noqa: E402
+from helpers import PANTOGRAPH_SAMPLE, assert_same_tables, write  # noqa: E402
 from helpers import run_tables as tables  # noqa: E402
 from sweep.cli.app import run  # noqa: E402
 from sweep.io.parquet import read_provenance  # noqa: E402
@@ -218,20 +218,7 @@ def test_a_parameter_study_on_dask_gives_the_local_tables(cluster, tmp_path):
     study = """
 [sweep.grid]
 "catenary.contact_wire.tension_N" = [24000, 30000]
-[sweep.sample]
-design = "random"
-n = 2
-seed = 3
-[sweep.sample.parameters."pantograph.mass_kg[0]"]
-distribution = "uniform"
-low = 0.9
-high = 1.1
-relative = true
-[sweep.sample.parameters."dynamics.contact_stiffness_N_m"]
-distribution = "uniform"
-low = 40000
-high = 60000
-"""
+""" + PANTOGRAPH_SAMPLE.format(design="random", n=2, seed=3)
     scn = write(tmp_path / "s.toml", scenario("numpy", speeds=(260,)).replace('methods = ["ideal", "tcud", "rigid"]',
                                                                              'methods = ["tcud"]') + study)
     assert run(["run", str(scn), "--out", str(tmp_path / "local")]) == 0
