@@ -1,20 +1,25 @@
 """Where a kernel step's time goes: each repeatable stage run twice.
 
-    .venv/bin/python benchmarks/step_profile.py [--run-m 100] [--lanes 1] [--reps 3] [--json]
+    .venv/bin/python benchmarks/step_profile.py [--run-m 100] [--lanes 1 | --speeds 300,320,...] [--reps 3] [--json]
 
 Case: the throughput case (benchmarks/throughput.py: the paper's catenary cut to 1 km,
-0.25 m, 1 ms, Faiveley CX at 300 km/h), ``--run-m`` metres from 400 m, ``--lanes`` identical
-cases in one lane group, one Taichi thread. The kernel is compiled once as it is and once
-per stage of `kernels.newmark_batch.REPEATABLE_STAGES` with that stage run twice (the
-stages that only read the state and overwrite their output rows: the results are checked
-bitwise equal); the variants run interleaved ``--reps`` times, and a stage's cost is the
-median over the repetitions of its variant's time less the plain kernel's in the same
-repetition (the range says how far one repetition can be off).
-``solve`` is the step's main solve (``rhs``: the Newmark right-hand side with the Rayleigh
-product; ``remainder``: the cables' second-order force at the predictor, one of the
-step's evaluations). The rest of the step (the contact-wire columns, the slack and
-geometric stages, the update) is the total less these. Read ratios: the machine is shared.
-"""
+0.25 m, 1 ms, Faiveley CX at 300 km/h), ``--run-m`` metres from 400 m, one Taichi thread;
+``--lanes`` identical cases in one lane group, or ``--speeds`` one lane per speed on the
+one factor (lanes that diverge: their heads cross elements at other steps, and a lane
+idles once its shorter run ends). The kernel is compiled once as it is and once per stage
+of `kernels.newmark_batch.REPEATABLE_STAGES` with that stage run twice (the stages that
+only read the state and overwrite their output rows: the results are checked bitwise
+equal); the variants run interleaved ``--reps`` times, and a stage's cost is the median
+over the repetitions of its variant's time less the plain kernel's in the same repetition
+(the range says how far one repetition can be off). Times are per lane-step (the lanes'
+steps summed).
+``rhs``: the Newmark right-hand side with the Rayleigh product; ``remainder``: the cables'
+second-order force at the predictor; ``solve``: the step's main solves; ``assemble``:
+their right-hand sides; ``columns``, ``slack_solve``: the solves of the contact-wire
+columns and the slack droppers' S^-1 g_d; ``geometric``: the remainder's check. ``rest``
+(the total less these): the update, the slack iteration's passes, the contact and the
+pantograph. Read ratios: the machine is shared.
+""""""
 
 from __future__ import annotations
 
@@ -41,15 +46,20 @@ def main() -> None:
     ap.add_argument("--run-m", type=float, default=100.0)
     ap.add_argument("--lanes", type=int, default=1)
     ap.add_argument("--reps", type=int, default=3)
+    ap.add_argument("--speeds", default="",
+                    help="comma-separated km/h, one lane each (one factor, lanes that diverge); default: "
+                         f"--lanes identical lanes at {SPEED_KMH:g} km/h")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     os.environ["PANTOSWEEP_TI_THREADS"] = "1"  # read when Taichi starts (kernels.runtime)
 
     state = prepare_case(paper_1km(), None, "ideal", 0.25)[0]
-    p = tune_uplift(faiveley_cx(), SPEED_KMH)
-    spec = CaseSpec("c", state, p, SPEED_KMH, START_M, START_M + args.run_m, None, DynamicsSettings())
-    prepared = prepare_all([spec] * args.lanes)
-    n_steps = prepared[0].n_steps
+    speeds = [float(v) for v in args.speeds.split(",")] if args.speeds else [SPEED_KMH] * args.lanes
+    args.lanes = len(speeds)
+    prepared = prepare_all([CaseSpec(f"c{i}", state, tune_uplift(faiveley_cx(), v), v, START_M, START_M + args.run_m,
+                                     None, DynamicsSettings()) for i, v in enumerate(speeds)])
+    lane_steps = sum(pc.n_steps for pc in prepared)  # the lanes' steps (a lane idles once its run ends)
+    n_steps = max(pc.n_steps for pc in prepared)
 
     variants = ("",) + newmark_batch.REPEATABLE_STAGES
     for twice in variants:  # compile every variant first
@@ -61,7 +71,7 @@ def main() -> None:
             arrays = pack(prepared, args.lanes)
             t0 = time.perf_counter()
             newmark_batch.run_packed(arrays, twice=twice)
-            ms[twice].append(1e3 * (time.perf_counter() - t0) / (n_steps * args.lanes))
+            ms[twice].append(1e3 * (time.perf_counter() - t0) / lane_steps)
             if ref is None:
                 ref = arrays.out_f.copy()
             elif not np.array_equal(arrays.out_f, ref):
@@ -73,13 +83,15 @@ def main() -> None:
                           for r, t in enumerate(total)]
     med = {k: float(np.median(v)) for k, v in stage_reps.items()}
     total_ms = float(np.median(total))
-    print(f"{n_steps} steps, {args.lanes} lane(s), one thread: {total_ms:.3f} ms per step and case "
+    idle = 1.0 - lane_steps / (n_steps * args.lanes)
+    print(f"{n_steps} steps, {args.lanes} lane(s) at {','.join(f'{v:g}' for v in speeds)} km/h (idle {100 * idle:.0f} %),"
+          f" one thread: {total_ms:.3f} ms per step and case "
           f"(median of {args.reps}; range {min(total):.3f}-{max(total):.3f})")
     for name, v in stage_reps.items():
         print(f"  {name:10s} {med[name]:7.3f} ms  {100 * med[name] / total_ms:5.1f} %   range {min(v):.3f} to "
               f"{max(v):.3f}")
     if args.json:
-        print(json.dumps(dict(steps=n_steps, lanes=args.lanes, ms_per_step=total_ms, ms_per_step_all=total,
+        print(json.dumps(dict(steps=n_steps, lanes=args.lanes, speeds_kmh=speeds, idle_fraction=idle, ms_per_step=total_ms, ms_per_step_all=total,
                               stage_ms=med, stage_ms_all=stage_reps)))
 
 

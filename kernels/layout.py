@@ -86,8 +86,8 @@ def n_rows(heads: int) -> int:
 
 # Per-pattern integer table columns (pat_i): free DOFs, offsets into the pattern arrays
 # (DOF-level, row pointers, L, U, Rayleigh stiffness, droppers, contact-wire nodes, steady
-# arms, cable elements), counts.
-P_N, P_DOF, P_PTR, P_L, P_U, P_K, P_D, P_ND, P_CW, P_SA, P_NSA, P_C = range(12)
+# arms, cable elements), counts, the factors' half-bandwidth (the local solves' margin).
+P_N, P_DOF, P_PTR, P_L, P_U, P_K, P_D, P_ND, P_CW, P_SA, P_NSA, P_C, P_BW = range(13)
 # Per-group integer table columns (grp_i): its pattern; offsets (in entries, times B for
 # the index) of its lane-innermost values: DOF-level (the work vectors within each row of
 # `work`), then, stored once per factor (not times B), the starts of its factor's L, U, K
@@ -158,6 +158,8 @@ class PackedBatch:
     d_dof: np.ndarray = _array(PATTERN, np.int32, 2)
     c_dof: np.ndarray = _array(PATTERN, np.int32, 2)
     cw_dof: np.ndarray = _array(PATTERN, np.int32)
+    cw_win: np.ndarray = _array(PATTERN, np.int32, 2)  # local-solve windows (lo, first, hi) of cw_dof's e_i
+    d_win: np.ndarray = _array(PATTERN, np.int32, 2)  # and of the droppers' g
     sa_dof: np.ndarray = _array(PATTERN, np.int32)
     mass: np.ndarray = _array(CASES, np.float64)
     L_val: np.ndarray = _array(CASES, np.float64)
@@ -252,7 +254,8 @@ def pattern_key(cat) -> str:
     f = cat.factor_arrays()
     h = hashlib.sha1()
     for a in (np.int64(cat.n), f["perm"], f["L_ptr"], f["L_idx"], f["U_ptr"], f["U_idx"], cat.K_damp.indptr,
-              cat.K_damp.indices, cat.dropper_dof, cat.cable_dof, cat.cw_dof, cat.sa_dof):
+              cat.K_damp.indices, cat.dropper_dof, cat.cable_dof, cat.cw_dof, cat.sa_dof, np.int64(cat.bandwidth),
+              cat.cw_window, cat.dropper_window):
         h.update(np.ascontiguousarray(a).astype(np.int64).tobytes())
         h.update(b"|")
     return h.hexdigest()
@@ -324,12 +327,12 @@ def _patterns(prepared, groups: list[list[int]]) -> tuple[list[int], dict[str, n
             pat_of[key] = len(pat_cats)
             pat_cats.append(prepared[grp[0]].cat)
         grp_pat.append(pat_of[key])
-    pat_i = np.zeros((max(len(pat_cats), 1), P_C + 1), np.int32)
+    pat_i = np.zeros((max(len(pat_cats), 1), P_BW + 1), np.int32)
     offs = dict(dof=0, ptr=0, L=0, U=0, K=0, d=0, cw=0, sa=0, c=0)
     for p, cat in enumerate(pat_cats):
         f = cat.factor_arrays()
         pat_i[p] = (cat.n, offs["dof"], offs["ptr"], offs["L"], offs["U"], offs["K"], offs["d"],
-                    len(cat.dropper_T0_N), offs["cw"], offs["sa"], len(cat.sa_dof), offs["c"])
+                    len(cat.dropper_T0_N), offs["cw"], offs["sa"], len(cat.sa_dof), offs["c"], cat.bandwidth)
         offs["dof"] += cat.n
         offs["ptr"] += cat.n + 1
         offs["L"] += len(f["L_val"])
@@ -353,6 +356,8 @@ def _patterns(prepared, groups: list[list[int]]) -> tuple[list[int], dict[str, n
         d_dof=cat_(lambda c: c.dropper_dof).reshape(-1, 6) if pat_cats else np.zeros((1, 6), np.int32),
         c_dof=cat_(lambda c: c.cable_dof).reshape(-1, 6) if pat_cats else np.zeros((1, 6), np.int32),
         cw_dof=cat_(lambda c: c.cw_dof), sa_dof=cat_(lambda c: c.sa_dof),
+        cw_win=cat_(lambda c: c.cw_window).reshape(-1, 3) if pat_cats else np.zeros((1, 3), np.int32),
+        d_win=cat_(lambda c: c.dropper_window).reshape(-1, 3) if pat_cats else np.zeros((1, 3), np.int32),
     )
 
 

@@ -17,7 +17,11 @@ step is staged in named functions, each the twin's function of the same name:
 `rhs` (Newmark right-hand side and predictor), `pantograph_rhs`, `remainder` (the cables'
 second-order force), `solve`, `contact`, `slack` (the slack-dropper iteration), `geometric`
 (the remainder's convergence check) and `update` (Newmark update, divergence checks,
-outputs); tests/test_kernel_stages.py compares them stage by stage.
+outputs); tests/test_kernel_stages.py compares them stage by stage. `assemble` is the main
+solve's right-hand side. The contact-wire columns and the slack droppers' S^-1 g_d are
+local solves (`local_solve`: the factor rows of a window around the load, the factors
+being in line order; `sweep.dynamics.linear_model.local_windows` bounds their error), so
+their cost is a window's, about a tenth of a full solve on a 1 km line.
 
 Arguments. `_run` takes what it is compiled for (`Variant`: lane width, heads, stage
 repeats), the chunk's first and last step and three argument packs, `Pattern`, `Cases` and
@@ -59,7 +63,7 @@ from kernels.suspend import Monitor, StopBetweenChunks, Suspended, restore, snap
 from kernels.layout import (A, C_GEOM, C_JAC, C_MAX_SLACK, C_MAX_SOLVES, C_STEPS, F_A0, F_A1, F_A2, F_A3, F_A4,
                             F_A5, F_ALPHA_1_S, F_BETA_S, F_DT_S, F_GAMMA, F_GEOM_TOL_M, F_KS_N_M, F_MAX_U_M, F_SLACK_TOL_N,
                             F_STATIC_FORCE_N, F_ZP0_M, F_ZP0_TRAILING, G_C, G_D, G_DOF, G_FD, G_FDOF, G_K, G_L, G_PAT, G_SA,
-                            G_STEP, G_STEPS, G_U, H, LS_CODE, LS_STEP, LS_ZA_COLS, NP, P_C, P_CW, P_D, P_DOF, P_K,
+                            G_STEP, G_STEPS, G_U, H, LS_CODE, LS_STEP, LS_ZA_COLS, NP, P_BW, P_C, P_CW, P_D, P_DOF, P_K,
                             P_L, P_N, P_ND, P_NSA, P_PTR, P_SA, P_U, PACKS, PS_BLOCK, PS_W, PS_WB, PS_WD, PS_WDD, R,
                             RN, RN2, T, U, UB, UC, UL, UP, V, Y, ZA_ROWS, PackedBatch, lane_parts, n_rows,
                             n_slots, pack, slot_row0)
@@ -106,6 +110,7 @@ class Offsets:
     sa_start: ti.i32  # sa_dof
     n_steady_arms: ti.i32
     cable_start: ti.i32  # rows of c_dof
+    bandwidth: ti.i32  # the factors' half-bandwidth (rows; the local solves' margin)
     # The group's factor (`kernels.layout`: its values stored once, entry j at start + j):
     # the first entry of its values, per entry kind.
     L_val_start: ti.i32
@@ -138,14 +143,15 @@ class Lanes(NamedTuple):
 
 class Step(NamedTuple):
     """A group's step ``k`` as local matrices (row h, column b: head h of lane b), made in
-    `_run` and filled by the stages: the contact-wire DOFs di, dj of the element under the
-    head and their shape functions Ni, Nj, and per lane the window e_lo:e_hi of cable
+    `_run` and filled by the stages: the contact-wire element e under the head, its nodes'
+    z DOFs di, dj and their shape functions Ni, Nj, and per lane the window e_lo:e_hi of cable
     elements (`heads_at`); the gaps without contact z_free (`free_gaps`); the heads'
     compliance matrix cc[h NH + g] (`columns`); the contact forces fc, and per lane
     whether their active set failed to settle (`contact_heads`); per lane the step's solves
     (out_i's). Bundled as `Lanes` is."""
 
     k: Any
+    e: Any
     e_lo: Any
     e_hi: Any
     di: Any
@@ -162,7 +168,11 @@ class Step(NamedTuple):
 # Stages that give the same result run twice (they only read the state and overwrite their
 # output rows): `kernel`'s ``twice`` runs one of them twice, so that the difference of wall
 # times is that stage's cost (benchmarks/step_profile.py).
-REPEATABLE_STAGES = ("rhs", "remainder", "solve")
+# ``assemble``: the right-hand side of the step's main solve (h + sum sigma g - rn);
+# ``columns``, ``slack_solve``: the solves of the contact-wire columns and of the slack
+# droppers' S^-1 g_d (where a step makes them); ``geometric``: the remainder's check at u
+# (u, the remainder there and the estimate; the decision once).
+REPEATABLE_STAGES = ("rhs", "remainder", "solve", "assemble", "columns", "slack_solve", "geometric")
 
 
 class Variant(NamedTuple):
@@ -175,6 +185,10 @@ class Variant(NamedTuple):
     rhs_runs: int = 1
     remainder_runs: int = 1
     solve_runs: int = 1
+    assemble_runs: int = 1
+    columns_runs: int = 1
+    slack_solve_runs: int = 1
+    geometric_runs: int = 1
 
 
 # Every stage below takes the lane width B (and the heads NH) as compile-time (template)
@@ -273,10 +287,84 @@ def solve(B: ti.template(), src: ti.i32, dst: ti.template(), mask: ti.template()
 
 
 @ti.func
+def _union(B: ti.template(), lo: ti.template(), hi: ti.template(), mask: ti.template()):
+    """The smallest and the largest bound of the non-empty windows lo[b]:hi[b] of the lanes
+    in ``mask`` (0, 0: none)."""
+    a, z = 2147483647, 0
+    for b in ti.static(range(B)):
+        if mask[b] != 0 and hi[b] > lo[b]:
+            a, z = ti.min(a, lo[b]), ti.max(z, hi[b])
+    return ti.min(a, z), z
+
+
+@ti.func
+def local_begin(B: ti.template(), lo: ti.template(), hi: ti.template(), mask: ti.template(), o: ti.template(),
+                state: ti.template()):
+    """Zero the scratch row T on the lanes' windows and a half-bandwidth either side (the
+    rows their sweeps read), before the caller puts a local solve's right-hand side there."""
+    a, z = _union(B, lo, hi, mask)
+    for r in range(ti.max(a - o.bandwidth, 0), ti.min(z + o.bandwidth, o.n_dofs)):
+        for b in ti.static(range(B)):
+            state.work[_work_index(B, o, T, r, b)] = 0.0
+
+
+@ti.func
+def local_solve(B: ti.template(), lo: ti.template(), first: ti.template(), hi: ti.template(), dst: ti.template(),
+                mask: ti.template(), o: ti.template(), pattern: ti.template(), cases: ti.template(),
+                state: ti.template()):
+    """work[dst[b]] = S^-1 t for the lanes b in ``mask``, t the right-hand side the caller
+    put in row T (factor order) on rows first[b]:hi[b] after `local_begin`: the sweeps of
+    the sub-blocks of L and U on the factor rows lo[b]:hi[b], zero outside (the twin's
+    `LinearCatenary.local_solve`). One walk over the union of the lanes' windows; a lane's
+    rows outside its own window keep their zeros, so that its result is what it is alone."""
+    a, z = _union(B, first, hi, mask)
+    for i in range(a, z):
+        s = _row_minus(B, o, state, i, pattern.L_ptr, pattern.L_idx, o.L_idx_start, cases.L_val, o.L_val_start)
+        for b in ti.static(range(B)):
+            x = _work_index(B, o, T, i, b)
+            state.work[x] = ti.select((i >= first[b]) & (i < hi[b]), s[b], state.work[x])
+    a, z = _union(B, lo, hi, mask)
+    for ii in range(a, z):
+        i = a + z - 1 - ii
+        s = _row_minus(B, o, state, i, pattern.U_ptr, pattern.U_idx, o.U_idx_start, cases.U_val, o.U_val_start)
+        d = cases.U_diag[o.factor_dof_start + i]
+        for b in ti.static(range(B)):
+            x = _work_index(B, o, T, i, b)
+            state.work[x] = ti.select((i >= lo[b]) & (i < hi[b]), s[b] / d, state.work[x])
+    for i in range(o.n_dofs):
+        pi = pattern.perm[o.perm_start + i]
+        for b in ti.static(range(B)):
+            x = _work_index(B, o, dst[b], i, b)
+            v = ti.select((pi >= lo[b]) & (pi < hi[b]), state.work[_work_index(B, o, T, pi, b)], 0.0)
+            state.work[x] = ti.select(mask[b] != 0, v, state.work[x])
+
+
+@ti.func
+def _column_solve(B: ti.template(), h: ti.i32, node: ti.i32, need: ti.template(), dst: ti.template(),
+                  step: ti.template(), o: ti.template(), pattern: ti.template(), cases: ti.template(),
+                  state: ti.template()):
+    """S^-1 e of node ``node`` (0, 1) of head h's element into row dst[b], for the lanes in
+    ``need``: a local solve on the node's window (`kernels.layout`'s cw_win)."""
+    lo, first, hi = ti.Vector.zero(ti.i32, B), ti.Vector.zero(ti.i32, B), ti.Vector.zero(ti.i32, B)
+    for b in ti.static(range(B)):
+        if need[b] != 0:
+            w = o.cw_start + step.e[h, b] + node
+            lo[b], first[b], hi[b] = pattern.cw_win[w, 0], pattern.cw_win[w, 1], pattern.cw_win[w, 2]
+    local_begin(B, lo, hi, need, o, state)
+    for b in ti.static(range(B)):
+        dof = step.di[h, b]
+        if node == 1:
+            dof = step.dj[h, b]
+        if need[b] != 0 and dof >= 0:
+            state.work[_work_index(B, o, T, pattern.perm[o.perm_start + dof], b)] = 1.0
+    local_solve(B, lo, first, hi, dst, need, o, pattern, cases, state)
+
+
+@ti.func
 def columns(B: ti.template(), NH: ti.template(), act: ti.template(), step: ti.template(), o: ti.template(),
-            pattern: ti.template(), cases: ti.template(), state: ti.template()):
+            pattern: ti.template(), cases: ti.template(), state: ti.template(), runs: ti.template()):
     """S^-1 e_i of the two contact-wire nodes under each head h in its rows (`ZA_ROWS`;
-    cached: a solve per node reached; a node that moves from the second to the first place
+    cached: a local solve per node reached, `_column_solve`; a node that moves from the second to the first place
     is copied) and the heads' contact compliance matrix
     cc[h NH + g] = yp_0 [h = g] + N_h^T S^-1 N_g (one head: yp_0 + N^T S^-1 N)."""
     for h in range(NH):  # run-time loops: one copy of the solve in the code
@@ -303,17 +391,8 @@ def columns(B: ti.template(), NH: ti.template(), act: ti.template(), step: ti.te
                     need[b] = 1
                     state.lstate[o.lane_start + b, la + 1] = step.dj[h, b]
             if _any(B, need) != 0:
-                for i in range(o.n_dofs):
-                    for b in ti.static(range(B)):
-                        state.work[_work_index(B, o, R, i, b)] = 0.0
-                dst = _lanes(B, ra + node)
-                for b in range(B):
-                    dof = step.di[h, b]
-                    if node == 1:
-                        dof = step.dj[h, b]
-                    if need[b] != 0 and dof >= 0:
-                        state.work[_work_index(B, o, R, dof, b)] = 1.0
-                solve(B, R, dst, need, o, pattern, cases, state)
+                for _ in ti.static(range(runs)):
+                    _column_solve(B, h, node, need, _lanes(B, ra + node), step, o, pattern, cases, state)
     for b in range(B):
         yp0 = cases.pant[o.lane_start + b, NP + NP * NP]
         for h in ti.static(range(NH)):
@@ -358,6 +437,31 @@ def rhs(B: ti.template(), lanes: ti.template(), o: ti.template(), pattern: ti.te
             state.work[_work_index(B, o, H, i, b)] = mi * (
                 lanes.cf[F_A0, b] * ui + lanes.cf[F_A2, b] * vi + lanes.cf[F_A3, b] * ai
                 + lanes.cf[F_ALPHA_1_S, b] * yi) + lanes.cf[F_BETA_S, b] * ky[b]
+
+
+@ti.func
+def assemble(B: ti.template(), geo: ti.template(), o: ti.template(), pattern: ti.template(), cases: ti.template(),
+             state: ti.template()):
+    """The main solve's right-hand side in row R: h + sum_d sigma_d g_d, less the remainder
+    (row RN) for the lanes in ``geo``."""
+    for i in range(o.n_dofs):
+        for b in ti.static(range(B)):
+            state.work[_work_index(B, o, R, i, b)] = state.work[_work_index(B, o, H, i, b)]
+    for d in range(o.n_droppers):
+        dv = o.dropper_val_start + d
+        df = o.factor_dropper_start + d
+        for q in ti.static(range(6)):
+            gq = pattern.d_dof[o.dropper_start + d, q]
+            if gq >= 0:
+                dgq = cases.d_g[df * 6 + q]
+                for b in ti.static(range(B)):
+                    x = _work_index(B, o, R, gq, b)
+                    state.work[x] = state.work[x] + state.sigma[_lane(B, dv, b)] * dgq
+    for i in range(o.n_dofs):
+        for b in ti.static(range(B)):
+            x = _work_index(B, o, R, i, b)
+            state.work[x] = ti.select(geo[b] != 0, state.work[x] - state.work[_work_index(B, o, RN, i, b)],
+                                      state.work[x])
 
 
 @ti.func
@@ -533,12 +637,13 @@ def _u_at(B: ti.template(), NH: ti.template(), b: ti.i32, dof: ti.i32, step: ti.
 
 @ti.func
 def slack(B: ti.template(), NH: ti.template(), part: ti.template(), conv: ti.template(), lanes: ti.template(),
-          step: ti.template(), o: ti.template(), pattern: ti.template(), cases: ti.template(), state: ti.template()):
+          step: ti.template(), o: ti.template(), pattern: ti.template(), cases: ti.template(), state: ti.template(),
+          runs: ti.template()):
     """Slack-dropper iteration of the lanes in ``part`` at u = ub + sum_h fc_h S^-1 N_h: tensions
     and residuals; a lane has converged (``conv``) when every |r_d| <= tol (NaN is not).
     The tensions are kept: every dropper's update uses them (Jacobi, as the twin), not
     the tension after the earlier droppers' updates of ub. S^-1 g_d comes from a slot
-    cache per lane (the least recently used slot replaced)."""
+    cache per lane (the least recently used slot replaced; a miss: `_dropper_solve`)."""
     it = 0
     for b in range(B):
         if part[b] != 0:  # the others keep theirs (a lane done earlier in the step)
@@ -608,19 +713,11 @@ def slack(B: ti.template(), NH: ti.template(), part: ti.template(), conv: ti.tem
                                 state.slot_d[c, oldest] = d
                             state.slot_t[c, slot[b]] = step.k
                 if _any(B, miss) != 0:
-                    for i in range(o.n_dofs):
-                        for b in ti.static(range(B)):
-                            state.work[_work_index(B, o, R, i, b)] = 0.0
-                    for q in ti.static(range(6)):
-                        g = pattern.d_dof[dg, q]
-                        if g >= 0:
-                            for b in ti.static(range(B)):
-                                x = _work_index(B, o, R, g, b)
-                                state.work[x] = state.work[x] + cases.d_g[df * 6 + q]
                     dst = ti.Vector.zero(ti.i32, B)
                     for b in range(B):
                         dst[b] = ti.static(slot_row0(NH)) + ti.max(slot[b], 0)
-                    solve(B, R, dst, miss, o, pattern, cases, state)
+                    for _ in ti.static(range(runs)):
+                        _dropper_solve(B, d, miss, dst, o, pattern, cases, state)
                 if _any(B, use) != 0:
                     for i in range(o.n_dofs):
                         for b in ti.static(range(B)):
@@ -638,13 +735,55 @@ def slack(B: ti.template(), NH: ti.template(), part: ti.template(), conv: ti.tem
 
 
 @ti.func
+def _dropper_solve(B: ti.template(), d: ti.i32, miss: ti.template(), dst: ti.template(), o: ti.template(),
+                   pattern: ti.template(), cases: ti.template(), state: ti.template()):
+    """S^-1 g_d of dropper d into row dst[b], for the lanes in ``miss``: a local solve on the
+    dropper's window (`kernels.layout`'s d_win; the group's lanes share it)."""
+    w = o.dropper_start + d
+    lo, first, hi = (_lanes(B, pattern.d_win[w, 0]), _lanes(B, pattern.d_win[w, 1]), _lanes(B, pattern.d_win[w, 2]))
+    local_begin(B, lo, hi, miss, o, state)
+    df = o.factor_dropper_start + d
+    for q in ti.static(range(6)):
+        g = pattern.d_dof[w, q]
+        if g >= 0:
+            r = pattern.perm[o.perm_start + g]
+            for b in ti.static(range(B)):
+                x = _work_index(B, o, T, r, b)
+                state.work[x] = state.work[x] + cases.d_g[df * 6 + q]
+    local_solve(B, lo, first, hi, dst, miss, o, pattern, cases, state)
+
+
+@ti.func
 def geometric(B: ti.template(), NH: ti.template(), chk: ti.template(), done: ti.template(), lanes: ti.template(),
               step: ti.template(), o: ti.template(), pattern: ti.template(), cases: ti.template(),
-              state: ti.template()):
+              state: ti.template(), runs: ti.template()):
     """For the lanes in ``chk``: u = ub + sum_h fc_h S^-1 N_h (row UC), the remainder there (row
     RN2); done when a re-solve would move u by <= tol_g: estimated DOF by DOF as
     |rnew - rn|_i / S_ii where S is mass-dominated, else measured between two solves;
     otherwise the new remainder becomes the current one (row RN)."""
+    est = ti.Vector.zero(ti.f64, B)
+    for _ in ti.static(range(runs)):
+        est = _geometric_estimate(B, NH, chk, lanes, step, o, pattern, cases, state)
+    again = ti.Vector.zero(ti.i32, B)
+    for b in range(B):
+        if chk[b] != 0:  # the lanes checked are those solved last: their solves are the step's count
+            if est[b] <= lanes.cf[F_GEOM_TOL_M, b] and (lanes.ci[C_JAC, b] == 1 or step.solves[b] > 1):
+                done[b] = 1
+            else:
+                again[b] = 1
+    if _any(B, again) != 0:
+        for i in range(o.n_dofs):
+            for b in ti.static(range(B)):
+                x = _work_index(B, o, RN, i, b)
+                state.work[x] = ti.select(again[b] != 0, state.work[_work_index(B, o, RN2, i, b)], state.work[x])
+
+
+@ti.func
+def _geometric_estimate(B: ti.template(), NH: ti.template(), chk: ti.template(), lanes: ti.template(),
+                        step: ti.template(), o: ti.template(), pattern: ti.template(), cases: ti.template(),
+                        state: ti.template()):
+    """`geometric`'s measure for the lanes in ``chk``: u (row UC), the remainder there (row
+    RN2) and per lane the estimated move of a re-solve (u kept in row UL where measured)."""
     for i in range(o.n_dofs):
         for b in ti.static(range(B)):
             x = _work_index(B, o, UC, i, b)
@@ -663,18 +802,7 @@ def geometric(B: ti.template(), NH: ti.template(), chk: ti.template(), done: ti.
                           ti.abs(state.work[uc] - state.work[ul]))
             est[b] = ti.select(chk[b] != 0, ti.max(est[b], e), est[b])
             state.work[ul] = ti.select((chk[b] != 0) & (not jac), state.work[uc], state.work[ul])
-    again = ti.Vector.zero(ti.i32, B)
-    for b in range(B):
-        if chk[b] != 0:  # the lanes checked are those solved last: their solves are the step's count
-            if est[b] <= lanes.cf[F_GEOM_TOL_M, b] and (lanes.ci[C_JAC, b] == 1 or step.solves[b] > 1):
-                done[b] = 1
-            else:
-                again[b] = 1
-    if _any(B, again) != 0:
-        for i in range(o.n_dofs):
-            for b in ti.static(range(B)):
-                x = _work_index(B, o, RN, i, b)
-                state.work[x] = ti.select(again[b] != 0, state.work[_work_index(B, o, RN2, i, b)], state.work[x])
+    return est
 
 
 @ti.func
@@ -752,6 +880,7 @@ def heads_at(B: ti.template(), NH: ti.template(), step: ti.template(), o: ti.tem
         for h in ti.static(range(NH)):
             kh = _lane(B, (o.step_start + step.k) * NH + h, b)
             e = cases.elem[kh]
+            step.e[h, b] = e
             step.di[h, b], step.dj[h, b] = pattern.cw_dof[o.cw_start + e], pattern.cw_dof[o.cw_start + e + 1]
             step.Nj[h, b] = cases.Nj_s[kh]
             step.Ni[h, b] = 1.0 - step.Nj[h, b]
@@ -783,6 +912,7 @@ def _run(variant: ti.template(), k_begin: ti.i32, k_end: ti.i32, pattern: Patter
                     dropper_start=pattern.pat_i[p, P_D], n_droppers=pattern.pat_i[p, P_ND],
                     cw_start=pattern.pat_i[p, P_CW], sa_start=pattern.pat_i[p, P_SA],
                     n_steady_arms=pattern.pat_i[p, P_NSA], cable_start=pattern.pat_i[p, P_C],
+                    bandwidth=pattern.pat_i[p, P_BW],
                     L_val_start=cases.grp_i[g, G_L], U_val_start=cases.grp_i[g, G_U],
                     K_val_start=cases.grp_i[g, G_K], factor_dof_start=cases.grp_i[g, G_FDOF],
                     factor_dropper_start=cases.grp_i[g, G_FD], cable_val_start=cases.grp_i[g, G_C],
@@ -808,15 +938,15 @@ def _run(variant: ti.template(), k_begin: ti.i32, k_end: ti.i32, pattern: Patter
             if _any(B, act) == 0:
                 break
             e_lo, e_hi = ti.Vector.zero(ti.i32, B), ti.Vector.zero(ti.i32, B)
-            di, dj = ti.Matrix.zero(ti.i32, NH, B), ti.Matrix.zero(ti.i32, NH, B)
+            e, di, dj = ti.Matrix.zero(ti.i32, NH, B), ti.Matrix.zero(ti.i32, NH, B), ti.Matrix.zero(ti.i32, NH, B)
             Ni, Nj, z_free = ti.Matrix.zero(ti.f64, NH, B), ti.Matrix.zero(ti.f64, NH, B), ti.Matrix.zero(ti.f64, NH, B)
             cc = ti.Matrix.zero(ti.f64, NH * NH, B)
             fc = ti.Matrix.zero(ti.f64, NH, B)
             unsettled = ti.Vector.zero(ti.i32, B)  # a lane whose heads' active set did not settle
             solves_b = ti.Vector.zero(ti.i32, B)
-            step = ti.static(Step(k, e_lo, e_hi, di, dj, Ni, Nj, z_free, cc, fc, unsettled, solves_b))
+            step = ti.static(Step(k, e, e_lo, e_hi, di, dj, Ni, Nj, z_free, cc, fc, unsettled, solves_b))
             heads_at(B, NH, step, o, pattern, cases)
-            columns(B, NH, act, step, o, pattern, cases, state)
+            columns(B, NH, act, step, o, pattern, cases, state, variant.columns_runs)
             for _ in ti.static(range(variant.rhs_runs)):
                 rhs(B, lanes, o, pattern, cases, state)
             free_gaps(B, NH, act, lanes, step, o, cases, state)
@@ -841,31 +971,15 @@ def _run(variant: ti.template(), k_begin: ti.i32, k_end: ti.i32, pattern: Patter
                     break
                 solves += 1
                 # ub = S^-1 (h + sum sigma_d g_d - remainder)
-                for i in range(o.n_dofs):
-                    for b in ti.static(range(B)):
-                        state.work[_work_index(B, o, R, i, b)] = state.work[_work_index(B, o, H, i, b)]
-                for d in range(o.n_droppers):
-                    dv = o.dropper_val_start + d
-                    df = o.factor_dropper_start + d
-                    for q in ti.static(range(6)):
-                        gq = pattern.d_dof[o.dropper_start + d, q]
-                        if gq >= 0:
-                            dgq = cases.d_g[df * 6 + q]
-                            for b in ti.static(range(B)):
-                                x = _work_index(B, o, R, gq, b)
-                                state.work[x] = state.work[x] + state.sigma[_lane(B, dv, b)] * dgq
-                for i in range(o.n_dofs):
-                    for b in ti.static(range(B)):
-                        x = _work_index(B, o, R, i, b)
-                        state.work[x] = ti.select(geo[b] != 0, state.work[x] - state.work[_work_index(B, o, RN, i, b)],
-                                                  state.work[x])
+                for _ in ti.static(range(variant.assemble_runs)):
+                    assemble(B, geo, o, pattern, cases, state)
                 for _ in ti.static(range(variant.solve_runs)):
                     solve(B, R, _lanes(B, UB), og, o, pattern, cases, state)
                 for b in range(B):
                     if og[b] != 0:
                         solves_b[b] = solves
                         contact_heads(B, NH, b, step, cf[F_KS_N_M, b], o, state)
-                slack(B, NH, og, conv, lanes, step, o, pattern, cases, state)
+                slack(B, NH, og, conv, lanes, step, o, pattern, cases, state, variant.slack_solve_runs)
                 chk = ti.Vector.zero(ti.i32, B)
                 for b in range(B):
                     if og[b] != 0:
@@ -874,7 +988,7 @@ def _run(variant: ti.template(), k_begin: ti.i32, k_end: ti.i32, pattern: Patter
                         else:
                             chk[b] = 1
                 if _any(B, chk) != 0:
-                    geometric(B, NH, chk, done, lanes, step, o, pattern, cases, state)
+                    geometric(B, NH, chk, done, lanes, step, o, pattern, cases, state, variant.geometric_runs)
             ok = ti.Vector.zero(ti.i32, B)
             for b in range(B):
                 if act[b] != 0:

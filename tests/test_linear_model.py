@@ -1,4 +1,5 @@
-"""The linearised model's second-order cable force (`cable_remainder`) and its window."""
+"""The linearised model's second-order cable force (`cable_remainder`) and its window; its
+factors in line order and the local solves (`LinearCatenary.local_solve`)."""
 
 from __future__ import annotations
 
@@ -6,11 +7,13 @@ import math
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 from helpers import small_design
 
 from sweep.catenary.mesh import build_mesh
 from sweep.dynamics import DynamicsSettings
-from sweep.dynamics.linear_model import build_linear_catenary, cable_remainder, remainder_window
+from sweep.dynamics.linear_model import (LOCAL_REL_ERROR, build_linear_catenary, cable_remainder, local_windows,
+                                         remainder_window, row_chainage_m)
 from sweep.statics.tcud import solve_tcud
 
 
@@ -68,3 +71,75 @@ def test_windowed_remainder_equals_full_when_the_motion_is_inside(cat):
 def test_window_must_be_positive(cat, bad):
     with pytest.raises(ValueError, match="geometric_window_m"):
         remainder_window(cat, np.array([75.0]), bad)
+
+
+# --- the factors in line order and the local solves ---------------------------------------
+
+def _S(cat):
+    co = cat.coefficients
+    return (cat.K + co.a1 * cat.beta_s * cat.K_damp
+            + sp.diags(cat.mass_kg * (co.a0 + co.a1 * cat.alpha_1_s))).tocsr()
+
+
+def test_factors_are_in_line_order_and_solve(cat):
+    """The factor rows run along the line (chainage sorted), the factors are banded and
+    ``solve`` solves S x = b."""
+    x_row = row_chainage_m(cat)
+    assert np.all(np.diff(x_row) >= 0)
+    assert np.array_equal(np.sort(cat.order), np.arange(cat.n)) and np.array_equal(cat.order[cat.position],
+                                                                                   np.arange(cat.n))
+    assert 0 < cat.bandwidth < cat.n // 10
+    b = np.random.default_rng(3).normal(size=cat.n)
+    x = cat.solve(b)
+    assert np.max(np.abs(_S(cat) @ x - b)) <= 1e-12 * np.max(np.abs(b))
+
+
+def _loads(cat):
+    """(name, right-hand side, window) of every contact-wire node's e_i and dropper's g."""
+    for j, d in enumerate(cat.cw_dof):
+        if d >= 0:
+            yield f"cw {j}", np.eye(1, cat.n, d)[0], cat.cw_window[j]
+    for j in range(len(cat.dropper_dof)):
+        g = np.zeros(cat.n)
+        ok = cat.dropper_dof[j] >= 0
+        g[cat.dropper_dof[j][ok]] = cat.dropper_g[j][ok]
+        yield f"dropper {j}", g, cat.dropper_window[j]
+
+
+def test_local_solves_meet_their_bound_at_every_load():
+    """Windows grown from a 5 m half-width (too short: the check makes them grow) bound
+    the truncation of every contact-wire node's and every dropper's local solve, not only
+    the probes' that chose the width; the windows are shorter than the line, and the local
+    solve is zero outside its window."""
+    cat = local_windows(build_linear_catenary(solve_tcud(build_mesh(small_design(spans=(50.0, 50.0, 50.0)), 0.5)),
+                                              DynamicsSettings()), half_width_m=5.0)
+    assert 5.0 < cat.local_half_width_m < 60.0
+    short = 0
+    for name, b, (lo, first, hi) in _loads(cat):
+        full, loc = cat.solve(b), cat.local_solve(b, (lo, first, hi))
+        assert np.max(np.abs(loc - full)) <= LOCAL_REL_ERROR * np.max(np.abs(full)), name
+        assert lo <= first < hi
+        outside = np.ones(cat.n, bool)
+        outside[cat.order[lo:hi]] = False
+        assert not np.any(loc[outside]), name
+        short += hi - lo < cat.n
+    assert short > 0
+
+
+def test_a_window_that_is_too_short_is_not_accepted(cat):
+    """At 5 m the truncation is far above the bound (so the bound is what chose the width)."""
+    worst = 0.0
+    x_row = row_chainage_m(cat)
+    for _, b, (lo, first, hi) in _loads(cat):
+        xs = x_row[first]
+        lo5, hi5 = np.searchsorted(x_row, xs - 5.0, "left"), np.searchsorted(x_row, xs + 5.0, "right")
+        full = cat.solve(b)
+        worst = max(worst, np.max(np.abs(cat.local_solve(b, (lo5, first, max(hi5, first + 1))) - full))
+                    / np.max(np.abs(full)))
+    assert worst > 1e3 * LOCAL_REL_ERROR
+
+
+def test_a_window_of_the_whole_line_is_the_full_solve(cat):
+    _, b, _ = next(_loads(cat))
+    np.testing.assert_allclose(cat.local_solve(b, (0, 0, cat.n)), cat.solve(b), rtol=0,
+                               atol=1e-14 * np.max(np.abs(cat.solve(b))))

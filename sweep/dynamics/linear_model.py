@@ -22,9 +22,15 @@ What changes against `sweep.dynamics.reference` (which the tests compare it with
       nodes under it through a rank-one (Schur) update, with ``S^-1 e_i`` cached per node.
 
 Because ``S = K + c_m M + c_c C`` is constant, it is factorised once per system (sparse LU
-in symmetric mode, SuperLU's minimum-degree ordering): each step costs a triangular solve
-pair per geometric iteration (1.4 on average at the defaults), plus one per new
-contact-wire node reached and one per dropper that first goes slack.
+in symmetric mode) with the DOFs ordered along the line (by chainage: `line_order`), which
+fills the factors less than SuperLU's minimum-degree ordering on this quasi-one-dimensional
+structure and makes a stretch of line a contiguous range of the factors' rows: each step
+costs a triangular solve pair per geometric iteration (1.4 on average at the defaults),
+plus one *local* solve per new contact-wire node reached and per dropper that first goes
+slack. Their right-hand sides sit on a few DOFs and ``S^-1`` decays along the line within
+metres, so they are solved on the factors' rows of a window around the load (`local_solve`:
+the sub-blocks of L and U, zero outside), whose half-width is checked against full solves
+when the system is built (`local_windows`: at most `LOCAL_REL_ERROR` of the largest entry).
 
 Everything here is plain numpy/scipy and builds the arrays both the numpy twin
 (`sweep.dynamics.twin`) and the Taichi kernels (`kernels.newmark_batch`) consume.
@@ -39,6 +45,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from scipy.linalg import lapack
 
 from sweep.dynamics.newmark import NewmarkScheme
 from sweep.dynamics.common import dynamic_free_mask, lumped_mass_kg
@@ -50,6 +57,15 @@ from sweep.statics.tcud import StaticState
 
 
 JACOBI_MASS_SHARE = 0.25  # 1 ms steps: >= 0.45 (dropper nodes); 20 ms: 0.003
+
+# Local solves (`local_windows`): the half-width of the window around a load first tried,
+# and the truncation error allowed, relative to the largest entry of the full solve. The
+# paper's catenary cut to 1 km at 1 ms (benchmarks/local_solve_decay.py, 2026-12-18): at
+# 60 m at most 1.9e-14 over all its 4431 contact-wire nodes; at 50 m up to 4.0e-13, at 30 m
+# 8.4e-10 (11 %, 9 % and 5 % of the rows). A longer time step decays more slowly: the window
+# grows until the check passes (to the whole line at worst).
+LOCAL_HALF_WIDTH_M = 60.0
+LOCAL_REL_ERROR = 1e-12
 
 
 @dataclass(frozen=True)
@@ -80,7 +96,12 @@ class LinearCatenary:
     K : (n, n) CSR, cable tangents + taut droppers + steady-arm springs at the static state
     K_damp : the same without the droppers; alpha_1_s, beta_s : Rayleigh
     ``C = alpha M + beta K_damp`` (as `sweep.dynamics.reference`)
-    lu : SuperLU of ``S`` (symmetric mode: ``perm_r == perm_c``)
+    lu : SuperLU of ``S`` with its rows and columns in `line_order` (``order``: row r of
+    the factors is DOF order[r]; ``position`` its inverse), no pivoting
+    bandwidth : the factors' half-bandwidth (L and U)
+    cw_window, dropper_window : (k, 3), (m, 3) factor rows ``(lo, first, hi)`` of the
+    local solve of each contact-wire node's e_i and each dropper's g (`local_windows`;
+    ``first``: its first nonzero row); local_half_width_m : the windows' half-width
     dropper_dof : (m, 6) free-DOF numbers (MW node xyz, CW node xyz), -1 held
     dropper_g : (m, 6) ``dL/dx`` at the static state; dropper_T0_N, dropper_k_N_m : static
     tension and axial stiffness; dropper_c_m_N : (m,) ``g^T S^-1 g``
@@ -125,9 +146,49 @@ class LinearCatenary:
     cable_x_m: np.ndarray
     S_diag: np.ndarray
     jacobi_estimate: bool
+    order: np.ndarray
+    position: np.ndarray
+    bandwidth: int
+    cw_window: np.ndarray = None
+    dropper_window: np.ndarray = None
+    local_half_width_m: float = 0.0
 
     def solve(self, b: np.ndarray) -> np.ndarray:
-        return self.lu.solve(b)
+        """S^-1 b, (n,) or (n, k)."""
+        x = np.empty_like(np.asarray(b, float))
+        x[self.order] = self.lu.solve(np.ascontiguousarray(b[self.order]))
+        return x
+
+    def local_solve(self, b: np.ndarray, window) -> np.ndarray:
+        """S^-1 b on the factors' rows ``lo:hi`` of ``window = (lo, first, hi)`` (b zero
+        outside them), zero elsewhere: the forward and backward sweeps of the sub-blocks of
+        L and U (what the kernels' local solve computes; `local_windows` bounds its error)."""
+        lo, _, hi = (int(w) for w in window)
+        x = np.zeros(self.n)
+        if hi <= lo:
+            return x
+        Lb, Ub = self._bands()
+        rhs = np.asarray(b, float)[self.order[lo:hi]].reshape(-1, 1)
+        y, info = lapack.dtbtrs(np.asfortranarray(Lb[:, lo:hi]), rhs, uplo="L", diag="U")
+        if info == 0:
+            y, info = lapack.dtbtrs(np.asfortranarray(Ub[:, lo:hi]), y, uplo="U")
+        if info != 0:
+            raise ConvergenceError(f"local solve: LAPACK dtbtrs info {info}")
+        x[self.order[lo:hi]] = y[:, 0]
+        return x
+
+    def _bands(self):
+        """L and U in LAPACK's band storage (made once)."""
+        if getattr(self, "_band_arrays", None) is None:
+            kd, n = self.bandwidth, self.n
+            bands = []
+            for A, lower in ((self.lu.L, True), (self.lu.U, False)):
+                c = A.tocoo()
+                ab = np.zeros((kd + 1, n))
+                ab[(c.row - c.col) if lower else (kd + c.row - c.col), c.col] = c.data
+                bands.append(ab)
+            self._band_arrays = tuple(bands)
+        return self._band_arrays
 
     def static_lu(self):
         """LU of ``K`` (the static start-up of every case on this system), made once."""
@@ -137,8 +198,8 @@ class LinearCatenary:
 
     def factor_arrays(self) -> dict[str, np.ndarray]:
         """CSR arrays of the LU factors for the kernels: ``S = P^T L U P`` with
-        ``(P b)[perm[i]] = b[i]``, L unit lower (strict part stored), U upper (diagonal
-        apart); ``x[i] = w[perm[i]]``. Made once (do not modify the arrays)."""
+        ``(P b)[perm[i]] = b[i]`` (``perm``: `position`), L unit lower (strict part stored),
+        U upper (diagonal apart); ``x[i] = w[perm[i]]``. Made once (do not modify the arrays)."""
         if getattr(self, "_factor_arrays", None) is not None:
             return self._factor_arrays
         L = sp.tril(self.lu.L, k=-1).tocsr()
@@ -148,7 +209,7 @@ class LinearCatenary:
         for A in (L, U):
             A.sort_indices()
         self._factor_arrays = {
-            "perm": self.lu.perm_r.astype(np.int32),
+            "perm": self.position.astype(np.int32),
             "L_ptr": L.indptr.astype(np.int64), "L_idx": L.indices.astype(np.int32), "L_val": L.data.astype(float),
             "U_ptr": U.indptr.astype(np.int64), "U_idx": U.indices.astype(np.int32), "U_val": U.data.astype(float),
             "U_diag": Ud,
@@ -218,9 +279,17 @@ def build_linear_catenary(state: StaticState, settings: DynamicsSettings,
     co = NewmarkCoefficients.of(settings.time_step_s, scheme)
     a, b = settings.rayleigh_alpha_1_s, settings.rayleigh_beta_s
     S = (K + co.a1 * b * K_damp + sp.diags(mass * (co.a0 + co.a1 * a))).tocsc()
-    lu = spla.splu(S, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options=dict(SymmetricMode=True))
-    if not np.array_equal(lu.perm_r, lu.perm_c):  # the kernels' solve assumes one permutation
+    line = line_order(X, free_idx)
+    position = np.empty(n, np.int64)
+    position[line] = np.arange(n)
+    lu = spla.splu(S[line][:, line].tocsc(), permc_spec="NATURAL", diag_pivot_thresh=0.0,
+                   options=dict(SymmetricMode=True))
+    ident = np.arange(n)
+    if not (np.array_equal(lu.perm_r, ident) and np.array_equal(lu.perm_c, ident)):
+        # the kernels' solve assumes the one permutation `line`
         raise ConvergenceError("sparse LU pivoted off the diagonal: the Newmark matrix is not positive definite")
+    Lc, Uc = lu.L.tocoo(), lu.U.tocoo()
+    bandwidth = int(max(np.max(Lc.row - Lc.col, initial=0), np.max(Uc.col - Uc.row, initial=0)))
 
     # Diagonal compliance of every dropper (its own Newton scaling for slackening).
     ddof = el_dofs(dn)
@@ -228,7 +297,8 @@ def build_linear_catenary(state: StaticState, settings: DynamicsSettings,
     for j in range(len(dn)):
         ok = ddof[j] >= 0
         G[ddof[j][ok], j] = g6[j][ok]
-    c_d = np.einsum("ij,ij->j", G, lu.solve(G)) if len(dn) else np.zeros(0)
+    G_line = np.ascontiguousarray(G[line])
+    c_d = np.einsum("ij,ij->j", G_line, lu.solve(G_line)) if len(dn) else np.zeros(0)
 
     zdof = dof_of[2::3]
     zdof = zdof[zdof >= 0]
@@ -243,15 +313,81 @@ def build_linear_catenary(state: StaticState, settings: DynamicsSettings,
     x_mid = 0.5 * (X[mesh.cable_nodes[:, 0], 0] + X[mesh.cable_nodes[:, 1], 0])
     order = np.argsort(x_mid, kind="stable")
     par = np.stack([k_bar, state.l0_cable_m, T_bar / L0], 1)
-    return LinearCatenary(
+    cat = LinearCatenary(
         state=state, n=n, mass_kg=mass, K=K, K_damp=K_damp, alpha_1_s=a, beta_s=b, coefficients=co, lu=lu,
         dropper_dof=ddof, dropper_g=g6, dropper_T0_N=T0, dropper_k_N_m=k_ax, dropper_c_m_N=c_d,
         cw_x_m=X[cw, 0].copy(), cw_z_m=X[cw, 2].copy(), cw_dof=dof_of[3 * cw + 2],
         sa_x_m=X[mesh.steady_arm_nodes, 0].copy(), sa_dof=sa_dof, dof_of=dof_of,
         cable_dof=el_dofs(mesh.cable_nodes)[order], cable_d0_m=d0[order], cable_e0=(d0 / L0[:, None])[order],
         cable_par=par[order], cable_x_m=x_mid[order],
-        S_diag=S.diagonal().copy(), jacobi_estimate=jacobi,
+        S_diag=S.diagonal().copy(), jacobi_estimate=jacobi, order=line, position=position, bandwidth=bandwidth,
     )
+    return local_windows(cat)
+
+
+def line_order(X: np.ndarray, free_idx: np.ndarray) -> np.ndarray:
+    """The free DOFs (``free_idx``: node * 3 + axis) in order along the line: by the node's
+    chainage to the millimetre (``X``: node positions), then node and axis (so that the systems of one mesh, whose
+    shape-finding moves the nodes by millimetres, order alike), as row numbers of the
+    factors."""
+    node, axis = free_idx // 3, free_idx % 3
+    return np.lexsort((axis, node, np.round(X[node, 0], 3))).astype(np.int64)
+
+
+def row_chainage_m(cat: LinearCatenary) -> np.ndarray:
+    """(n,) the chainage of every factor row's node to the millimetre (`line_order`'s key:
+    sorted)."""
+    free_idx = np.flatnonzero(cat.dof_of >= 0)  # DOF k is node * 3 + axis free_idx[k]
+    return np.round(cat.state.X_m[free_idx[cat.order] // 3, 0], 3)
+
+
+def local_windows(cat: LinearCatenary, half_width_m: float = LOCAL_HALF_WIDTH_M) -> LinearCatenary:
+    """``cat`` with the windows of its local solves (`LinearCatenary.local_solve`): for the
+    e_i of every contact-wire node and the g of every dropper, the factor rows within
+    ``half_width_m`` of its DOFs' chainages (`row_chainage_m`).
+    The half-width is checked: the local solve of every 16th contact-wire node (the first
+    and last among them) and of every 4th dropper against the full solve, at most
+    `LOCAL_REL_ERROR` of its largest entry; where a check fails the half-width grows by
+    half until it passes (at most to the whole line, where the local solve is the full one)."""
+    x_row_m = row_chainage_m(cat)
+    span_m = float(x_row_m[-1] - x_row_m[0]) if cat.n else 0.0
+    cw_rows = [np.array([cat.position[d]]) if d >= 0 else np.zeros(0, np.int64) for d in cat.cw_dof]
+    d_rows = [cat.position[dd[dd >= 0]] for dd in cat.dropper_dof]
+
+    def windows(rows_list, w):
+        out = np.zeros((len(rows_list), 3), np.int64)
+        for j, rows in enumerate(rows_list):
+            if len(rows):
+                xs = x_row_m[rows]
+                out[j] = (np.searchsorted(x_row_m, xs.min() - w, "left"), rows.min(),
+                          np.searchsorted(x_row_m, xs.max() + w, "right"))
+        return out
+
+    # The probes: every 16th contact-wire node (and the last) and every 4th dropper.
+    cw_probe = [j for j in _every(len(cat.cw_dof), 16) if cat.cw_dof[j] >= 0]
+    d_probe = list(_every(len(cat.dropper_dof), 4))
+    P = np.zeros((cat.n, len(cw_probe) + len(d_probe)))
+    for c, j in enumerate(cw_probe):
+        P[cat.cw_dof[j], c] = 1.0
+    for c, j in enumerate(d_probe, start=len(cw_probe)):
+        ok = cat.dropper_dof[j] >= 0
+        P[cat.dropper_dof[j][ok], c] = cat.dropper_g[j][ok]
+    full = cat.solve(P) if P.shape[1] else P
+    w = half_width_m
+    while True:
+        cat.cw_window, cat.dropper_window = windows(cw_rows, w), windows(d_rows, w)
+        wins = [cat.cw_window[j] for j in cw_probe] + [cat.dropper_window[j] for j in d_probe]
+        worst = max((float(np.max(np.abs(cat.local_solve(P[:, c], win) - full[:, c]))
+                           / max(np.max(np.abs(full[:, c])), 1e-300)) for c, win in enumerate(wins)), default=0.0)
+        if worst <= LOCAL_REL_ERROR or w > span_m:
+            cat.local_half_width_m = w
+            return cat
+        w *= 1.5
+
+
+def _every(k: int, step: int) -> np.ndarray:
+    """Every ``step``-th of ``range(k)`` and the last."""
+    return np.unique(np.append(np.arange(0, k, step), k - 1)) if k else np.zeros(0, np.int64)
 
 
 def cable_remainder(cat: LinearCatenary, u: np.ndarray, lo: int = 0, hi: int | None = None) -> np.ndarray:

@@ -32,9 +32,10 @@ is mass-dominated (`LinearCatenary.jacobi_estimate`, short steps), else measured
 displacement change between two solves.
 
 ``N`` holds the shape functions of the contact-wire element under the head, ``S^-1 e_i``
-is cached for its two nodes (one new solve per node reached) and ``S^-1 g_d`` for every
-dropper that changes (one solve when it first goes slack), so a step costs one solve per
-geometric iteration plus vector updates; ``zref`` = static wire height under the head +
+is cached for its two nodes (one new local solve per node reached:
+`LinearCatenary.local_solve`, on the factors' rows within a window of the load) and
+``S^-1 g_d`` for every dropper that changes (one local solve when it first goes slack), so
+a step costs one solve per geometric iteration plus vector updates; ``zref`` = static wire height under the head +
 the rigid irregularity ``z_r`` (previous method).
 """
 
@@ -96,19 +97,20 @@ class TwinState:
 @dataclass(frozen=True)
 class Head:
     """Where the head is at a step: the contact-wire z DOFs ``di``, ``dj`` (-1: held) of the
-    element under it and their shape functions."""
+    element under it and their shape functions; ``e``: the element (its nodes e, e + 1)."""
 
     di: int
     dj: int
     Ni: float
     Nj: float
+    e: int
 
     @classmethod
     def at(cls, pc: PreparedCase, k: int, track: Track | None = None) -> Head:
         """The head of ``track`` (default: the leading one) at step k."""
         track = pc.tracks[0] if track is None else track
         e, Nj = int(track.element[k]), float(track.N_j[k])
-        return cls(int(pc.cat.cw_dof[e]), int(pc.cat.cw_dof[e + 1]), 1.0 - Nj, Nj)
+        return cls(int(pc.cat.cw_dof[e]), int(pc.cat.cw_dof[e + 1]), 1.0 - Nj, Nj, e)
 
     def dot(self, vec: np.ndarray) -> float:
         """``N . vec``."""
@@ -116,15 +118,16 @@ class Head:
 
 
 def columns(pc: PreparedCase, st: TwinState, hd: Head, keep: tuple = ()) -> tuple[np.ndarray, np.ndarray, float]:
-    """``(S^-1 e_i, S^-1 e_j, c)`` of the nodes under the head (cached: one solve per node
-    reached; ``keep``: the other heads' nodes), ``c = yp_0 + N^T S^-1 N`` the contact
-    compliance of the linear step."""
+    """``(S^-1 e_i, S^-1 e_j, c)`` of the nodes under the head (cached: one local solve per
+    node reached, `LinearCatenary.local_solve`; ``keep``: the other heads' nodes),
+    ``c = yp_0 + N^T S^-1 N`` the contact compliance of the linear step."""
+    cat = pc.cat
     for d in list(st.cache):
         if d not in (hd.di, hd.dj) and d not in keep:
             del st.cache[d]
-    for d in (hd.di, hd.dj):
+    for d, node in ((hd.di, hd.e), (hd.dj, hd.e + 1)):
         if d not in st.cache:
-            st.cache[d] = solve(pc.cat, _node_vector(pc.cat, d)) if d >= 0 else np.zeros(pc.cat.n)
+            st.cache[d] = cat.local_solve(_node_vector(cat, d), cat.cw_window[node]) if d >= 0 else np.zeros(cat.n)
     za, zb = st.cache[hd.di], st.cache[hd.dj]
     return za, zb, pc.Sp_inv[0, 0] + hd.Ni * hd.dot(za) + hd.Nj * hd.dot(zb)
 
@@ -176,12 +179,12 @@ def slack(pc: PreparedCase, st: TwinState, k: int, at, ub: np.ndarray):
 
 def _slack_update(pc: PreparedCase, st: TwinState, T: np.ndarray, r: np.ndarray, ub: np.ndarray) -> np.ndarray:
     """One slack-dropper update: ``ds_d`` from the same tensions T (Jacobi), ``ub`` moved by
-    ``ds_d S^-1 g_d`` (cached per dropper), sigma += ds."""
+    ``ds_d S^-1 g_d`` (cached per dropper; a local solve), sigma += ds."""
     cat = pc.cat
     ds = np.where(T < 0.0, r / (1.0 - cat.dropper_k_N_m * cat.dropper_c_m_N), r)
     for d in np.flatnonzero(ds):
         if d not in st.zd:
-            st.zd[d] = solve(cat, _dropper_vector(cat, d))
+            st.zd[d] = cat.local_solve(_dropper_vector(cat, d), cat.dropper_window[d])
         ub = ub + ds[d] * st.zd[d]
     st.sigma = st.sigma + ds
     return ub
