@@ -19,7 +19,7 @@ their right-hand sides; ``columns``, ``slack_solve``: the solves of the contact-
 columns and the slack droppers' S^-1 g_d; ``geometric``: the remainder's check. ``rest``
 (the total less these): the update, the slack iteration's passes, the contact and the
 pantograph. Read ratios: the machine is shared.
-""""""
+"""
 
 from __future__ import annotations
 
@@ -49,6 +49,8 @@ def main() -> None:
     ap.add_argument("--speeds", default="",
                     help="comma-separated km/h, one lane each (one factor, lanes that diverge); default: "
                          f"--lanes identical lanes at {SPEED_KMH:g} km/h")
+    ap.add_argument("--stages", default=",".join(newmark_batch.REPEATABLE_STAGES),
+                    help="comma-separated stages to time (each compiles its own variant)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     os.environ["PANTOSWEEP_TI_THREADS"] = "1"  # read when Taichi starts (kernels.runtime)
@@ -61,7 +63,11 @@ def main() -> None:
     lane_steps = sum(pc.n_steps for pc in prepared)  # the lanes' steps (a lane idles once its run ends)
     n_steps = max(pc.n_steps for pc in prepared)
 
-    variants = ("",) + newmark_batch.REPEATABLE_STAGES
+    stages = tuple(st for st in args.stages.split(",") if st)
+    unknown = set(stages) - set(newmark_batch.REPEATABLE_STAGES)
+    if unknown:
+        raise SystemExit(f"--stages: {sorted(unknown)} not among {newmark_batch.REPEATABLE_STAGES}")
+    variants = ("",) + stages
     for twice in variants:  # compile every variant first
         newmark_batch.run_packed(pack(prepared[:1], args.lanes), chunk_steps=2, twice=twice)
     ms: dict[str, list[float]] = {v: [] for v in variants}
@@ -78,8 +84,8 @@ def main() -> None:
                 raise SystemExit(f"stage {twice} run twice changed the results: it is not repeatable")
     total = ms[""]
     # A stage's cost in each repetition: its variant less the plain kernel of the same repetition.
-    stage_reps = {st: [a - t for a, t in zip(ms[st], total)] for st in newmark_batch.REPEATABLE_STAGES}
-    stage_reps["rest"] = [t - sum(stage_reps[st][r] for st in newmark_batch.REPEATABLE_STAGES)
+    stage_reps = {st: [a - t for a, t in zip(ms[st], total)] for st in stages}
+    stage_reps["rest"] = [t - sum(stage_reps[st][r] for st in stages)
                           for r, t in enumerate(total)]
     med = {k: float(np.median(v)) for k, v in stage_reps.items()}
     total_ms = float(np.median(total))

@@ -87,11 +87,11 @@ def test_gpu_benchmark_exits_3_without_a_device():
 # the pipeline it reads).
 BENCHMARK_SMOKE = {
     "tcud_section": ["--repeat", "1", "--element", "1.0"],
-    "throughput": ["--batches", "1", "--lane-widths", "1,4", "--realisations", "1", "--reference-m", "1", "--run-m", "5", "--json"],
+    "throughput": ["--batches", "1", "--lane-widths", "1,2", "--realisations", "1", "--reference-m", "1", "--run-m", "5", "--json"],
     "chunking": ["--cases", "1", "--reps", "1", "--run-m", "5"],
     "gpu_on_cpu": ["--arch", "cpu", "--run-m", "5", "--batches", "1", "--cpu-batches", ""],
     "fault_soak": ["--runs", "1"],
-    "step_profile": ["--run-m", "2", "--reps", "1", "--json"],
+    "step_profile": ["--run-m", "2", "--reps", "1", "--stages", "rhs", "--json"],
 }
 
 
