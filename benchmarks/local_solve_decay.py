@@ -59,8 +59,8 @@ def main() -> None:
             Ss = S.tocsr()[inside][:, inside].tocsc()
             zs[inside] = spla.splu(Ss).solve(e[inside])
             sub[w] = {"error_rel": float(np.abs(zs - z).max() / scale), "dof_share": len(inside) / cat.n}
-        band = {}  # what the kernels solve: the factor rows (line order) of the window
-        p = int(cat.position[d])
+        band = {}  # what the kernels solve: the DOFs (in line order) of the window
+        p = d  # the DOFs are numbered along the line
         for w in HALF_WIDTHS_M + (60,):
             lo = int(np.searchsorted(x_row, x_row[p] - w, "left"))
             hi = int(np.searchsorted(x_row, x_row[p] + w, "right"))

@@ -719,12 +719,15 @@ def slack(B: ti.template(), NH: ti.template(), part: ti.template(), conv: ti.tem
                     for _ in ti.static(range(runs)):
                         _dropper_solve(B, d, miss, dst, o, pattern, cases, state)
                 if _any(B, use) != 0:
-                    for i in range(o.n_dofs):
+                    # S^-1 g_d is zero outside the dropper's window (a local solve; the DOFs
+                    # are numbered along the line): ub moves there only.
+                    w = o.dropper_start + d
+                    for i in range(pattern.d_win[w, 0], pattern.d_win[w, 2]):
                         for b in ti.static(range(B)):
-                            if use[b] != 0:
-                                x = _work_index(B, o, UB, i, b)
-                                y = _work_index(B, o, ti.static(slot_row0(NH)) + slot[b], i, b)
-                                state.work[x] = state.work[x] + ds[b] * state.work[y]
+                            x = _work_index(B, o, UB, i, b)
+                            y = _work_index(B, o, ti.static(slot_row0(NH)) + ti.max(slot[b], 0), i, b)
+                            state.work[x] = ti.select(use[b] != 0, state.work[x] + ds[b] * state.work[y],
+                                                      state.work[x])
                     for b in range(B):
                         if use[b] != 0:
                             x = _lane(B, dv, b)

@@ -82,12 +82,11 @@ def _S(cat):
 
 
 def test_factors_are_in_line_order_and_solve(cat):
-    """The factor rows run along the line (chainage sorted), the factors are banded and
-    ``solve`` solves S x = b."""
+    """The DOFs, and so the factor rows, run along the line (chainage sorted), the factors
+    are banded and ``solve`` solves S x = b."""
     x_row = row_chainage_m(cat)
     assert np.all(np.diff(x_row) >= 0)
-    assert np.array_equal(np.sort(cat.order), np.arange(cat.n)) and np.array_equal(cat.order[cat.position],
-                                                                                   np.arange(cat.n))
+    assert np.array_equal(cat.factor_arrays()["perm"], np.arange(cat.n))
     assert 0 < cat.bandwidth < cat.n // 10
     b = np.random.default_rng(3).normal(size=cat.n)
     x = cat.solve(b)
@@ -120,7 +119,7 @@ def test_local_solves_meet_their_bound_at_every_load():
         assert np.max(np.abs(loc - full)) <= LOCAL_REL_ERROR * np.max(np.abs(full)), name
         assert lo <= first < hi
         outside = np.ones(cat.n, bool)
-        outside[cat.order[lo:hi]] = False
+        outside[lo:hi] = False
         assert not np.any(loc[outside]), name
         short += hi - lo < cat.n
     assert short > 0

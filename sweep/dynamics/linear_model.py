@@ -22,14 +22,15 @@ What changes against `sweep.dynamics.reference` (which the tests compare it with
       nodes under it through a rank-one (Schur) update, with ``S^-1 e_i`` cached per node.
 
 Because ``S = K + c_m M + c_c C`` is constant, it is factorised once per system (sparse LU
-in symmetric mode) with the DOFs ordered along the line (by chainage: `line_order`), which
+in symmetric mode) with the DOFs numbered along the line (by chainage: `line_order`), which
 fills the factors less than SuperLU's minimum-degree ordering on this quasi-one-dimensional
-structure and makes a stretch of line a contiguous range of the factors' rows: each step
+structure and makes a stretch of line a contiguous range of DOFs, the same range of the
+factors' rows: each step
 costs a triangular solve pair per geometric iteration (1.4 on average at the defaults),
 plus one *local* solve per new contact-wire node reached and per dropper that first goes
 slack. Their right-hand sides sit on a few DOFs and ``S^-1`` decays along the line within
-metres, so they are solved on the factors' rows of a window around the load (`local_solve`:
-the sub-blocks of L and U, zero outside), whose half-width is checked against full solves
+metres, so they are solved on the DOFs of a window around the load (`local_solve`: the
+sub-blocks of L and U, zero outside), whose half-width is checked against full solves
 when the system is built (`local_windows`: at most `LOCAL_REL_ERROR` of the largest entry).
 
 Everything here is plain numpy/scipy and builds the arrays both the numpy twin
@@ -92,16 +93,16 @@ class NewmarkCoefficients:
 class LinearCatenary:
     """The catenary part of one linearised system (shared by every case on it).
 
-    n : free DOFs (`common.dynamic_free_mask` order); mass_kg : (n,)
+    n : free DOFs (`common.dynamic_free_mask`'s, numbered along the line: `line_order`);
+    mass_kg : (n,)
     K : (n, n) CSR, cable tangents + taut droppers + steady-arm springs at the static state
     K_damp : the same without the droppers; alpha_1_s, beta_s : Rayleigh
     ``C = alpha M + beta K_damp`` (as `sweep.dynamics.reference`)
-    lu : SuperLU of ``S`` with its rows and columns in `line_order` (``order``: row r of
-    the factors is DOF order[r]; ``position`` its inverse), no pivoting
+    lu : SuperLU of ``S`` in the DOFs' order (no permutation, no pivoting)
     bandwidth : the factors' half-bandwidth (L and U)
-    cw_window, dropper_window : (k, 3), (m, 3) factor rows ``(lo, first, hi)`` of the
-    local solve of each contact-wire node's e_i and each dropper's g (`local_windows`;
-    ``first``: its first nonzero row); local_half_width_m : the windows' half-width
+    cw_window, dropper_window : (k, 3), (m, 3) the DOFs ``(lo, first, hi)`` of the local
+    solve of each contact-wire node's e_i and each dropper's g (`local_windows`: it solves on
+    lo:hi; ``first``: the load's first DOF); local_half_width_m : the windows' half-width
     dropper_dof : (m, 6) free-DOF numbers (MW node xyz, CW node xyz), -1 held
     dropper_g : (m, 6) ``dL/dx`` at the static state; dropper_T0_N, dropper_k_N_m : static
     tension and axial stiffness; dropper_c_m_N : (m,) ``g^T S^-1 g``
@@ -146,8 +147,6 @@ class LinearCatenary:
     cable_x_m: np.ndarray
     S_diag: np.ndarray
     jacobi_estimate: bool
-    order: np.ndarray
-    position: np.ndarray
     bandwidth: int
     cw_window: np.ndarray = None
     dropper_window: np.ndarray = None
@@ -155,26 +154,24 @@ class LinearCatenary:
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         """S^-1 b, (n,) or (n, k)."""
-        x = np.empty_like(np.asarray(b, float))
-        x[self.order] = self.lu.solve(np.ascontiguousarray(b[self.order]))
-        return x
+        return self.lu.solve(b)
 
     def local_solve(self, b: np.ndarray, window) -> np.ndarray:
-        """S^-1 b on the factors' rows ``lo:hi`` of ``window = (lo, first, hi)`` (b zero
-        outside them), zero elsewhere: the forward and backward sweeps of the sub-blocks of
+        """S^-1 b on the DOFs ``lo:hi`` of ``window = (lo, first, hi)`` (b zero outside
+        them), zero elsewhere: the forward and backward sweeps of the sub-blocks of
         L and U (what the kernels' local solve computes; `local_windows` bounds its error)."""
         lo, _, hi = (int(w) for w in window)
         x = np.zeros(self.n)
         if hi <= lo:
             return x
         Lb, Ub = self._bands()
-        rhs = np.asarray(b, float)[self.order[lo:hi]].reshape(-1, 1)
+        rhs = np.asarray(b, float)[lo:hi].reshape(-1, 1)
         y, info = lapack.dtbtrs(np.asfortranarray(Lb[:, lo:hi]), rhs, uplo="L", diag="U")
         if info == 0:
             y, info = lapack.dtbtrs(np.asfortranarray(Ub[:, lo:hi]), y, uplo="U")
         if info != 0:
             raise ConvergenceError(f"local solve: LAPACK dtbtrs info {info}")
-        x[self.order[lo:hi]] = y[:, 0]
+        x[lo:hi] = y[:, 0]
         return x
 
     def _bands(self):
@@ -198,7 +195,8 @@ class LinearCatenary:
 
     def factor_arrays(self) -> dict[str, np.ndarray]:
         """CSR arrays of the LU factors for the kernels: ``S = P^T L U P`` with
-        ``(P b)[perm[i]] = b[i]`` (``perm``: `position`), L unit lower (strict part stored),
+        ``(P b)[perm[i]] = b[i]`` (the identity: the DOFs are in the factors' order), L unit
+        lower (strict part stored),
         U upper (diagonal apart); ``x[i] = w[perm[i]]``. Made once (do not modify the arrays)."""
         if getattr(self, "_factor_arrays", None) is not None:
             return self._factor_arrays
@@ -209,7 +207,7 @@ class LinearCatenary:
         for A in (L, U):
             A.sort_indices()
         self._factor_arrays = {
-            "perm": self.position.astype(np.int32),
+            "perm": np.arange(self.n, dtype=np.int32),
             "L_ptr": L.indptr.astype(np.int64), "L_idx": L.indices.astype(np.int32), "L_val": L.data.astype(float),
             "U_ptr": U.indptr.astype(np.int64), "U_idx": U.indices.astype(np.int32), "U_val": U.data.astype(float),
             "U_diag": Ud,
@@ -231,6 +229,7 @@ def build_linear_catenary(state: StaticState, settings: DynamicsSettings,
     free = dynamic_free_mask(state)
     free[:, 1] = False  # in-plane model: lateral increments held (see the module docstring)
     free_idx = np.flatnonzero(free.ravel())
+    free_idx = free_idx[line_order(X, free_idx)]  # DOF k is free_idx[k], numbered along the line
     n = len(free_idx)
     dof_of = -np.ones(3 * mesh.n_nodes, dtype=np.int64)
     dof_of[free_idx] = np.arange(n)
@@ -279,14 +278,11 @@ def build_linear_catenary(state: StaticState, settings: DynamicsSettings,
     co = NewmarkCoefficients.of(settings.time_step_s, scheme)
     a, b = settings.rayleigh_alpha_1_s, settings.rayleigh_beta_s
     S = (K + co.a1 * b * K_damp + sp.diags(mass * (co.a0 + co.a1 * a))).tocsc()
-    line = line_order(X, free_idx)
-    position = np.empty(n, np.int64)
-    position[line] = np.arange(n)
-    lu = spla.splu(S[line][:, line].tocsc(), permc_spec="NATURAL", diag_pivot_thresh=0.0,
+    lu = spla.splu(S, permc_spec="NATURAL", diag_pivot_thresh=0.0,
                    options=dict(SymmetricMode=True))
     ident = np.arange(n)
     if not (np.array_equal(lu.perm_r, ident) and np.array_equal(lu.perm_c, ident)):
-        # the kernels' solve assumes the one permutation `line`
+        # the kernels' solve assumes no permutation
         raise ConvergenceError("sparse LU pivoted off the diagonal: the Newmark matrix is not positive definite")
     Lc, Uc = lu.L.tocoo(), lu.U.tocoo()
     bandwidth = int(max(np.max(Lc.row - Lc.col, initial=0), np.max(Uc.col - Uc.row, initial=0)))
@@ -297,8 +293,7 @@ def build_linear_catenary(state: StaticState, settings: DynamicsSettings,
     for j in range(len(dn)):
         ok = ddof[j] >= 0
         G[ddof[j][ok], j] = g6[j][ok]
-    G_line = np.ascontiguousarray(G[line])
-    c_d = np.einsum("ij,ij->j", G_line, lu.solve(G_line)) if len(dn) else np.zeros(0)
+    c_d = np.einsum("ij,ij->j", G, lu.solve(G)) if len(dn) else np.zeros(0)
 
     zdof = dof_of[2::3]
     zdof = zdof[zdof >= 0]
@@ -320,25 +315,26 @@ def build_linear_catenary(state: StaticState, settings: DynamicsSettings,
         sa_x_m=X[mesh.steady_arm_nodes, 0].copy(), sa_dof=sa_dof, dof_of=dof_of,
         cable_dof=el_dofs(mesh.cable_nodes)[order], cable_d0_m=d0[order], cable_e0=(d0 / L0[:, None])[order],
         cable_par=par[order], cable_x_m=x_mid[order],
-        S_diag=S.diagonal().copy(), jacobi_estimate=jacobi, order=line, position=position, bandwidth=bandwidth,
+        S_diag=S.diagonal().copy(), jacobi_estimate=jacobi, bandwidth=bandwidth,
     )
     return local_windows(cat)
 
 
 def line_order(X: np.ndarray, free_idx: np.ndarray) -> np.ndarray:
-    """The free DOFs (``free_idx``: node * 3 + axis) in order along the line: by the node's
-    chainage to the millimetre (``X``: node positions), then node and axis (so that the systems of one mesh, whose
-    shape-finding moves the nodes by millimetres, order alike), as row numbers of the
-    factors."""
+    """The order of the free DOFs (``free_idx``: node * 3 + axis) along the line, as
+    indices into ``free_idx``: by the node's chainage to the millimetre (``X``: node
+    positions), then node and axis, so that the systems of one mesh, whose shape-finding
+    moves the nodes by millimetres, number their DOFs alike."""
     node, axis = free_idx // 3, free_idx % 3
     return np.lexsort((axis, node, np.round(X[node, 0], 3))).astype(np.int64)
 
 
 def row_chainage_m(cat: LinearCatenary) -> np.ndarray:
-    """(n,) the chainage of every factor row's node to the millimetre (`line_order`'s key:
-    sorted)."""
-    free_idx = np.flatnonzero(cat.dof_of >= 0)  # DOF k is node * 3 + axis free_idx[k]
-    return np.round(cat.state.X_m[free_idx[cat.order] // 3, 0], 3)
+    """(n,) the chainage of every DOF's node to the millimetre (`line_order`'s key: sorted)."""
+    idx = np.flatnonzero(cat.dof_of >= 0)  # node * 3 + axis
+    node = np.empty(cat.n, np.int64)
+    node[cat.dof_of[idx]] = idx // 3
+    return np.round(cat.state.X_m[node, 0], 3)
 
 
 def local_windows(cat: LinearCatenary, half_width_m: float = LOCAL_HALF_WIDTH_M) -> LinearCatenary:
@@ -351,8 +347,8 @@ def local_windows(cat: LinearCatenary, half_width_m: float = LOCAL_HALF_WIDTH_M)
     half until it passes (at most to the whole line, where the local solve is the full one)."""
     x_row_m = row_chainage_m(cat)
     span_m = float(x_row_m[-1] - x_row_m[0]) if cat.n else 0.0
-    cw_rows = [np.array([cat.position[d]]) if d >= 0 else np.zeros(0, np.int64) for d in cat.cw_dof]
-    d_rows = [cat.position[dd[dd >= 0]] for dd in cat.dropper_dof]
+    cw_rows = [np.array([d]) if d >= 0 else np.zeros(0, np.int64) for d in cat.cw_dof]
+    d_rows = [dd[dd >= 0] for dd in cat.dropper_dof]
 
     def windows(rows_list, w):
         out = np.zeros((len(rows_list), 3), np.int64)
