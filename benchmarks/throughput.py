@@ -18,7 +18,8 @@ compile run to the last batch, divided by its cases.
 Two mixes, each one batch, run at every ``--lane-widths`` width with ``--threads`` Taichi
 threads (1: what a core delivers), the widths interleaved ``--reps`` times (the median
 counts), each as a sweep runs a batch at that `kernels.layout.LANE_WIDTH` (`lane_parts`:
-full groups of cases of one factor and one step count run wide, the others one wide):
+full groups of cases of one factor whose lanes idle little run wide, the others one wide;
+``lane_idle_fraction``: the share of the wide groups' lane-steps that idle):
 
 - the study mix (what a study runs): 5 speeds 300, 320, ..., 380 km/h x {ideal on the
   nominal state (once per speed, as a study computes it), rigid and tcud per realisation} x
@@ -165,6 +166,12 @@ def main() -> None:
     def n_wide(prepared, width):
         return sum(len(idx) for idx, lw in layout.lane_parts(prepared, width) if lw > 1)
 
+    def idle(prepared, width):  # the wide groups' idle share of their lane-steps
+        wide = [prepared[c] for idx, lw in layout.lane_parts(prepared, width) if lw > 1 for c in idx]
+        groups = layout.group_cases(wide, width)
+        slots = sum(width * max(wide[c].n_steps for c in g) for g in groups)
+        return 1.0 - sum(pc.n_steps for pc in wide) / slots if slots else 0.0
+
     walls: dict[tuple[str, int], list[float]] = {}
     for rep in range(args.reps):
         for name, prepared in mixes.items():
@@ -188,8 +195,8 @@ def main() -> None:
             w = walls[(name, width if wide or width == 1 else 1)]
             med = statistics.median(w)
             rows_.append(dict(lane_width=width, cases=len(prepared), factors=len({id(pc.cat) for pc in prepared}),
-                              cases_run_wide=wide, wall_s=med, wall_s_all=w, s_per_case=med / len(prepared),
-                              real_time_factor=sim_s / med))
+                              cases_run_wide=wide, lane_idle_fraction=idle(prepared, width), wall_s=med,
+                              wall_s_all=w, s_per_case=med / len(prepared), real_time_factor=sim_s / med))
         return rows_
 
     lanes_rows = width_rows("study")
@@ -236,7 +243,8 @@ def main() -> None:
     )
     for name, rws in (("study", lanes_rows), ("realistic", realistic_rows)):
         for r in rws:
-            print(f"{name} mix: width {r['lane_width']} ({r['cases_run_wide']} of {r['cases']} cases wide): "
+            print(f"{name} mix: width {r['lane_width']} ({r['cases_run_wide']} of {r['cases']} cases wide, "
+                  f"{100 * r['lane_idle_fraction']:.0f} % of their lane-steps idle): "
                   f"{r['s_per_case']:.2f} s per case (median of {len(r['wall_s_all'])}), real-time factor "
                   f"{r['real_time_factor']:.3f}")
     print(f"core s per case {core_s:.2f} (lane width {best_lanes['lane_width']}, {args.threads} thread(s)), alone "

@@ -157,6 +157,7 @@ class PackedBatch:
     K_idx: np.ndarray = _array(PATTERN, np.int32)
     d_dof: np.ndarray = _array(PATTERN, np.int32, 2)
     c_dof: np.ndarray = _array(PATTERN, np.int32, 2)
+    c_drange: np.ndarray = _array(PATTERN, np.int32, 2)  # per cable element: `cable_dof_range`
     cw_dof: np.ndarray = _array(PATTERN, np.int32)
     cw_win: np.ndarray = _array(PATTERN, np.int32, 2)  # local-solve windows (lo, first, hi) of cw_dof's e_i
     d_win: np.ndarray = _array(PATTERN, np.int32, 2)  # and of the droppers' g
@@ -261,6 +262,20 @@ def pattern_key(cat) -> str:
     return h.hexdigest()
 
 
+def cable_dof_range(cat) -> np.ndarray:
+    """(m_c, 2) per cable element e (in `LinearCatenary.cable_x_m` order): the least DOF of
+    the elements from e on and one past the greatest of those up to e, so that the DOFs of a
+    window lo:hi of elements lie in ``[r[lo, 0], r[hi - 1, 1])`` (the DOFs are numbered
+    along the line: a window's are a short range)."""
+    dof = np.asarray(cat.cable_dof)
+    if not len(dof):
+        return np.zeros((0, 2), np.int64)
+    big = np.iinfo(np.int64).max
+    lo = np.minimum.accumulate(np.where(dof >= 0, dof, big).min(axis=1)[::-1])[::-1]
+    hi = np.maximum.accumulate(dof.max(axis=1)) + 1
+    return np.stack([np.minimum(lo, cat.n), np.maximum(hi, 0)], axis=1)
+
+
 def group_cases(prepared, lanes: int) -> list[list[int]]:
     """Lane groups (lists of case indices, at most ``lanes`` each) of cases that share a
     factor (one `LinearCatenary`: `kernels.layout`); within a factor, cases of similar
@@ -277,23 +292,33 @@ def group_cases(prepared, lanes: int) -> list[list[int]]:
     return groups
 
 
+# A lane group runs as long as its longest lane; the others idle once their run ends. A
+# group of one factor runs wide when at most this share of its lane-steps idles (the speeds
+# 300-380 km/h of one TCUD realisation, four to a group: 9 %).
+MAX_IDLE_FRACTION = 0.25
+
+
+def idle_fraction(prepared, group: list[int], lanes: int) -> float:
+    """The share of a group's lane-steps (``lanes`` times its longest run) that idle."""
+    steps = [prepared[c].n_steps for c in group]
+    return 1.0 - sum(steps) / (lanes * max(steps)) if steps and max(steps) else 0.0
+
+
 def lane_parts(prepared, lanes: int) -> list[tuple[list[int], int]]:
     """The launches (case indices, lane width) that run a batch ``lanes`` wide where that
-    wins: the cases of one factor and one step count (the ideal and rigid cases of one
-    speed, the rigid cases of many realisations) in full groups of ``lanes``; every other
-    case one wide, because lanes that differ in speed or length wait for each other and
-    solve for each other's contact-wire columns (`LANE_WIDTH` says what was measured).
-    Every case's result is bitwise the same in any part (`kernels.layout`)."""
+    wins: the full groups of one factor (`group_cases`: the cases of one static state and
+    time step, longest first, so a group's runs are of similar length: the ideal and rigid
+    cases of one speed, or the speeds of one TCUD realisation) whose lanes idle at most
+    `MAX_IDLE_FRACTION` (`idle_fraction`); every other case one wide. Every case's result
+    is bitwise the same in any part (`kernels.layout`)."""
     if lanes <= 1:
         return [(list(range(len(prepared))), 1)] if prepared else []
-    alike: dict[tuple[int, int], list[int]] = {}
-    for c, pc in enumerate(prepared):
-        alike.setdefault((id(pc.cat), pc.n_steps), []).append(c)
     wide, single = [], []
-    for cases in alike.values():
-        n_wide = len(cases) - len(cases) % lanes
-        wide += cases[:n_wide]
-        single += cases[n_wide:]
+    for grp in group_cases(prepared, lanes):
+        if len(grp) == lanes and idle_fraction(prepared, grp, lanes) <= MAX_IDLE_FRACTION:
+            wide += grp
+        else:
+            single += grp
     return [(idx, w) for idx, w in ((wide, lanes), (single, 1)) if idx]
 
 
@@ -355,6 +380,7 @@ def _patterns(prepared, groups: list[list[int]]) -> tuple[list[int], dict[str, n
         K_ptr=cat_(lambda c: c.K_damp.indptr), K_idx=cat_(lambda c: c.K_damp.indices),
         d_dof=cat_(lambda c: c.dropper_dof).reshape(-1, 6) if pat_cats else np.zeros((1, 6), np.int32),
         c_dof=cat_(lambda c: c.cable_dof).reshape(-1, 6) if pat_cats else np.zeros((1, 6), np.int32),
+        c_drange=cat_(cable_dof_range).reshape(-1, 2) if pat_cats else np.zeros((1, 2), np.int32),
         cw_dof=cat_(lambda c: c.cw_dof), sa_dof=cat_(lambda c: c.sa_dof),
         cw_win=cat_(lambda c: c.cw_window).reshape(-1, 3) if pat_cats else np.zeros((1, 3), np.int32),
         d_win=cat_(lambda c: c.dropper_window).reshape(-1, 3) if pat_cats else np.zeros((1, 3), np.int32),

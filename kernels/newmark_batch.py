@@ -145,7 +145,7 @@ class Step(NamedTuple):
     """A group's step ``k`` as local matrices (row h, column b: head h of lane b), made in
     `_run` and filled by the stages: the contact-wire element e under the head, its nodes'
     z DOFs di, dj and their shape functions Ni, Nj, and per lane the window e_lo:e_hi of cable
-    elements (`heads_at`); the gaps without contact z_free (`free_gaps`); the heads'
+    elements and the DOFs d_lo:d_hi that hold theirs (`heads_at`); the gaps without contact z_free (`free_gaps`); the heads'
     compliance matrix cc[h NH + g] (`columns`); the contact forces fc, and per lane
     whether their active set failed to settle (`contact_heads`); per lane the step's solves
     (out_i's). Bundled as `Lanes` is."""
@@ -154,6 +154,8 @@ class Step(NamedTuple):
     e: Any
     e_lo: Any
     e_hi: Any
+    d_lo: Any
+    d_hi: Any
     di: Any
     dj: Any
     Ni: Any
@@ -440,10 +442,10 @@ def rhs(B: ti.template(), lanes: ti.template(), o: ti.template(), pattern: ti.te
 
 
 @ti.func
-def assemble(B: ti.template(), geo: ti.template(), o: ti.template(), pattern: ti.template(), cases: ti.template(),
-             state: ti.template()):
+def assemble(B: ti.template(), geo: ti.template(), step: ti.template(), o: ti.template(), pattern: ti.template(),
+             cases: ti.template(), state: ti.template()):
     """The main solve's right-hand side in row R: h + sum_d sigma_d g_d, less the remainder
-    (row RN) for the lanes in ``geo``."""
+    (row RN, zero outside the DOFs d_lo:d_hi of its window) for the lanes in ``geo``."""
     for i in range(o.n_dofs):
         for b in ti.static(range(B)):
             state.work[_work_index(B, o, R, i, b)] = state.work[_work_index(B, o, H, i, b)]
@@ -457,7 +459,8 @@ def assemble(B: ti.template(), geo: ti.template(), o: ti.template(), pattern: ti
                 for b in ti.static(range(B)):
                     x = _work_index(B, o, R, gq, b)
                     state.work[x] = state.work[x] + state.sigma[_lane(B, dv, b)] * dgq
-    for i in range(o.n_dofs):
+    a, z = _union(B, step.d_lo, step.d_hi, geo)
+    for i in range(a, z):  # a lane's RN is 0 outside its own window: x - 0 is x
         for b in ti.static(range(B)):
             x = _work_index(B, o, R, i, b)
             state.work[x] = ti.select(geo[b] != 0, state.work[x] - state.work[_work_index(B, o, RN, i, b)],
@@ -775,7 +778,8 @@ def geometric(B: ti.template(), NH: ti.template(), chk: ti.template(), done: ti.
             else:
                 again[b] = 1
     if _any(B, again) != 0:
-        for i in range(o.n_dofs):
+        a, z = _union(B, step.d_lo, step.d_hi, again)
+        for i in range(a, z):  # RN and RN2 are 0 outside the window
             for b in ti.static(range(B)):
                 x = _work_index(B, o, RN, i, b)
                 state.work[x] = ti.select(again[b] != 0, state.work[_work_index(B, o, RN2, i, b)], state.work[x])
@@ -786,14 +790,20 @@ def _geometric_estimate(B: ti.template(), NH: ti.template(), chk: ti.template(),
                         step: ti.template(), o: ti.template(), pattern: ti.template(), cases: ti.template(),
                         state: ti.template()):
     """`geometric`'s measure for the lanes in ``chk``: u (row UC), the remainder there (row
-    RN2) and per lane the estimated move of a re-solve (u kept in row UL where measured)."""
-    for i in range(o.n_dofs):
+    RN2) and per lane the estimated move of a re-solve (u kept in row UL where measured).
+    Where the estimate is Jacobi's (a factor's property: every lane of the group), it is 0
+    outside the window's DOFs d_lo:d_hi, and u is needed on them only (the remainder reads
+    no other): both are taken there; else on every DOF."""
+    a, z = 0, o.n_dofs
+    if lanes.ci[C_JAC, 0] == 1:
+        a, z = _union(B, step.d_lo, step.d_hi, chk)
+    for i in range(a, z):
         for b in ti.static(range(B)):
             x = _work_index(B, o, UC, i, b)
             state.work[x] = ti.select(chk[b] != 0, _u_at(B, NH, b, i, step, o, state), state.work[x])
     remainder(B, RN2, UC, chk, step, o, pattern, cases, state)
     est = ti.Vector.zero(ti.f64, B)
-    for i in range(o.n_dofs):
+    for i in range(a, z):
         s_ii = cases.S_diag[o.factor_dof_start + i]
         for b in ti.static(range(B)):
             # Jacobi: |rnew - rn|_i / S_ii; a stiffness-dominated S: the change between two
@@ -876,10 +886,15 @@ def heads_at(B: ti.template(), NH: ti.template(), step: ti.template(), o: ti.tem
              cases: ti.template()):
     """Where the heads are at step k, per head h and lane b: the contact-wire z DOFs of the
     element under the head and their shape functions; the lane's window of cable elements
-    (the twin's `Head.at` and `PreparedCase.c_lo`/``c_hi``)."""
+    (the twin's `Head.at` and `PreparedCase.c_lo`/``c_hi``) and the DOFs that hold the
+    window's (`kernels.layout`'s c_drange: the remainder is zero outside them)."""
     for b in range(B):
         x = _lane(B, o.step_start + step.k, b)
         step.e_lo[b], step.e_hi[b] = cases.c_lo[x], cases.c_hi[x]
+        step.d_lo[b], step.d_hi[b] = 0, 0
+        if step.e_hi[b] > step.e_lo[b]:
+            step.d_lo[b] = pattern.c_drange[o.cable_start + step.e_lo[b], 0]
+            step.d_hi[b] = pattern.c_drange[o.cable_start + step.e_hi[b] - 1, 1]
         for h in ti.static(range(NH)):
             kh = _lane(B, (o.step_start + step.k) * NH + h, b)
             e = cases.elem[kh]
@@ -941,13 +956,14 @@ def _run(variant: ti.template(), k_begin: ti.i32, k_end: ti.i32, pattern: Patter
             if _any(B, act) == 0:
                 break
             e_lo, e_hi = ti.Vector.zero(ti.i32, B), ti.Vector.zero(ti.i32, B)
+            d_lo, d_hi = ti.Vector.zero(ti.i32, B), ti.Vector.zero(ti.i32, B)
             e, di, dj = ti.Matrix.zero(ti.i32, NH, B), ti.Matrix.zero(ti.i32, NH, B), ti.Matrix.zero(ti.i32, NH, B)
             Ni, Nj, z_free = ti.Matrix.zero(ti.f64, NH, B), ti.Matrix.zero(ti.f64, NH, B), ti.Matrix.zero(ti.f64, NH, B)
             cc = ti.Matrix.zero(ti.f64, NH * NH, B)
             fc = ti.Matrix.zero(ti.f64, NH, B)
             unsettled = ti.Vector.zero(ti.i32, B)  # a lane whose heads' active set did not settle
             solves_b = ti.Vector.zero(ti.i32, B)
-            step = ti.static(Step(k, e, e_lo, e_hi, di, dj, Ni, Nj, z_free, cc, fc, unsettled, solves_b))
+            step = ti.static(Step(k, e, e_lo, e_hi, d_lo, d_hi, di, dj, Ni, Nj, z_free, cc, fc, unsettled, solves_b))
             heads_at(B, NH, step, o, pattern, cases)
             columns(B, NH, act, step, o, pattern, cases, state, variant.columns_runs)
             for _ in ti.static(range(variant.rhs_runs)):
@@ -975,7 +991,7 @@ def _run(variant: ti.template(), k_begin: ti.i32, k_end: ti.i32, pattern: Patter
                 solves += 1
                 # ub = S^-1 (h + sum sigma_d g_d - remainder)
                 for _ in ti.static(range(variant.assemble_runs)):
-                    assemble(B, geo, o, pattern, cases, state)
+                    assemble(B, geo, step, o, pattern, cases, state)
                 for _ in ti.static(range(variant.solve_runs)):
                     solve(B, R, _lanes(B, UB), og, o, pattern, cases, state)
                 for b in range(B):

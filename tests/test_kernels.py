@@ -357,10 +357,31 @@ def test_lane_position_and_group_do_not_change_a_case(states):
     assert len(group_cases(prepare_all([four[0], spec(released, 300.0, "released")]), 4)) == 2
 
 
+def test_lane_groups_idle_at_most_their_bound():
+    """`kernels.layout.lane_parts`: full groups of one factor run wide, longest cases first
+    (so that a group's lengths are close), where at most `MAX_IDLE_FRACTION` of the group's
+    lane-steps idle; partial groups and groups that would idle more run one wide."""
+    from types import SimpleNamespace
+
+    from kernels import layout
+
+    a, b = object(), object()  # two factors
+    steps = [1000, 950, 900, 850, 1000, 1000, 300, 300]
+    cats = [a, a, a, a, b, b, b, b]
+    prepared = [SimpleNamespace(cat=c, n_steps=n) for c, n in zip(cats, steps)]
+    # factor a: lengths like 300-360 km/h's, 7.5 % idle; factor b: two short cases, 35 %
+    assert layout.idle_fraction(prepared, [0, 1, 2, 3], 4) == pytest.approx(0.075)
+    assert layout.idle_fraction(prepared, [4, 5, 6, 7], 4) == pytest.approx(0.35)
+    assert layout.lane_parts(prepared, 4) == [([0, 1, 2, 3], 4), ([4, 5, 6, 7], 1)]
+    assert layout.idle_fraction(prepared, [4, 5, 6], 3) == pytest.approx(0.7 / 3)
+    assert layout.lane_parts(prepared, 3) == [([0, 1, 2, 4, 5, 6], 3), ([3, 7], 1)]
+    assert layout.lane_parts(prepared, 1) == [(list(range(8)), 1)]
+
+
 def test_lanes_run_wide_only_where_cases_are_alike(states, monkeypatch):
-    """`kernels.layout.lane_parts`: cases of one factor and one step count go wide in full
-    groups, every other case one wide; a batch run so (`LANE_WIDTH` 4) is bitwise the batch
-    run one wide."""
+    """`kernels.layout.lane_parts` on real cases: the full groups of one factor go wide,
+    every other case one wide; a batch run so (`LANE_WIDTH` 4) is bitwise the batch run one
+    wide."""
     from kernels import layout
     from sweep.dynamics.linearised import prepare_all, run_prepared_taichi
 
@@ -369,9 +390,10 @@ def test_lanes_run_wide_only_where_cases_are_alike(states, monkeypatch):
              spec(ideal, 300.0, "rigid-half", z_r=replace(z_r, z_m=0.5 * z_r.z_m)),
              spec(ideal, 320.0, "ideal-320"), spec(ideal, 300.0, "dsa", pantograph=dsa380_like())]
     prepared = prepare_all(specs)
-    assert layout.lane_parts(prepared, 4) == [([0, 1, 3, 5], 4), ([2, 4], 1)]
-    assert layout.lane_parts(prepared, 3) == [([0, 1, 3], 3), ([5, 2, 4], 1)]
-    assert layout.lane_parts(prepared, 8) == [([0, 1, 3, 5, 2, 4], 1)]
+    assert layout.lane_parts(prepared, 4) == [([0, 1, 3, 5], 4), ([4, 2], 1)]
+    assert layout.lane_parts(prepared, 3) == [([0, 1, 3], 3), ([5, 4, 2], 1)]
+    assert layout.lane_parts(prepared, 5) == [([0, 1, 3, 5, 4], 5), ([2], 1)]  # 300 and 320 km/h together
+    assert layout.lane_parts(prepared, 8) == [([0, 1, 3, 5, 4, 2], 1)]
     assert layout.lane_parts(prepared, 1) == [([0, 1, 2, 3, 4, 5], 1)]
     one = run_prepared_taichi(prepared, lanes=1)
     from kernels import newmark_batch
