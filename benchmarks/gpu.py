@@ -127,7 +127,7 @@ def run_once(pc, m: int, arch: str) -> dict:
 
     t0 = time.perf_counter()
     batch = [pc] * m
-    arrays = pack(batch, choose_lanes(batch))
+    arrays = pack(batch, choose_lanes(batch) if arch == "cpu" else 1)  # as a sweep runs it: one wide on CUDA
     pack_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     nb.run_packed(arrays, arch)

@@ -42,16 +42,18 @@ import numpy as np
 
 from kernels.contract import MAX_PANTOGRAPH_MASSES, MAX_PANTOGRAPHS
 
-# Lanes per group where a sweep runs cases wide (`lane_parts`): 1, because wider groups did
-# not win. benchmarks/throughput.py --threads 1 --lane-widths 1,2,4,8 --json (2026-12-17,
-# this 2-core machine, quiet, 1 km cases, groups of one factor and one step count): the
-# study mix of 45 cases (5 speeds x ideal, rigid and tcud of 4 realisations) took 9.22 s per
-# case one wide, 9.21 at width 2 and 9.42 at width 4 (20 of the 45 cases run wide). Lanes
-# alike in factor and length still diverge in their small solves (contact-wire columns,
-# slack droppers, geometric re-solves), each a full solve for every lane of the group. Each
-# width is compiled once: 12.9 s for 1, 23.4 s for 2, 55.7 s for 4 with an empty cache
-# (benchmarks/compile_time.py, 2026-12-17, this machine); Taichi's offline cache keeps them.
-LANE_WIDTH = 1
+# Lanes per group where a sweep runs cases wide (`lane_parts`, one pantograph, CPU): 4.
+# benchmarks/throughput.py --threads 1 --lane-widths 1,2,4 --skip-realistic --json
+# (2026-12-18, this 2-core machine, quiet, 1 km cases; groups of one factor, at most
+# `MAX_IDLE_FRACTION` idle): the study mix of 45 cases (5 speeds x ideal, rigid and tcud of 4
+# realisations) took 6.88 s per case one wide, 6.28 at width 2 and 5.99 at width 4 (40 of
+# the 45 cases wide, 5 % of their lane-steps idle). What lanes alike in factor still do
+# apart (their contact-wire columns, slack droppers, geometric re-solves) is local
+# (`kernels.newmark_batch.local_solve`, windows of the DOFs), so it no longer costs a full
+# pass per lane. Each width is compiled once: 12.9 s for 1, 23.4 s for 2, 55.7 s for 4 with
+# an empty cache (benchmarks/compile_time.py, 2026-12-17, this machine); Taichi's offline
+# cache keeps them.
+LANE_WIDTH = 4
 
 # Work vectors of a lane (rows of `work`): displacement, velocity, acceleration from the
 # static state; Newmark right-hand side; solve input; ub; S^-1 e of the two contact-wire
@@ -435,9 +437,9 @@ def _lane_tables(pc, case_i: np.ndarray, case_f: np.ndarray, pant: np.ndarray) -
     pant[NP + NP * NP:] = Si.ravel()
 
 
-def pack(prepared, lanes: int = LANE_WIDTH) -> PackedBatch:
-    """Lane-group arrays of a batch of `PreparedCase` (`group_cases`), every case with
-    the same number of pantographs (`PackedBatch.heads`)."""
+def pack(prepared, lanes: int = 1) -> PackedBatch:
+    """Lane-group arrays of a batch of `PreparedCase` (`group_cases`, ``lanes`` wide), every
+    case with the same number of pantographs (`PackedBatch.heads`)."""
     if lanes < 1:
         raise ValueError(f"lane width must be >= 1, got {lanes}")
     n_heads = {len(pc.tracks) for pc in prepared} or {1}

@@ -144,9 +144,10 @@ class Lanes(NamedTuple):
 class Step(NamedTuple):
     """A group's step ``k`` as local matrices (row h, column b: head h of lane b), made in
     `_run` and filled by the stages: the contact-wire element e under the head, its nodes'
-    z DOFs di, dj and their shape functions Ni, Nj, and per lane the window e_lo:e_hi of cable
-    elements and the DOFs d_lo:d_hi that hold theirs (`heads_at`); the gaps without contact z_free (`free_gaps`); the heads'
-    compliance matrix cc[h NH + g] (`columns`); the contact forces fc, and per lane
+    z DOFs di, dj and their shape functions Ni, Nj, and per lane the window e_lo:e_hi of
+    cable elements and the DOFs d_lo:d_hi that hold theirs (`heads_at`); the gaps without
+    contact z_free (`free_gaps`); the heads' compliance matrix cc[h NH + g] (`columns`);
+    the contact forces fc, and per lane
     whether their active set failed to settle (`contact_heads`); per lane the step's solves
     (out_i's). Bundled as `Lanes` is."""
 
@@ -1098,8 +1099,9 @@ def run_prepared_batch(prepared, arch: str = "cpu", chunk_steps: int | None = No
     ``solves``, ``slack_droppers`` (step 0 left for the caller: the start-up), the (n_sa,)
     ``steady_arm_max_uplift_m`` and ``heads``: per pantograph (the leading one first) the
     three (n_t,) head histories. ``lanes``: the lane width of every group (None: on the CPU
-    `kernels.layout.LANE_WIDTH` where it wins and one elsewhere, `kernels.layout.lane_parts`;
-    one on CUDA, where lanes have not been measured).
+    `kernels.layout.LANE_WIDTH` where it wins and one elsewhere, `kernels.layout.lane_parts`,
+    for cases with one pantograph; one on CUDA and for trains, where lanes have not been
+    measured).
     Cases with different numbers of pantographs run in separate launches (the head loops
     are unrolled), as do the lane widths: the batch's launch parts.
 
@@ -1112,8 +1114,8 @@ def run_prepared_batch(prepared, arch: str = "cpu", chunk_steps: int | None = No
         by_heads.setdefault(len(pc.tracks), []).append(c)
     parts: list[tuple[list[int], int]] = []  # (case indices, lane width) per launch part
     for idx in by_heads.values():
-        if lanes is None:  # lanes measured on the CPU only: one wide on CUDA (one thread per case)
-            width = layout.LANE_WIDTH if arch == "cpu" else 1
+        if lanes is None:  # lanes measured on the CPU with one head: else one wide (on CUDA one thread per case)
+            width = layout.LANE_WIDTH if arch == "cpu" and len(prepared[idx[0]].tracks) == 1 else 1
             parts += [([idx[c] for c in sub], w) for sub, w in lane_parts([prepared[c] for c in idx], width)]
         else:
             parts.append((idx, lanes))

@@ -377,6 +377,7 @@ def local_windows(cat: LinearCatenary, half_width_m: float = LOCAL_HALF_WIDTH_M)
                            / max(np.max(np.abs(full[:, c])), 1e-300)) for c, win in enumerate(wins)), default=0.0)
         if worst <= LOCAL_REL_ERROR or w > span_m:
             cat.local_half_width_m = w
+            cat._band_arrays = None  # 12 MB on a 1 km line: the kernels do not need them (the twin makes them again)
             return cat
         w *= 1.5
 
