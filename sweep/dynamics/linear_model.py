@@ -229,7 +229,7 @@ def build_linear_catenary(state: StaticState, settings: DynamicsSettings,
     free = dynamic_free_mask(state)
     free[:, 1] = False  # in-plane model: lateral increments held (see the module docstring)
     free_idx = np.flatnonzero(free.ravel())
-    free_idx = free_idx[line_order(X, free_idx)]  # DOF k is free_idx[k], numbered along the line
+    free_idx = free_idx[line_order(mesh.x0_m, free_idx)]  # DOF k is free_idx[k], numbered along the line
     n = len(free_idx)
     dof_of = -np.ones(3 * mesh.n_nodes, dtype=np.int64)
     dof_of[free_idx] = np.arange(n)
@@ -322,19 +322,20 @@ def build_linear_catenary(state: StaticState, settings: DynamicsSettings,
 
 def line_order(X: np.ndarray, free_idx: np.ndarray) -> np.ndarray:
     """The order of the free DOFs (``free_idx``: node * 3 + axis) along the line, as
-    indices into ``free_idx``: by the node's chainage to the millimetre (``X``: node
-    positions), then node and axis, so that the systems of one mesh, whose shape-finding
-    moves the nodes by millimetres, number their DOFs alike."""
+    indices into ``free_idx``: by the node's design chainage to the millimetre (``X``: the
+    mesh's target positions ``x0_m``, not the found shape's, so that every system of one
+    mesh, whatever its irregularity or defects, numbers its DOFs alike), then node and axis."""
     node, axis = free_idx // 3, free_idx % 3
     return np.lexsort((axis, node, np.round(X[node, 0], 3))).astype(np.int64)
 
 
 def row_chainage_m(cat: LinearCatenary) -> np.ndarray:
-    """(n,) the chainage of every DOF's node to the millimetre (`line_order`'s key: sorted)."""
+    """(n,) the design chainage of every DOF's node to the millimetre (`line_order`'s key:
+    sorted)."""
     idx = np.flatnonzero(cat.dof_of >= 0)  # node * 3 + axis
     node = np.empty(cat.n, np.int64)
     node[cat.dof_of[idx]] = idx // 3
-    return np.round(cat.state.X_m[node, 0], 3)
+    return np.round(cat.state.mesh.x0_m[node, 0], 3)
 
 
 def local_windows(cat: LinearCatenary, half_width_m: float = LOCAL_HALF_WIDTH_M) -> LinearCatenary:
