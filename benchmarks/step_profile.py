@@ -90,14 +90,16 @@ def main() -> None:
     med = {k: float(np.median(v)) for k, v in stage_reps.items()}
     total_ms = float(np.median(total))
     idle = 1.0 - lane_steps / (n_steps * args.lanes)
-    print(f"{n_steps} steps, {args.lanes} lane(s) at {','.join(f'{v:g}' for v in speeds)} km/h (idle {100 * idle:.0f} %),"
+    at = ",".join(f"{v:g}" for v in speeds)
+    print(f"{n_steps} steps, {args.lanes} lane(s) at {at} km/h (idle {100 * idle:.0f} %),"
           f" one thread: {total_ms:.3f} ms per step and case "
           f"(median of {args.reps}; range {min(total):.3f}-{max(total):.3f})")
     for name, v in stage_reps.items():
         print(f"  {name:10s} {med[name]:7.3f} ms  {100 * med[name] / total_ms:5.1f} %   range {min(v):.3f} to "
               f"{max(v):.3f}")
     if args.json:
-        print(json.dumps(dict(steps=n_steps, lanes=args.lanes, speeds_kmh=speeds, idle_fraction=idle, ms_per_step=total_ms, ms_per_step_all=total,
+        print(json.dumps(dict(steps=n_steps, lanes=args.lanes, speeds_kmh=speeds, idle_fraction=idle,
+                              ms_per_step=total_ms, ms_per_step_all=total,
                               stage_ms=med, stage_ms_all=stage_reps)))
 
 

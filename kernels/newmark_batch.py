@@ -18,10 +18,12 @@ step is staged in named functions, each the twin's function of the same name:
 second-order force), `solve`, `contact`, `slack` (the slack-dropper iteration), `geometric`
 (the remainder's convergence check) and `update` (Newmark update, divergence checks,
 outputs); tests/test_kernel_stages.py compares them stage by stage. `assemble` is the main
-solve's right-hand side. The contact-wire columns and the slack droppers' S^-1 g_d are
-local solves (`local_solve`: the factor rows of a window around the load, the factors
-being in line order; `sweep.dynamics.linear_model.local_windows` bounds their error), so
-their cost is a window's, about a tenth of a full solve on a 1 km line.
+solve's right-hand side. The DOFs are numbered along the line (the factors' order), so a
+stretch of line is a range of DOFs: the contact-wire columns and the slack droppers'
+S^-1 g_d are local solves (`local_solve`: the DOFs of a window around the load;
+`sweep.dynamics.linear_model.local_windows` bounds their error), about a tenth of a full
+solve on a 1 km line, and a slack dropper's update of ub, the remainder's check and its
+share of the right-hand side touch their windows' DOFs only.
 
 Arguments. `_run` takes what it is compiled for (`Variant`: lane width, heads, stage
 repeats), the chunk's first and last step and three argument packs, `Pattern`, `Cases` and
@@ -367,8 +369,8 @@ def _column_solve(B: ti.template(), h: ti.i32, node: ti.i32, need: ti.template()
 def columns(B: ti.template(), NH: ti.template(), act: ti.template(), step: ti.template(), o: ti.template(),
             pattern: ti.template(), cases: ti.template(), state: ti.template(), runs: ti.template()):
     """S^-1 e_i of the two contact-wire nodes under each head h in its rows (`ZA_ROWS`;
-    cached: a local solve per node reached, `_column_solve`; a node that moves from the second to the first place
-    is copied) and the heads' contact compliance matrix
+    cached: a local solve per node reached, `_column_solve`; a node that moves from the
+    second to the first place is copied) and the heads' contact compliance matrix
     cc[h NH + g] = yp_0 [h = g] + N_h^T S^-1 N_g (one head: yp_0 + N^T S^-1 N)."""
     for h in range(NH):  # run-time loops: one copy of the solve in the code
         ra, la = _of_head(NH, ZA_ROWS, h), _of_head(NH, LS_ZA_COLS, h)

@@ -33,10 +33,10 @@ displacement change between two solves.
 
 ``N`` holds the shape functions of the contact-wire element under the head, ``S^-1 e_i``
 is cached for its two nodes (one new local solve per node reached:
-`LinearCatenary.local_solve`, on the factors' rows within a window of the load) and
-``S^-1 g_d`` for every dropper that changes (one local solve when it first goes slack), so
-a step costs one solve per geometric iteration plus vector updates; ``zref`` = static wire height under the head +
-the rigid irregularity ``z_r`` (previous method).
+`LinearCatenary.local_solve`, on the DOFs within a window of the load) and ``S^-1 g_d`` for
+every dropper that changes (one local solve when it first goes slack), so a step costs one
+solve per geometric iteration plus vector updates; ``zref`` = static wire height under the
+head + the rigid irregularity ``z_r`` (previous method).
 """
 
 from __future__ import annotations
