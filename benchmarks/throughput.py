@@ -105,7 +105,8 @@ def main() -> None:
                 for i in range(m)]
 
     t0 = time.perf_counter()
-    run_cases(specs(1, 5.0), backend="taichi", arch=args.arch)  # compile (or load the cache)
+    # compile (or load the cache) one wide and LANE_WIDTH wide, before the memory baseline
+    run_cases(specs(max(1, layout.LANE_WIDTH) + 1, 5.0), backend="taichi", arch=args.arch)
     compile_s = time.perf_counter() - t0
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     rows, first = [], None

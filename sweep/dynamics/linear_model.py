@@ -360,22 +360,26 @@ def local_windows(cat: LinearCatenary, half_width_m: float = LOCAL_HALF_WIDTH_M)
                           np.searchsorted(x_row_m, xs.max() + w, "right"))
         return out
 
-    # The probes: every 16th contact-wire node (and the last) and every 4th dropper.
-    cw_probe = [j for j in _every(len(cat.cw_dof), 16) if cat.cw_dof[j] >= 0]
-    d_probe = list(_every(len(cat.dropper_dof), 4))
-    P = np.zeros((cat.n, len(cw_probe) + len(d_probe)))
-    for c, j in enumerate(cw_probe):
-        P[cat.cw_dof[j], c] = 1.0
-    for c, j in enumerate(d_probe, start=len(cw_probe)):
+    # The probes: every 16th contact-wire node (and the last) and every 4th dropper, solved
+    # in chunks of columns (the transient memory of a check stays a few MB).
+    probes = [(cat.cw_dof[j:j + 1], np.ones(1), "cw", j) for j in _every(len(cat.cw_dof), 16) if cat.cw_dof[j] >= 0]
+    for j in _every(len(cat.dropper_dof), 4):
         ok = cat.dropper_dof[j] >= 0
-        P[cat.dropper_dof[j][ok], c] = cat.dropper_g[j][ok]
-    full = cat.solve(P) if P.shape[1] else P
+        probes.append((cat.dropper_dof[j][ok], cat.dropper_g[j][ok], "d", j))
     w = half_width_m
     while True:
         cat.cw_window, cat.dropper_window = windows(cw_rows, w), windows(d_rows, w)
-        wins = [cat.cw_window[j] for j in cw_probe] + [cat.dropper_window[j] for j in d_probe]
-        worst = max((float(np.max(np.abs(cat.local_solve(P[:, c], win) - full[:, c]))
-                           / max(np.max(np.abs(full[:, c])), 1e-300)) for c, win in enumerate(wins)), default=0.0)
+        worst = 0.0
+        for c0 in range(0, len(probes), 32):
+            chunk = probes[c0:c0 + 32]
+            P = np.zeros((cat.n, len(chunk)))
+            for c, (dofs, vals, _, _) in enumerate(chunk):
+                P[dofs, c] = vals
+            full = cat.solve(P)
+            for c, (_, _, kind, j) in enumerate(chunk):
+                win = cat.cw_window[j] if kind == "cw" else cat.dropper_window[j]
+                err = np.max(np.abs(cat.local_solve(P[:, c], win) - full[:, c]))
+                worst = max(worst, float(err / max(np.max(np.abs(full[:, c])), 1e-300)))
         if worst <= LOCAL_REL_ERROR or w > span_m:
             cat.local_half_width_m = w
             cat._band_arrays = None  # 12 MB on a 1 km line: the kernels do not need them (the twin makes them again)
