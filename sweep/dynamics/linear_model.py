@@ -25,10 +25,9 @@ Because ``S = K + c_m M + c_c C`` is constant, it is factorised once per system 
 in symmetric mode) with the DOFs numbered along the line (by chainage: `line_order`), which
 fills the factors less than SuperLU's minimum-degree ordering on this quasi-one-dimensional
 structure and makes a stretch of line a contiguous range of DOFs, the same range of the
-factors' rows: each step
-costs a triangular solve pair per geometric iteration (1.4 on average at the defaults),
-plus one *local* solve per new contact-wire node reached and per dropper that first goes
-slack. Their right-hand sides sit on a few DOFs and ``S^-1`` decays along the line within
+factors' rows: each step costs a triangular solve pair per geometric iteration (1.4 on
+average at the defaults), plus one *local* solve per new contact-wire node reached and per
+dropper that first goes slack. Their right-hand sides sit on a few DOFs and ``S^-1`` decays along the line within
 metres, so they are solved on the DOFs of a window around the load (`local_solve`: the
 sub-blocks of L and U, zero outside), whose half-width is checked against full solves
 when the system is built (`local_windows`: at most `LOCAL_REL_ERROR` of the largest entry).
@@ -196,8 +195,8 @@ class LinearCatenary:
     def factor_arrays(self) -> dict[str, np.ndarray]:
         """CSR arrays of the LU factors for the kernels: ``S = P^T L U P`` with
         ``(P b)[perm[i]] = b[i]`` (the identity: the DOFs are in the factors' order), L unit
-        lower (strict part stored),
-        U upper (diagonal apart); ``x[i] = w[perm[i]]``. Made once (do not modify the arrays)."""
+        lower (strict part stored), U upper (diagonal apart); ``x[i] = w[perm[i]]``. Made once
+        (do not modify the arrays)."""
         if getattr(self, "_factor_arrays", None) is not None:
             return self._factor_arrays
         L = sp.tril(self.lu.L, k=-1).tocsr()
@@ -340,7 +339,7 @@ def row_chainage_m(cat: LinearCatenary) -> np.ndarray:
 
 def local_windows(cat: LinearCatenary, half_width_m: float = LOCAL_HALF_WIDTH_M) -> LinearCatenary:
     """``cat`` with the windows of its local solves (`LinearCatenary.local_solve`): for the
-    e_i of every contact-wire node and the g of every dropper, the factor rows within
+    e_i of every contact-wire node and the g of every dropper, the DOFs (factor rows) within
     ``half_width_m`` of its DOFs' chainages (`row_chainage_m`).
     The half-width is checked: the local solve of every 16th contact-wire node (the first
     and last among them) and of every 4th dropper against the full solve, at most
