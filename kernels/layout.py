@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import hashlib
 from dataclasses import dataclass, field, fields
+from typing import Any, Callable
 
 import numpy as np
 
@@ -97,16 +98,70 @@ P_N, P_DOF, P_PTR, P_L, P_U, P_K, P_D, P_ND, P_CW, P_SA, P_NSA, P_C, P_BW = rang
 # steady arms; the longest lane's step count; its factor's DOF-level (mass, U_diag, S_diag)
 # and dropper-level (d_g, d_f) values.
 G_PAT, G_DOF, G_L, G_U, G_K, G_D, G_C, G_STEP, G_SA, G_STEPS, G_FDOF, G_FD = range(12)
-# Per-lane integer table columns (case_i): steps (0: a padding lane), solve budget per
-# step, slack iterations per solve, geometric nonlinearity on, the Jacobi estimate allowed
-# (mass-dominated S).
-C_STEPS, C_MAX_SOLVES, C_MAX_SLACK, C_GEOM, C_JAC = range(5)
-# Per-lane float table columns (case_f): Newmark coefficients a0..a5 (1/s^2, 1/s, ...),
-# time step (s), gamma, contact stiffness (N/m), slack tolerance (N), divergence limit (m),
-# static contact force (N), head reference height (m), geometric tolerance (m), Rayleigh
-# alpha (1/s) and beta (s).
-(F_A0, F_A1, F_A2, F_A3, F_A4, F_A5, F_DT_S, F_GAMMA, F_KS_N_M, F_SLACK_TOL_N, F_MAX_U_M, F_STATIC_FORCE_N, F_ZP0_M,
- F_GEOM_TOL_M, F_ALPHA_1_S, F_BETA_S) = range(16)
+
+
+@dataclass(frozen=True)
+class LaneColumn:
+    """A column of a per-lane table (``case_i``, ``case_f``): its constant's name (the
+    kernel reads ``cf[F_KS_N_M, b]``), and what fills it from a prepared case: a setting of
+    the case's `DynamicsSettings` by dotted path (``setting``; its scope, case or factor, is
+    declared there: `sweep.scopes`) or a function of the `PreparedCase` (``value``)."""
+
+    name: str
+    setting: str = ""
+    value: Callable[[Any], float] | None = None
+
+    def of(self, pc) -> float:
+        if self.value is not None:
+            return self.value(pc)
+        obj = pc.settings
+        for part in self.setting.split("."):
+            obj = getattr(obj, part)
+        return obj
+
+
+# Per-lane integer table columns (case_i), in their order: steps (0: a padding lane), solve
+# budget per step, slack iterations per solve, geometric nonlinearity on, the Jacobi
+# estimate allowed (mass-dominated S: the factor's, `_geometric_estimate` reads lane 0's).
+CASE_I_COLUMNS = (
+    LaneColumn("C_STEPS", value=lambda pc: pc.n_steps),
+    LaneColumn("C_MAX_SOLVES", "linearised.max_solves"),
+    LaneColumn("C_MAX_SLACK", "linearised.max_slack_iterations"),
+    LaneColumn("C_GEOM", "linearised.geometric_nonlinearity"),
+    LaneColumn("C_JAC", value=lambda pc: int(pc.cat.jacobi_estimate)),
+)
+# Per-lane float table columns (case_f), in their order: Newmark coefficients a0..a5 (1/s^2,
+# 1/s, ...), time step (s), gamma, contact stiffness (N/m), slack tolerance (N), divergence
+# limit (m), static contact force (N), head reference height (m), geometric tolerance (m),
+# Rayleigh alpha (1/s) and beta (s); the other heads' reference heights follow
+# (`F_ZP0_TRAILING`).
+CASE_F_COLUMNS = (
+    *(LaneColumn(f"F_A{j}", value=lambda pc, j=j: getattr(pc.cat.coefficients, f"a{j}")) for j in range(6)),
+    LaneColumn("F_DT_S", value=lambda pc: pc.cat.coefficients.dt),
+    LaneColumn("F_GAMMA", value=lambda pc: pc.cat.coefficients.gamma),
+    LaneColumn("F_KS_N_M", "contact_stiffness_N_m"),
+    LaneColumn("F_SLACK_TOL_N", "linearised.slack_tolerance_N"),
+    LaneColumn("F_MAX_U_M", "max_displacement_m"),
+    LaneColumn("F_STATIC_FORCE_N", value=lambda pc: pc.f_static_N),
+    LaneColumn("F_ZP0_M", value=lambda pc: pc.tracks[0].z_p0_m),
+    LaneColumn("F_GEOM_TOL_M", "linearised.geometric_tolerance_m"),
+    LaneColumn("F_ALPHA_1_S", value=lambda pc: pc.cat.alpha_1_s),
+    LaneColumn("F_BETA_S", value=lambda pc: pc.cat.beta_s),
+)
+
+
+def _column_constants(columns: tuple[LaneColumn, ...]) -> int:
+    """Each column's index as a module constant named after it; returns how many there are."""
+    names = [c.name for c in columns]
+    if len(set(names)) != len(names):
+        raise ValueError(f"duplicate lane columns in {names}")
+    globals().update({name: j for j, name in enumerate(names)})
+    return len(names)
+
+
+# The column constants (C_STEPS, ..., F_A0, ..., F_BETA_S) and the tables' widths.
+N_CASE_I = _column_constants(CASE_I_COLUMNS)
+N_CASE_F = _column_constants(CASE_F_COLUMNS)
 NP = MAX_PANTOGRAPH_MASSES  # pantograph masses (padded)
 # Per-lane pantograph state (pstate): w, wd, wdd (m, m/s, m/s^2) and the step's wb.
 PS_W, PS_WD, PS_WDD, PS_WB = 0, NP, 2 * NP, 3 * NP
@@ -117,7 +172,7 @@ LS_ZA_COLS = (LS_ZA,) + tuple(LS_STEP + 1 + 2 * h for h in range(MAX_PANTOGRAPHS
 # Per-head values: the other heads' reference heights follow case_f's columns (head 0's is
 # F_ZP0_M); pstate holds a block of PS_BLOCK per head; the per-step tables elem, Nj_s and
 # zref hold entry ((step_offset + k) * heads + h) * B + b; out_f rows 3 h .. 3 h + 2.
-F_ZP0_TRAILING = F_BETA_S + 1
+F_ZP0_TRAILING = N_CASE_F
 PS_BLOCK = 4 * NP
 
 
@@ -421,13 +476,10 @@ def _lane_vectors(pc, n_t: int) -> dict[str, np.ndarray]:
 
 
 def _lane_tables(pc, case_i: np.ndarray, case_f: np.ndarray, pant: np.ndarray) -> None:
-    """One case's rows of the per-lane tables (settings, coefficients, pantograph matrices)."""
-    cat, st, co, lin = pc.cat, pc.settings, pc.cat.coefficients, pc.settings.linearised
-    case_i[:] = (pc.n_steps, lin.max_solves, lin.max_slack_iterations, int(lin.geometric_nonlinearity),
-                 int(cat.jacobi_estimate))
-    case_f[:] = (co.a0, co.a1, co.a2, co.a3, co.a4, co.a5, co.dt, co.gamma, st.contact_stiffness_N_m,
-                 lin.slack_tolerance_N, st.max_displacement_m, pc.f_static_N, pc.tracks[0].z_p0_m,
-                 lin.geometric_tolerance_m, cat.alpha_1_s, cat.beta_s) + tuple(tr.z_p0_m for tr in pc.tracks[1:])
+    """One case's rows of the per-lane tables (their declared columns, the other heads'
+    reference heights, the pantograph matrices)."""
+    case_i[:] = [c.of(pc) for c in CASE_I_COLUMNS]
+    case_f[:] = [c.of(pc) for c in CASE_F_COLUMNS] + [tr.z_p0_m for tr in pc.tracks[1:]]
     m = len(pc.Mp)
     Cp = np.zeros((NP, NP))
     Si = np.zeros((NP, NP))
@@ -473,9 +525,9 @@ def pack(prepared, lanes: int = 1) -> PackedBatch:
     # Groups: per-lane values, lane-innermost.
     n_lanes = len(groups) * lanes
     grp_i = np.zeros((len(groups), G_FD + 1), np.int32)
-    case_i = np.zeros((n_lanes, C_JAC + 1), np.int32)
+    case_i = np.zeros((n_lanes, N_CASE_I), np.int32)
     case_f = np.zeros((n_lanes, F_ZP0_TRAILING + heads - 1))
-    case_f[:, F_A0:F_BETA_S + 1] = 1.0  # padding lanes: finite coefficients
+    case_f[:, :N_CASE_F] = 1.0  # padding lanes: finite coefficients
     pant = np.zeros((n_lanes, NP + 2 * NP * NP))
     lane = [0] * len(prepared)
     vals: dict[str, list[np.ndarray]] = {k: [] for k in _LANE_VECTORS}

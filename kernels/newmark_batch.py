@@ -66,7 +66,7 @@ from kernels.layout import (A, C_GEOM, C_JAC, C_MAX_SLACK, C_MAX_SOLVES, C_STEPS
                             F_A5, F_ALPHA_1_S, F_BETA_S, F_DT_S, F_GAMMA, F_GEOM_TOL_M, F_KS_N_M, F_MAX_U_M, F_SLACK_TOL_N,
                             F_STATIC_FORCE_N, F_ZP0_M, F_ZP0_TRAILING, G_C, G_D, G_DOF, G_FD, G_FDOF, G_K, G_L, G_PAT, G_SA,
                             G_STEP, G_STEPS, G_U, H, LS_CODE, LS_STEP, LS_ZA_COLS, NP, P_BW, P_C, P_CW, P_D, P_DOF, P_K,
-                            P_L, P_N, P_ND, P_NSA, P_PTR, P_SA, P_U, PACKS, PS_BLOCK, PS_W, PS_WB, PS_WD, PS_WDD, R,
+                            P_L, P_N, P_ND, P_NSA, P_PTR, P_SA, P_U, PACKS, N_CASE_F, N_CASE_I, PS_BLOCK, PS_W, PS_WB, PS_WD, PS_WDD, R,
                             RN, RN2, T, U, UB, UC, UL, UP, V, Y, ZA_ROWS, PackedBatch, lane_parts, n_rows,
                             n_slots, pack, slot_row0)
 from kernels.contract import CONTACT_NOT_SETTLED, NON_FINITE, NOT_CONVERGED, NOT_CONVERGED_GEOMETRIC, OK, TOO_LARGE
@@ -941,12 +941,12 @@ def _run(variant: ti.template(), k_begin: ti.i32, k_end: ti.i32, pattern: Patter
                     step_start=cases.grp_i[g, G_STEP], sa_val_start=cases.grp_i[g, G_SA],
                     work_stride=state.work.shape[0] // ti.static(n_rows(NH)))
         # Per-lane settings and status, lanes in the columns.
-        cf = ti.Matrix.zero(ti.f64, F_BETA_S + 1, B)
-        ci = ti.Matrix.zero(ti.i32, C_JAC + 1, B)
+        cf = ti.Matrix.zero(ti.f64, N_CASE_F, B)
+        ci = ti.Matrix.zero(ti.i32, N_CASE_I, B)
         for b in ti.static(range(B)):
-            for q in ti.static(range(F_BETA_S + 1)):
+            for q in ti.static(range(N_CASE_F)):
                 cf[q, b] = cases.case_f[o.lane_start + b, q]
-            for q in ti.static(range(C_JAC + 1)):
+            for q in ti.static(range(N_CASE_I)):
                 ci[q, b] = cases.case_i[o.lane_start + b, q]
         code = ti.Vector([state.lstate[o.lane_start + b, LS_CODE] for b in ti.static(range(B))])
         fail = ti.Vector([state.lstate[o.lane_start + b, LS_STEP] for b in ti.static(range(B))])

@@ -52,6 +52,7 @@ from sweep.dynamics.common import dynamic_free_mask, lumped_mass_kg
 from sweep.dynamics.types import DynamicsSettings
 from sweep.elements import cable, truss
 from sweep.errors import ConvergenceError
+from sweep.scopes import Scope, values_of
 from sweep.statics.assembly import chords
 from sweep.statics.tcud import StaticState
 
@@ -215,9 +216,10 @@ class LinearCatenary:
 
 
 def system_key(settings: DynamicsSettings, scheme: NewmarkScheme = NewmarkScheme()) -> tuple:
-    """The settings ``S`` depends on: cases on one static state with equal keys share it."""
-    return (settings.time_step_s, settings.rayleigh_alpha_1_s, settings.rayleigh_beta_s,
-            settings.steady_arm_stiffness_N_m, scheme.beta, scheme.gamma)
+    """The settings ``S`` depends on: cases on one static state with equal keys share it.
+    Those of factor scope (`sweep.scopes`: the time step, Rayleigh damping, the steady-arm
+    spring), and the Newmark scheme."""
+    return values_of(settings, {Scope.FACTOR}) + (scheme.beta, scheme.gamma)
 
 
 def build_linear_catenary(state: StaticState, settings: DynamicsSettings,

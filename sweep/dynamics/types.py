@@ -18,6 +18,7 @@ from kernels.contract import (CONTACT_NOT_SETTLED, FAILURE_TEXT, MAX_PANTOGRAPH_
 from sweep.dynamics.newmark import NewtonSettings
 from sweep.errors import ConvergenceError
 from sweep.pantograph.model import Pantograph
+from sweep.scopes import Scope, scoped
 from sweep.statics.tcud import StaticState
 
 
@@ -44,12 +45,14 @@ class LinearisedSettings:
         ``inf``: everywhere
     """
 
-    max_solves: int = 20
-    slack_tolerance_N: float = 1e-7
-    max_slack_iterations: int = 20
-    geometric_nonlinearity: bool = True
-    geometric_tolerance_m: float = 3e-6
-    geometric_window_m: float = 120.0
+    # Scopes (`sweep.scopes`): each lane carries its own iteration controls (kernel columns,
+    # `kernels.layout.LANE_COLUMNS`); the window sets a case's per-step element ranges.
+    max_solves: int = scoped(20, Scope.CASE)
+    slack_tolerance_N: float = scoped(1e-7, Scope.CASE)
+    max_slack_iterations: int = scoped(20, Scope.CASE)
+    geometric_nonlinearity: bool = scoped(True, Scope.CASE)
+    geometric_tolerance_m: float = scoped(3e-6, Scope.CASE)
+    geometric_window_m: float = scoped(120.0, Scope.STEP)
 
 
 @dataclass(frozen=True)
@@ -67,14 +70,17 @@ class DynamicsSettings:
     linearised : the linearised backends' controls (`LinearisedSettings`)
     """
 
-    time_step_s: float = 1e-3
-    contact_stiffness_N_m: float = 50_000.0
-    rayleigh_alpha_1_s: float = 0.0125
-    rayleigh_beta_s: float = 1e-4
-    steady_arm_stiffness_N_m: float = 0.0
-    max_displacement_m: float = 1.0
-    newton: NewtonSettings = field(default_factory=NewtonSettings)
-    linearised: LinearisedSettings = field(default_factory=LinearisedSettings)
+    # Scopes (`sweep.scopes`): what the linear system S is made of is the factor's
+    # (`sweep.dynamics.linear_model.system_key`); the rest each case carries; the reference
+    # solver's Newton settings as a whole; the linearised controls field by field.
+    time_step_s: float = scoped(1e-3, Scope.FACTOR)
+    contact_stiffness_N_m: float = scoped(50_000.0, Scope.CASE)
+    rayleigh_alpha_1_s: float = scoped(0.0125, Scope.FACTOR)
+    rayleigh_beta_s: float = scoped(1e-4, Scope.FACTOR)
+    steady_arm_stiffness_N_m: float = scoped(0.0, Scope.FACTOR)
+    max_displacement_m: float = scoped(1.0, Scope.CASE)
+    newton: NewtonSettings = scoped(scope=Scope.CASE, default_factory=NewtonSettings)
+    linearised: LinearisedSettings = field(default_factory=LinearisedSettings)  # scoped field by field
 
 
 BACKENDS = ("taichi", "numpy", "reference")

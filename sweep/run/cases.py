@@ -46,6 +46,7 @@ from sweep.defects.model import NO_DEFECTS, DefectSet
 from sweep.dynamics.methods import LinearProfile, StaticsOptions, method_inputs
 from sweep.dynamics.types import CaseSpec
 from sweep.io.hashing import sha256_hex, sha256_hex_sharing
+from sweep.scopes import SHARED, Scope, sections_of
 
 if TYPE_CHECKING:  # the plan (and the scenario machinery) only where batches are made
     from sweep.run.plan import RunPlan
@@ -53,6 +54,8 @@ if TYPE_CHECKING:  # the plan (and the scenario machinery) only where batches ar
 
 CASE_ID_HEX = 16
 SINGLE = (0.0,)  # one pantograph
+# The settings dict's sections that make a static state.
+GEOMETRY_SECTIONS = sections_of(Scope.GEOMETRY)
 
 
 def train_label(positions_m: tuple[float, ...]) -> str:
@@ -102,7 +105,7 @@ def geometry_id(settings: dict, irregularity: dict, method: str, realisation: in
                 defects: DefectSet = DefectSet(NO_DEFECTS), as_built=None) -> str:
     """``settings`` = `RunPlan.settings_dict`, ``irregularity`` = `RunPlan.irregularity_dict(method)`,
     ``as_built`` = `RunPlan.as_built_positions(realisation)` (None: the droppers as designed)."""
-    base = {"catenary": settings["catenary"], "mesh": settings["mesh"], "statics": settings["statics"]}
+    base = {k: settings[k] for k in GEOMETRY_SECTIONS}  # the sections of geometry scope
     if method == "tcud":
         base |= {"irregularity": irregularity, "realisation": int(realisation)}
     if as_built is not None:
@@ -260,11 +263,11 @@ class PointRun:
 
 def share_key(plan: RunPlan) -> str:
     """Points whose cases may run in one batch on one static state and one factorised
-    system: everything but the pantograph, the mean-force target and the contact stiffness
-    (each case carries those) must be equal (the geometry id says the static state is)."""
-    s = {k: v for k, v in plan.settings_dict().items() if k not in ("pantograph", "mean_force_target")}
-    s["dynamics"] = {k: v for k, v in s["dynamics"].items() if k != "contact_stiffness_N_m"}
-    return sha256_hex_sharing(s, "catenary")
+    system: their settings of geometry, factor and batch scope (`sweep.scopes.SHARED`) must
+    be equal (the geometry id says the static state is); those of case and step scope (the
+    pantograph, the mean-force target, the contact stiffness, the iteration controls, ...)
+    each case carries."""
+    return sha256_hex_sharing(plan.settings_of(SHARED), "catenary")
 
 
 def make_batches(plan: RunPlan, context: RunContext, cases: list[Case], profiles: dict[int, RealisationProfiles],

@@ -47,7 +47,7 @@ from sweep.catenary.design import CatenaryDesign
 from sweep.catenary.presets import PRESETS
 from sweep.defects.model import NO_DEFECTS, Defect, DefectError, DefectSet, check, location_m
 from sweep.dynamics.common import passage_steps
-from sweep.dynamics.types import DynamicsSettings, LinearisedSettings
+from sweep.dynamics.types import DynamicsSettings
 from sweep.errors import ScenarioError
 from sweep.io.hashing import file_sha256, sha256_hex
 from sweep.irregularity.filtering import irregularity_filter
@@ -56,6 +56,8 @@ from sweep.pantograph.model import KMH_PER_M_S, Pantograph
 from sweep.pantograph.presets import pantograph_preset
 from sweep.pantograph.tuning import tune_uplift
 from sweep.scenario.loader import Scenario, input_file_error, input_files
+from sweep.scenario.schema import dynamics_settings
+from sweep.scopes import SECTION_SCOPES, restrict, settings_scope_of
 from sweep.signal import LowPass
 from sweep.stats.contact import force_filter
 
@@ -151,7 +153,7 @@ class RunPlan:
         return held
 
     def _make_settings_dict(self) -> dict[str, Any]:
-        return {
+        out = {
             "catenary": _design_dict(self.design),
             "mesh": self.scenario.mesh.model_dump(mode="json"),
             "statics": self.scenario.statics.model_dump(mode="json"),
@@ -162,6 +164,14 @@ class RunPlan:
                          "cutoff_hz": self.cutoff_hz, "psd_segment_m": self.psd_segment_m,
                          "filter": self.force_filter.describe()},
         }
+        if set(out) != set(SECTION_SCOPES):  # every section declares its scope
+            raise RuntimeError(f"settings sections {sorted(out)} against SECTION_SCOPES {sorted(SECTION_SCOPES)}")
+        return out
+
+    def settings_of(self, scopes) -> dict[str, Any]:
+        """The settings dict's entries of the ``scopes`` (`sweep.scopes`; a fresh dict,
+        its values shared: never change them)."""
+        return restrict(self.settings_dict(), settings_scope_of(type(self.settings)), frozenset(scopes))
 
     def defects_dict(self) -> dict[str, list[dict]]:
         """Every defect set of the sweep: its items, each with its chainage ``at_m``."""
@@ -216,18 +226,7 @@ def build_plan(scn: Scenario, fingerprint: bool = True) -> RunPlan:
             raise ScenarioError(file, "pantograph.mean_force_target", target,
                                 f"a mean force above the aerodynamic force at every speed ({err})") from None
     d = scn.dynamics
-    settings = DynamicsSettings(
-        time_step_s=d.time_step_s, contact_stiffness_N_m=d.contact_stiffness_N_m,
-        rayleigh_alpha_1_s=d.rayleigh_alpha_1_s, rayleigh_beta_s=d.rayleigh_beta_s,
-        steady_arm_stiffness_N_m=d.steady_arm_stiffness_N_m,
-        max_displacement_m=d.max_displacement_m,
-        newton=dataclasses.replace(DynamicsSettings().newton, force_tolerance=d.newton_tolerance_N,
-                                   max_iterations=d.newton_max_iterations),
-        linearised=LinearisedSettings(
-            max_solves=d.max_solves, slack_tolerance_N=d.slack_tolerance_N,
-            max_slack_iterations=d.max_slack_iterations, geometric_nonlinearity=d.geometric_nonlinearity,
-            geometric_tolerance_m=d.geometric_tolerance_m, geometric_window_m=d.geometric_window_m),
-    )
+    settings = dynamics_settings(d)
     _check_backend(file, d.backend)
     a = scn.analysis
     nyquist_hz = 0.5 / d.time_step_s

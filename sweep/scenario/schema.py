@@ -23,6 +23,7 @@ from sweep.defects.model import REQUIRED as DEFECT_KEYS
 from sweep.dynamics.types import MAX_PANTOGRAPHS, DynamicsSettings
 from sweep.irregularity.config import IrregularityConfig
 from sweep.scenario.base import StrictModel, key_info
+from sweep.scopes import apply_settings, get_path
 
 # Constrained numbers. TOML allows inf and nan; none of our quantities may be either.
 PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
@@ -334,44 +335,61 @@ class DefectSetSection(StrictModel):
 
 # One source of the dynamics defaults: the schema reads them from the settings type.
 _D = DynamicsSettings()
-_L = _D.linearised
+
+
+def _setting(path: str, description: str, **kw: Any) -> Any:
+    """A ``[dynamics]`` key that sets the `DynamicsSettings` field at ``path`` (its scope is
+    declared there, `sweep.scopes`), with that field's default (`dynamics_settings`)."""
+    return Field(get_path(_D, path), description=description, json_schema_extra={"setting": path}, **kw)
 
 
 class DynamicsSection(StrictModel):
     """``[dynamics]``: solver backend and case settings (defaults: those of
-    `sweep.dynamics.types.DynamicsSettings`, read from it)."""
+    `sweep.dynamics.types.DynamicsSettings`, read from it). Every key but ``backend`` (batch
+    scope: a batch runs one) and ``batch_cases`` (run scope) names the setting it sets."""
 
     backend: BackendName = Field("taichi", description="dynamics backend")
-    time_step_s: PositiveFloat = Field(_D.time_step_s, description="time step in s")
-    contact_stiffness_N_m: PositiveFloat = Field(_D.contact_stiffness_N_m,
-                                                 description="penalty contact stiffness in N/m")
-    rayleigh_alpha_1_s: NonNegativeFloat = Field(_D.rayleigh_alpha_1_s, description="Rayleigh mass coefficient in 1/s")
-    rayleigh_beta_s: NonNegativeFloat = Field(_D.rayleigh_beta_s, description="Rayleigh stiffness coefficient in s")
-    steady_arm_stiffness_N_m: NonNegativeFloat = Field(
-        _D.steady_arm_stiffness_N_m, description="vertical spring at each steady-arm point in N/m")
+    time_step_s: PositiveFloat = _setting("time_step_s", "time step in s")
+    contact_stiffness_N_m: PositiveFloat = _setting("contact_stiffness_N_m", "penalty contact stiffness in N/m")
+    rayleigh_alpha_1_s: NonNegativeFloat = _setting("rayleigh_alpha_1_s", "Rayleigh mass coefficient in 1/s")
+    rayleigh_beta_s: NonNegativeFloat = _setting("rayleigh_beta_s", "Rayleigh stiffness coefficient in s")
+    steady_arm_stiffness_N_m: NonNegativeFloat = _setting(
+        "steady_arm_stiffness_N_m", "vertical spring at each steady-arm point in N/m")
     # The reference backend's Newton iteration.
-    newton_tolerance_N: PositiveFloat = Field(_D.newton.force_tolerance,
-                                              description="Newton force tolerance in N (reference backend)")
-    newton_max_iterations: PositiveInt = Field(_D.newton.max_iterations,
-                                               description="Newton iterations per step (reference backend)")
+    newton_tolerance_N: PositiveFloat = _setting("newton.force_tolerance",
+                                                 "Newton force tolerance in N (reference backend)")
+    newton_max_iterations: PositiveInt = _setting("newton.max_iterations",
+                                                  "Newton iterations per step (reference backend)")
     # The linearised backends' (taichi, numpy) iterations.
-    max_solves: PositiveInt = Field(
-        _L.max_solves, description="linear solves (geometric iterations) per step at most (taichi and numpy backends)")
-    slack_tolerance_N: PositiveFloat = Field(
-        _L.slack_tolerance_N, description="slack-dropper force tolerance in N (taichi and numpy backends)")
-    max_slack_iterations: PositiveInt = Field(
-        _L.max_slack_iterations, description="slack-dropper iterations per solve at most (taichi and numpy backends)")
-    geometric_nonlinearity: bool = Field(
-        _L.geometric_nonlinearity, description="second-order cable forces in the taichi and numpy backends")
-    geometric_tolerance_m: PositiveFloat = Field(
-        _L.geometric_tolerance_m, description="estimated displacement change in m that ends the geometric iterations")
-    geometric_window_m: float = Field(
-        _L.geometric_window_m, gt=0, allow_inf_nan=True,
-        description="half-width in m of the window around the head where the second-order cable forces are "
-                    "evaluated (inf: the whole catenary)")
-    max_displacement_m: PositiveFloat = Field(
-        _D.max_displacement_m, description="catenary displacement above which a case has diverged, in m")
+    max_solves: PositiveInt = _setting(
+        "linearised.max_solves", "linear solves (geometric iterations) per step at most (taichi and numpy backends)")
+    slack_tolerance_N: PositiveFloat = _setting(
+        "linearised.slack_tolerance_N", "slack-dropper force tolerance in N (taichi and numpy backends)")
+    max_slack_iterations: PositiveInt = _setting(
+        "linearised.max_slack_iterations", "slack-dropper iterations per solve at most (taichi and numpy backends)")
+    geometric_nonlinearity: bool = _setting(
+        "linearised.geometric_nonlinearity", "second-order cable forces in the taichi and numpy backends")
+    geometric_tolerance_m: PositiveFloat = _setting(
+        "linearised.geometric_tolerance_m",
+        "estimated displacement change in m that ends the geometric iterations")
+    geometric_window_m: float = _setting(
+        "linearised.geometric_window_m",
+        "half-width in m of the window around the head where the second-order cable forces are "
+        "evaluated (inf: the whole catenary)", gt=0, allow_inf_nan=True)
+    max_displacement_m: PositiveFloat = _setting(
+        "max_displacement_m", "catenary displacement above which a case has diverged, in m")
     batch_cases: PositiveInt = Field(16, description="cases per batch task")
+
+
+def dynamics_settings(section: DynamicsSection) -> DynamicsSettings:
+    """The `DynamicsSettings` of a ``[dynamics]`` section: each key that names a setting
+    (``json_schema_extra["setting"]``) sets it; the others keep `DynamicsSettings`' defaults."""
+    values = {}
+    for name, info in type(section).model_fields.items():
+        extra = info.json_schema_extra if isinstance(info.json_schema_extra, dict) else {}
+        if "setting" in extra:
+            values[extra["setting"]] = getattr(section, name)
+    return apply_settings(DynamicsSettings(), values)
 
 
 class AnalysisSection(StrictModel):
