@@ -25,7 +25,7 @@ from sweep.defects.install import height_change, install
 from sweep.defects.model import NO_DEFECTS
 from sweep.dynamics.methods import StaticsOptions, method_inputs, solve_static_state
 from sweep.report.common import MAX_FORCE_LIMIT_N
-from sweep.run.plan import build_plan
+from sweep.study.plan import build_plan
 from sweep.scenario.loader import load_scenario
 
 COLUMNS = (("max_N", "max (N)"), ("min_N", "min (N)"), ("std_N", "σ (N)"), ("contact_loss_pct", "loss (%)"),

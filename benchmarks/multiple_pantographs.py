@@ -44,7 +44,7 @@ def _cost(scenario: Path) -> list[tuple[str, int, float]]:
     from sweep.dynamics.batch import CaseSpec, run_cases
     from sweep.dynamics.methods import StaticsOptions, solve_static_state
     from sweep.run.cases import train_label
-    from sweep.run.plan import build_plan
+    from sweep.study.plan import build_plan
     from sweep.scenario.loader import load_scenario
 
     scn = load_scenario(scenario)

@@ -127,7 +127,7 @@ def psd_peak_ratio(run: dict, speed: float, a: str, b: str) -> dict[str, np.ndar
 def realisation_measures(scenario: Path, n_realisations: int) -> dict:
     """Synchronous, total and second-difference RMS and the mid-span sag term of every
     realisation of a stochastic scenario (its pipeline rerun here, as the sweep runs it)."""
-    from sweep.run.plan import build_plan
+    from sweep.study.plan import build_plan
     from sweep.run.profiles import realisation_profiles
     from sweep.scenario import load_scenario
 
@@ -145,7 +145,7 @@ def realisation_measures(scenario: Path, n_realisations: int) -> dict:
 def synchronous_study(paper_scenario: Path, mc_scenario: Path, n_realisations: int) -> dict:
     """Synchronous and total RMS of the key-point offsets TCUD builds in: the record on the
     paper's section and every realisation of the Monte Carlo scenario (`realisation_measures`)."""
-    from sweep.run.plan import build_plan
+    from sweep.study.plan import build_plan
     from sweep.run.profiles import realisation_profiles
     from sweep.scenario import load_scenario
 

@@ -16,7 +16,7 @@ step       a case's per-step arrays                               case id
 
 A dynamics setting declares its scope on its `sweep.dynamics.types.DynamicsSettings` field
 (`scoped`; a dataclass-valued field without a scope is walked into); the sections of a
-plan's settings dict declare theirs in `sweep.run.plan.SECTION_SCOPES`; a ``[dynamics]``
+plan's settings dict declare theirs in `sweep.study.plan.SECTION_SCOPES`; a ``[dynamics]``
 key of the scenario names the setting it sets (``json_schema_extra={"setting": path}``,
 `sweep.scenario.schema`); a kernel column that carries a setting names it
 (`kernels.layout.LaneColumn`). From these: the case id and the geometry id
@@ -147,7 +147,7 @@ def restrict(d: dict[str, Any], scope_of: Mapping[str, Scope], keep: frozenset[S
     return walk(d, "")
 
 
-# The scope of each section of a plan's settings dict (`sweep.run.plan.RunPlan.settings_dict`,
+# The scope of each section of a plan's settings dict (`sweep.study.plan.RunPlan.settings_dict`,
 # what case ids hash); the dynamics section's settings declare theirs on `DynamicsSettings`.
 SECTION_SCOPES: Mapping[str, Scope | None] = MappingProxyType({
     "catenary": Scope.GEOMETRY, "mesh": Scope.GEOMETRY, "statics": Scope.GEOMETRY,

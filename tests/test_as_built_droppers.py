@@ -37,7 +37,7 @@ def _scenario(tmp_path, name="s.toml", sigma=None, n=2, speeds=(250,), methods=(
 
 
 def _plan(path):
-    from sweep.run.plan import build_plan
+    from sweep.study.plan import build_plan
     from sweep.scenario import load_scenario
 
     return build_plan(load_scenario(path))

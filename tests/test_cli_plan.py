@@ -64,7 +64,7 @@ def test_plan_calibrates_time_and_memory(tmp_path, capsys):
 
 def _batches(scn):
     from sweep.run.cases import expand_cases, make_batches, run_context
-    from sweep.run.plan import build_plan
+    from sweep.study.plan import build_plan
     from sweep.run.profiles import realisation_profiles
     from sweep.scenario import load_scenario
 

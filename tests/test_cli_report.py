@@ -20,7 +20,7 @@ from sweep.io.parquet import provenance, write_parquet_atomic
 from sweep.report.loading import load_run
 from sweep.report.selection import representative_cases
 from sweep.run.comparison import comparison_table
-from sweep.run.plan import build_plan
+from sweep.study.plan import build_plan
 from sweep.scenario import load_scenario
 
 # 7 spans of the paper's catenary: default analysis window 105-250 m; cut-off 15 Hz (not the

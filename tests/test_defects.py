@@ -19,7 +19,7 @@ from sweep.dynamics.batch import CaseSpec, run_cases
 from sweep.errors import ScenarioError
 from sweep.pantograph import faiveley_cx, tune_uplift
 from sweep.report.build import build_report
-from sweep.run.plan import build_plan
+from sweep.study.plan import build_plan
 from sweep.scenario.loader import load_scenario
 from sweep.statics.assembly import tangents
 from sweep.statics.tcud import solve_tcud

@@ -12,7 +12,7 @@ import pytest
 
 from sweep.defects.model import NO_DEFECTS
 from sweep.run.cases import expand_cases
-from sweep.run.plan import build_plan
+from sweep.study.plan import build_plan
 from sweep.scenario import load_scenario
 
 REPO = Path(__file__).resolve().parents[1]

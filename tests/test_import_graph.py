@@ -115,3 +115,37 @@ def test_every_module_imports_on_its_own():
     )
     r = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr[-2000:]
+
+
+def package_graph() -> dict[str, set[str]]:
+    """Imports between the subpackages of ``sweep`` (``sweep.run``, ``sweep.study``, ...)
+    and ``kernels``: an edge where any module of one imports any module of the other."""
+    mods = modules()
+
+    def package(m: str) -> str:
+        parts = m.split(".")
+        return ".".join(parts[:2]) if parts[0] == "sweep" and len(parts) > 2 or (
+            len(parts) == 2 and mods[m].name == "__init__.py") else m if parts[0] == "sweep" else parts[0]
+
+    graph: dict[str, set[str]] = {}
+    for name, path in mods.items():
+        for dep in imports_of(path, name, set(mods)):
+            a, b = package(name), package(dep)
+            if a != b:
+                graph.setdefault(a, set()).add(b)
+    return graph
+
+
+# The one package cycle left: the [irregularity] section model (sweep/irregularity/config.py)
+# builds on sweep.scenario.base, and the scenario's schema holds that model.
+KNOWN_PACKAGE_CYCLES = {frozenset({"sweep.irregularity", "sweep.scenario"})}
+
+
+def test_packages_depend_one_way():
+    """No two packages import each other (lazy imports inside functions count): the run
+    driver uses the study and the planning of a point (sweep.study.plan), never the other
+    way round."""
+    graph = package_graph()
+    assert "sweep.study" in graph["sweep.run"] and "sweep.run" not in graph["sweep.study"]
+    mutual = {frozenset({a, b}) for a, deps in graph.items() for b in deps if a in graph.get(b, ())}
+    assert mutual <= KNOWN_PACKAGE_CYCLES, sorted(sorted(c) for c in mutual - KNOWN_PACKAGE_CYCLES)

@@ -19,7 +19,7 @@ from sweep.dynamics.reference import simulate
 from sweep.errors import ScenarioError
 from sweep.pantograph import faiveley_cx, tune_uplift
 from sweep.report.build import build_report
-from sweep.run.plan import build_plan
+from sweep.study.plan import build_plan
 from sweep.scenario.loader import load_scenario
 from sweep.statics.tcud import solve_tcud
 from sweep.stats.contact import lowpass_force

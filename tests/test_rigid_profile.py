@@ -20,7 +20,7 @@ from helpers import tiny_scenario, write
 from sweep.irregularity.pipeline import Window, process_irregularity
 from sweep.irregularity.records import uniform_grid
 from sweep.run.cases import expand_cases, make_batches, run_context
-from sweep.run.plan import build_plan
+from sweep.study.plan import build_plan
 from sweep.run.profiles import realisation_profiles
 from sweep.run.worker import run_batch
 from sweep.scenario import load_scenario

@@ -20,7 +20,7 @@ from sweep.pantograph.presets import PRESETS as PANTOGRAPHS
 from sweep.dynamics.methods import LinearProfile, UniformProfile
 from sweep.run.cases import expand_cases, make_batches, run_context
 from sweep.run.comparison import comparison_table
-from sweep.run.plan import build_plan
+from sweep.study.plan import build_plan
 from sweep.run.profiles import RealisationProfiles
 from sweep.scenario import load_scenario
 from sweep.scenario.schema import BackendName, DynamicsSection, MethodName, PantographPresetName

@@ -25,7 +25,7 @@ from helpers import tiny_scenario as scenario
 
 from sweep.cli.app import run
 from sweep.run.lock import LOCK_FILE, RunLock
-from sweep.run.plan import build_plan
+from sweep.study.plan import build_plan
 from sweep.scenario import load_scenario
 
 REPO = Path(__file__).resolve().parents[1]

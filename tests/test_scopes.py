@@ -18,7 +18,7 @@ from kernels import layout
 from sweep.dynamics.linear_model import system_key
 from sweep.dynamics.types import DynamicsSettings
 from sweep.run.cases import expand_cases, share_key
-from sweep.run.plan import build_plan
+from sweep.study.plan import build_plan
 from sweep.scenario import load_scenario
 from sweep.scenario.schema import DynamicsSection, dynamics_settings
 from sweep.scopes import (IN_CASE_ID, SECTION_SCOPES, SHARED, Scope, apply_settings, get_path, scoped,

@@ -18,7 +18,7 @@ from sweep.errors import ScenarioError
 from sweep.pantograph.presets import pantograph_preset
 from sweep.run import worker
 from sweep.run.driver import run_sweep
-from sweep.run.plan import build_plan
+from sweep.study.plan import build_plan
 from sweep.scenario import load_scenario
 from sweep.study.points import build_study
 

@@ -1,4 +1,4 @@
-"""The default analysis window with trains of several pantographs (`sweep.run.plan`, module
+"""The default analysis window with trains of several pantographs (`sweep.study.plan`, module
 docstring "Default window with trains"), what the errors say fits, and the error for an
 input file whose relative path no longer points at it (a copied scenario)."""
 
@@ -12,7 +12,7 @@ from helpers import RECORD, write
 
 from sweep.cli.app import run
 from sweep.errors import ScenarioError
-from sweep.run.plan import build_plan
+from sweep.study.plan import build_plan
 from sweep.scenario.loader import load_scenario
 
 REPO = Path(__file__).resolve().parents[1]

@@ -84,7 +84,7 @@ def shape(
     targets = keypoint_targets(scn.catenary, scn.irregularity, scn.base_dir)  # at realisation 0's droppers
     design = realisation_design(scn.catenary, scn.irregularity, 0)
     if defects is not None:
-        from sweep.run.plan import defect_set
+        from sweep.study.plan import defect_set
 
         chosen = defect_set(scn, defects, "--defects")  # checked before the TCUD runs
     try:

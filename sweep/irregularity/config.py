@@ -65,7 +65,7 @@ model is such an error too.
 
 ``stochastic_model`` is left out of a dump (``model_dump``) while it is "psd", the
 default, and ``dropper_position_std_m`` while it is 0: the dump enters case ids and run
-fingerprints (`sweep.run.plan`), which stay as they were before the keys existed. Whether a
+fingerprints (`sweep.study.plan`), which stay as they were before the keys existed. Whether a
 ``dropper_position_std_m`` fits the catenary (3 sigma within every dropper's room) is
 checked where the catenary is built (`sweep.scenario.loader`, `sweep.irregularity.as_built.std_problem`).
 """

@@ -8,7 +8,7 @@ Only ``cases.parquet`` is required; ``timeseries/``, ``psd.parquet`` and
 
 The metadata are the provenance `sweep.run.driver` writes into ``cases.parquet``:
 ``scenario_name``, ``scenario_text``, ``scenario_file`` and ``settings``
-(`sweep.run.plan.RunPlan.settings_dict`: ``settings.catenary``, ``settings.analysis``...).
+(`sweep.study.plan.RunPlan.settings_dict`: ``settings.catenary``, ``settings.analysis``...).
 """
 
 from __future__ import annotations

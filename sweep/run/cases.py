@@ -49,7 +49,7 @@ from sweep.io.hashing import sha256_hex, sha256_hex_sharing
 from sweep.scopes import SHARED, Scope, sections_of
 
 if TYPE_CHECKING:  # the plan (and the scenario machinery) only where batches are made
-    from sweep.run.plan import RunPlan
+    from sweep.study.plan import RunPlan
     from sweep.run.profiles import RealisationProfiles
 
 CASE_ID_HEX = 16

@@ -3,7 +3,7 @@
     summary = run_sweep("scenarios/quick.toml", "results/demo/quick", workers=2, resume=True)
     summary = run_sweep("scenarios/quick.toml", "out", executor_kind="dask", scheduler="tcp://h:8786")
 
-1. load and plan the scenario (`sweep.run.plan`), expand the cases (`sweep.run.cases`);
+1. load and plan the scenario (`sweep.study.plan`), expand the cases (`sweep.run.cases`);
 2. open and lock the run directory (`sweep.run.store`): a run of the same scenario is
    resumed (``resume``, its parts read back, damaged ones moved aside) or started over
    (``overwrite``; without either, a directory with finished cases is refused), anything

@@ -22,7 +22,7 @@ from pathlib import Path
 
 from sweep.pantograph.model import KMH_PER_M_S
 from sweep.run.cases import Batch, make_study_batches
-from sweep.run.plan import RunPlan
+from sweep.study.plan import RunPlan
 from sweep.run.study_run import StudyRun
 from sweep.scenario import load_scenario
 from sweep.study.points import build_study

@@ -25,7 +25,7 @@ import numpy as np
 from sweep.dynamics.methods import ZERO_PROFILE, LinearProfile, Profile, UniformProfile, keypoint_profile
 from sweep.irregularity.keypoints import keypoint_frame
 from sweep.irregularity.pipeline import IrregularityResult, StochasticIrregularity, analyse_record
-from sweep.run.plan import RunPlan
+from sweep.study.plan import RunPlan
 
 RIGID_PROFILES = ("filtered", "keypoints")
 

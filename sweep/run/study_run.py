@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from sweep.pantograph.tuning import target_mean_force_N
 from sweep.run.cases import Case, PointRun, expand_cases, run_context, share_key
-from sweep.run.plan import RunPlan, scenario_fingerprint
+from sweep.study.plan import RunPlan, scenario_fingerprint
 from sweep.run.profiles import realisation_profiles
 from sweep.study.points import Study
 

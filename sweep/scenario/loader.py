@@ -65,7 +65,7 @@ class Scenario:
     catenary : the preset with the file's overrides applied
     mesh, statics, irregularity : validated sections
     pantograph, sweep, dynamics, analysis, output : validated sections of ``pantosweep run``
-        (their cross-checks against the catenary are in `sweep.run.plan`)
+        (their cross-checks against the catenary are in `sweep.study.plan`)
     raw : the whole validated file model
     """
 

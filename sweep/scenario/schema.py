@@ -10,7 +10,7 @@ annotations and ``description`` below, so keep units in the descriptions.
 To add a section, add a `StrictModel` here and a field with a default to `ScenarioFile`.
 The sections of ``pantosweep run`` (``[pantograph]``, ``[sweep]``, ``[dynamics]``,
 ``[analysis]``, ``[output]``) all have defaults, so ``shape`` and ``irregularity`` read files
-without them; the checks that need the catenary or the time step are in `sweep.run.plan`.
+without them; the checks that need the catenary or the time step are in `sweep.study.plan`.
 """
 
 from __future__ import annotations

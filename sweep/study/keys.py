@@ -193,7 +193,7 @@ def _plain(value: Any) -> Any:
 def scenario_value(scn, data: dict, path: KeyPath, pantograph=None) -> Any:
     """The scenario's own value of the key: what the file (its parsed TOML ``data``) says, else the section's default, else the catenary design's value (the
     preset with the file's overrides) or, for ``pantograph.*``, ``pantograph`` (the preset
-    with overrides, `sweep.run.plan`); None where it has none (an optional key left out)."""
+    with overrides, `sweep.study.plan`); None where it has none (an optional key left out)."""
     value = get_data(data, path)
     if value is not MISSING:
         return value

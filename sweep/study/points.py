@@ -3,7 +3,7 @@
 A point is the scenario with some keys set to one grid value each and/or one design sample:
 its parsed TOML with those values written in (`sweep.study.keys.set_value`), loaded and
 planned exactly as a file would be (`sweep.scenario.loader.scenario_from_data`,
-`sweep.run.plan.build_plan`), so a point's cases have the ids the same scenario gets with
+`sweep.study.plan.build_plan`), so a point's cases have the ids the same scenario gets with
 the values written into the file, and a value the file could not hold is refused with the
 error the file would get, naming ``sweep.grid."KEY"[j]`` or the sampled parameter, the
 sample and the value. Nothing is clipped.
@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from sweep.errors import ScenarioError
-from sweep.run.plan import build_plan, resolved_pantograph
+from sweep.study.plan import build_plan, resolved_pantograph
 from sweep.scenario.loader import Scenario, scenario_from_data
 from sweep.study.keys import KeyPath, own_list, parse_key, scenario_value, set_value
 
@@ -51,7 +51,7 @@ class Point:
     index: int
     sample: int  # NO_SAMPLE without a sampled design
     values: dict[str, Any]  # key -> value, the grid's keys first
-    plan: Any  # sweep.run.plan.RunPlan of the scenario with these values
+    plan: Any  # sweep.study.plan.RunPlan of the scenario with these values
     realisations: tuple[int, ...] | None = None  # paired with a sample: its realisation only
 
 

@@ -262,7 +262,7 @@ def scenario_fingerprint(scn: Scenario, files: dict[str, str] | None = None) -> 
     # study (its first samples keep their values and ids: docs/studies.md#sampled-dimensions).
     sweep: dict[str, Any] = {k: True for k in ("grid", "sample") if getattr(scn.sweep, k) is None}
     if scn.sweep.sample is not None:
-        from sweep.study.design import PREFIX_STABLE
+        from sweep.study.design import PREFIX_STABLE  # lazily: SALib and scipy.stats only for studies
 
         if scn.sweep.sample.design in PREFIX_STABLE:
             sweep["sample"] = {"n"}
