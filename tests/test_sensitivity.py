@@ -298,3 +298,36 @@ def test_bad_quantity(tmp_path):
         sensitivity_table(cases, study, ("force",))
     with pytest.raises(InputError, match="quantity 'sample'"):  # bookkeeping, not a statistic
         sensitivity_table(cases, study, ("sample",))
+
+
+@pytest.mark.parametrize("design", ["saltelli", "random"])
+def test_a_sample_with_failed_realisations_is_left_out_with_a_note(tmp_path, design):
+    """Issue 34, defect 2: sample 5 with 3 of its 4 realisations failed is not its one ok
+    realisation's value: it has no Y, so Saltelli gives no S1/ST for the group (a note
+    says why) and the correlation measures use the other samples; samples whose
+    realisations are all ok are the mean over them."""
+    n = 16
+    if design == "saltelli":
+        u = sobol_sample.sample(unit_problem(3), n, calc_second_order=True, scramble=True, seed=3)
+    else:
+        u = np.random.default_rng(5).random((64, 3))
+    x = -PI + 2 * PI * u
+    npts = x.shape[0]
+    y = ishigami(x)
+    cases = make_cases(x, {"std_N": lambda k, r, v, g: y[k] + r}, n_real=4)
+    hit = (cases["sample"] == 5) & (cases["realisation"] >= 1)
+    cases.loc[hit, ["status", "std_N"]] = ["failed", np.nan]
+    study = study_block(design, n if design == "saltelli" else npts, npts, -PI, PI,
+                        **({"second_order": True} if design == "saltelli" else {}))
+    res = sensitivity_analysis(cases, study, ("std_N",), n_resamples=50)
+    ps = per_sample(cases, study, "std_N").set_index("sample")
+    assert np.isnan(ps.loc[5, "y"]) and (ps.loc[5, "n_ok"], ps.loc[5, "n_rows"]) == (1, 4)
+    np.testing.assert_allclose(ps.drop(index=5)["y"].to_numpy(), np.delete(y, 5) + 1.5)
+    reasons = {n["reason"]: n for n in res.notes}
+    assert reasons["incomplete_samples"]["n_failed"] == 1
+    assert f"1 of {npts} samples have fewer ok realisations than planned (as few as 1 of 4, sample 5)" in \
+        reasons["incomplete_samples"]["text"]
+    t = res.table
+    if design == "saltelli":
+        assert not t["measure"].isin(["S1", "ST"]).any() and "failed_samples" in reasons
+    assert (t[t["measure"] == "spearman"]["n_samples"] == npts - 1).all()

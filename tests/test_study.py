@@ -182,6 +182,22 @@ def test_paired_samples_take_their_realisation(tmp_path):
         build_study(load_scenario(few))
 
 
+@pytest.mark.parametrize("design", ["saltelli", "morris"])
+def test_saltelli_and_morris_samples_are_not_paired_with_realisations(tmp_path, design):
+    """Issue 34, defect 3: their estimators compare points that must see one irregularity;
+    pairing is refused (exit 2 naming the key and why), crossing is the way."""
+    text = tiny_scenario((250,), ("tcud",), extra=_sample_table(PANTOGRAPH_ONLY, design=design, n=2,
+                                                                extra="pair_with_realisations = true"))
+    text = text.replace('source = "record"', 'source = "stochastic"\nn_realisations = 40\nseed = 4')
+    path = write(tmp_path / "pair.toml", text)
+    with pytest.raises(ScenarioError, match=f"pair_with_realisations.*false with design '{design}'.*noise"):
+        build_study(load_scenario(path))
+    assert run(["plan", str(path)]) == 2
+    crossed = build_study(load_scenario(write(tmp_path / "crossed.toml", text.replace(
+        "pair_with_realisations = true", "pair_with_realisations = false"))))
+    assert all(p.realisations is None for p in crossed.points)
+
+
 BAD = {
     "unknown key": ('[sweep.grid]\n"catenary.contact_wire.tensoin_N" = [1]',
                     'sweep.grid."catenary.contact_wire.tensoin_N"', "did you mean tension_N"),
@@ -274,3 +290,33 @@ def test_strings_and_booleans_are_grid_values_too(tmp_path):
     assert [p.plan.settings.linearised.geometric_nonlinearity for p in study.points] == [True, False] * 2
     frame = point_frame(study)
     assert pd.api.types.is_string_dtype(frame["pantograph.preset"]) and frame["dynamics.geometric_nonlinearity"].dtype == bool
+
+
+def test_a_relative_sample_scales_each_grid_points_own_value(tmp_path):
+    """Issue 34, defect 1: a relative marginal crossed with a grid over the preset multiplies
+    each grid point's own value (the en50318 preset's contact tension for its points, not the
+    paper preset's), and a list key keeps each point's own other entries; the grid point
+    whose own value is the scenario's gets the draws of a scenario without the grid."""
+    from sweep.catenary.presets import PRESETS
+
+    relative = f"""
+[sweep.sample.parameters."{TENSION}"]
+distribution = "uniform"
+low = 0.95
+high = 1.05
+relative = true
+"""
+    text = tiny_scenario((250,), ("ideal",), extra=_sample_table(relative, n=3)
+                         + '\n[sweep.grid]\n"catenary.preset" = ["paper", "en50318"]\n')
+    study = build_study(load_scenario(write(tmp_path / "s.toml", text)))
+    alone = build_study(load_scenario(write(tmp_path / "alone.toml", tiny_scenario(
+        (250,), ("ideal",), extra=_sample_table(relative, n=3)))))
+    for preset in ("paper", "en50318"):
+        own = PRESETS[preset]().contact.tension_N
+        pts = [p for p in study.points if p.values["catenary.preset"] == preset]
+        factors = [p.values[TENSION] / own for p in pts]
+        assert all(0.95 <= f <= 1.05 for f in factors), (preset, factors)
+        assert [p.plan.design.contact.tension_N for p in pts] == [p.values[TENSION] for p in pts]
+    assert PRESETS["en50318"]().contact.tension_N != PRESETS["paper"]().contact.tension_N
+    paper = [p.values[TENSION] for p in study.points if p.values["catenary.preset"] == "paper"]
+    assert paper == [p.values[TENSION] for p in alone.points]  # bitwise: the scenario's own value

@@ -239,7 +239,8 @@ class SampleSection(StrictModel):
     seed: NonNegativeInt = Field(0, description="seed of the design")
     pair_with_realisations: bool = Field(
         False, description="pair sample k with irregularity realisation k instead of crossing them",
-        json_schema_extra=key_info("needs irregularity.n_realisations = the design's points"))
+        json_schema_extra=key_info("needs irregularity.n_realisations = the design's points; "
+                                   "random, lhs or sobol only"))
     parameters: Annotated[dict[str, DistributionSection], Field(min_length=1)] = Field(
         description="one table per sampled key (a dotted scenario key, list elements as [i])")
 

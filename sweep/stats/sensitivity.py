@@ -20,9 +20,12 @@ with a grid is analysed per grid point). Within a group the output of sample k i
     Y[k] = mean of the quantity over the rows of sample k with status "ok" (and a finite value),
 
 i.e. the mean over that sample's realisations (one row when the design is paired with the
-realisations). Saltelli and Morris need every design point: a group where a sample has no
-such row gets no S1/ST (mu_star/sigma) rows but a note (`SensitivityResult.notes`); its
-correlation measures are computed on the samples that have one.
+realisations), where every one of its rows is ok: a sample with fewer ok realisations than
+planned (its rows in the group) has no Y and a note (``incomplete_samples``), since the mean
+of the ok ones alone is another quantity. Saltelli and Morris need every design point: a
+group where a sample has no Y gets no S1/ST (mu_star/sigma) rows but a note
+(`SensitivityResult.notes`); its correlation measures are computed on the samples that
+have one.
 
 Measures (column ``measure``) and their intervals (``ci_low``, ``ci_high`` at ``conf_level``):
 
@@ -227,8 +230,8 @@ def group_label(key: dict[str, Any], shown: Iterable[str]) -> str:
 
 def per_sample(cases: pd.DataFrame, study: dict[str, Any], quantity: str) -> pd.DataFrame:
     """One row per group and sample: the group columns, ``sample``, the sampled parameters
-    and ``y`` = the mean of ``quantity`` over the sample's ok rows (NaN when it has none),
-    ``n_ok`` the number of those rows."""
+    and ``y`` = the mean of ``quantity`` over the sample's rows (NaN unless every one is ok),
+    ``n_ok`` the number of ok rows, ``n_rows`` of rows."""
     cases, group_cols = _prepare(cases, study, "cases")
     names = list(sampled_design(study)["names"])
     return _per_sample(cases, group_cols, names, quantity)
@@ -239,9 +242,14 @@ def _per_sample(cases: pd.DataFrame, group_cols: list[str], names: list[str], qu
     value = pd.to_numeric(cases[quantity], errors="coerce").astype(float)
     good = (cases["status"] == "ok") & np.isfinite(value)
     base = cases[keys + names].groupby(keys, dropna=False, sort=True).first()  # parameters: every row of k
-    y = value.where(good).groupby([cases[k] for k in keys], dropna=False, sort=True).agg(["mean", "count"])
-    out = base.join(y.rename(columns={"mean": "y", "count": "n_ok"})).reset_index()
+    y = value.where(good).groupby([cases[k] for k in keys], dropna=False, sort=True).agg(["mean", "count", "size"])
+    out = base.join(y.rename(columns={"mean": "y", "count": "n_ok", "size": "n_rows"})).reset_index()
     out["n_ok"] = out["n_ok"].fillna(0).astype(int)
+    out["n_rows"] = out["n_rows"].fillna(0).astype(int)
+    # A sample is its realisations' mean only where every one of them is ok: the mean of the
+    # ok ones alone is another quantity (a sample with 3 of 4 realisations failed would enter
+    # as one realisation), so an incomplete sample has no y and is left out, with a note.
+    out.loc[out["n_ok"] < out["n_rows"], "y"] = np.nan
     return out
 
 
@@ -368,6 +376,14 @@ def sensitivity_analysis(cases: pd.DataFrame, study: dict[str, Any], quantities:
             def note(reason: str, text: str, n_failed: int = 0) -> None:
                 notes.append({"quantity": q, **key, "n_failed": n_failed, "n_samples": n_points,
                               "reason": reason, "text": f"{label}: {text}"})
+
+            partial = g[(g["n_ok"] > 0) & (g["n_ok"] < g["n_rows"])]
+            if len(partial):
+                worst = partial.iloc[int(np.argmin(partial["n_ok"].to_numpy() / partial["n_rows"].to_numpy()))]
+                note("incomplete_samples", f"{len(partial)} of {n_points} samples have fewer ok realisations than "
+                     f"planned (as few as {int(worst['n_ok'])} of {int(worst['n_rows'])}, sample "
+                     f"{int(worst.name)}); they are left out of the indices (a mean over the ok realisations alone "
+                     "is not the sample's output)", len(partial))
 
             y_ok = g["y"].to_numpy(float)[ok]
             if n_ok and np.ptp(y_ok) == 0:

@@ -29,6 +29,9 @@ from sweep.scenario.loader import Scenario, scenario_from_data
 from sweep.study.keys import KeyPath, own_list, parse_key, scenario_value, set_value
 
 NO_SAMPLE = -1  # the sample column of a run without a sampled design
+# Designs whose points are compared in sets (Saltelli's A, AB_i, B; Morris trajectories): a
+# sample paired with the realisations would put the members of a set on different ones.
+NOT_PAIRABLE = frozenset({"saltelli", "morris"})
 
 
 @dataclass(frozen=True)
@@ -39,7 +42,8 @@ class SampleSpec:
     pair_with_realisations: bool
     keys: tuple[KeyPath, ...]
     marginals: tuple[Any, ...]  # sweep.study.design.Marginal, one per key
-    values: np.ndarray  # (n_points, D) the draws, sample k in row k
+    values: np.ndarray  # (n_points, D) the draws on the scenario's own values, sample k in row k
+    factors: np.ndarray | None = None  # the same, a relative marginal's column unscaled (its factors)
 
     @property
     def n_points(self) -> int:
@@ -123,24 +127,26 @@ def build_study(scn: Scenario) -> Study:
     n_samples = sample.n_points if sample else 1
     points: list[Point] = []
     for g, combo in enumerate(combos):
+        grid_values = {path.text: v for path, (_, v) in zip(grid_keys, combo)}
+        grid_where = {path.text: ("grid", j) for path, (j, _) in zip(grid_keys, combo)}
+        grid_data = base
+        for path in grid_keys:
+            grid_data = _set(scn, grid_data, path, grid_values[path.text], own[path.text], grid_where[path.text])
+        draws, own_g = (sample.values if sample else None), own
+        if sample is not None and grid_keys:
+            # The sample on this grid point: a relative marginal scales the point's own value
+            # of its key, a list key keeps the point's own other entries (a grid over a preset
+            # changes both).
+            draws, own_g = _sample_on(scn, sample, grid_data, grid_values, grid_where, own)
         for k in range(n_samples):
-            values: dict[str, Any] = {}
-            where: dict[str, tuple[str, int | None]] = {}
-            point_data = base
-            for path, (j, v) in zip(grid_keys, combo):
-                values[path.text] = v
-                where[path.text] = ("grid", j)
+            values: dict[str, Any] = dict(grid_values)
+            where: dict[str, tuple[str, int | None]] = dict(grid_where)
+            point_data = grid_data
             if sample:
                 for d, path in enumerate(sample.keys):
-                    values[path.text] = float(sample.values[k, d])
+                    values[path.text] = float(draws[k, d])
                     where[path.text] = ("sample", k)
-            for path in grid_keys + (list(sample.keys) if sample else []):
-                try:
-                    point_data = set_value(point_data, path, values[path.text], own[path.text])
-                except IndexError as err:
-                    kind, j = where[path.text]
-                    at = _grid_where(path.text) if kind == "grid" else _sample_where(path.text)
-                    raise ScenarioError(scn.path, at, path.text, f"an index inside the list: {err}") from None
+                    point_data = _set(scn, point_data, path, values[path.text], own_g[path.text], where[path.text])
             plan = _point_plan(scn, point_data, values, where)
             realisations = None
             if sample is not None and sample.pair_with_realisations:
@@ -154,6 +160,65 @@ def build_study(scn: Scenario) -> Study:
                 realisations = (k,)
             points.append(Point(len(points), k if sample else NO_SAMPLE, values, plan, realisations))
     return Study({k.text: list(grid_table[k.text]) for k in grid_keys}, sample, tuple(points), warnings)
+
+
+def _set(scn: Scenario, data: dict, path: KeyPath, value: Any, own: Any, where: tuple[str, int | None]) -> dict:
+    """``data`` with ``path`` set to ``value`` (`set_value`); a ScenarioError at the study's
+    key for an index outside its list."""
+    try:
+        return set_value(data, path, value, own)
+    except IndexError as err:
+        kind, _ = where
+        at = _grid_where(path.text) if kind == "grid" else _sample_where(path.text)
+        raise ScenarioError(scn.path, at, path.text, f"an index inside the list: {err}") from None
+
+
+def _sample_on(scn: Scenario, sample: SampleSpec, grid_data: dict, grid_values: dict, grid_where: dict,
+               own: dict) -> tuple[np.ndarray, dict]:
+    """The draws of ``sample`` and the own lists of its keys on one grid point (``grid_data``:
+    the scenario with the point's grid values): a relative marginal's factors times the
+    point's own value of its key, as `_sample` does for the scenario's."""
+    grid_scn = _point_scenario(scn, grid_data, grid_values, grid_where)
+    pantograph = resolved_pantograph(grid_scn)
+    own_g = dict(own)
+    draws = sample.values
+    for d, path in enumerate(sample.keys):
+        own_g[path.text] = own_list(grid_scn, grid_data, path, pantograph)
+        if not sample.marginals[d].relative:
+            continue
+        base_value = _relative_base(scn, grid_scn, grid_data, path, pantograph,
+                                    " at the grid point " + ", ".join(f"{k} = {_short(v)}" for k, v in grid_values.items()))
+        if draws is sample.values:
+            draws = sample.values.copy()
+        draws[:, d] = sample.factors[:, d] * base_value
+    _check_finite(scn, sample.keys, draws)
+    return draws, own_g
+
+
+def _point_scenario(scn: Scenario, data: dict, values: dict, where: dict) -> Scenario:
+    try:
+        return scenario_from_data(data, scn.path, scn.text)
+    except ScenarioError as err:
+        raise _blame(scn, err, values, where) from None
+
+
+def _relative_base(scn: Scenario, own_scn: Scenario, data: dict, path: KeyPath, pantograph, at: str = "") -> float:
+    """The own value of a relatively sampled key (a non-zero number; ScenarioError else)."""
+    base_value = scenario_value(own_scn, data, path, pantograph)
+    if isinstance(base_value, bool) or not isinstance(base_value, (int, float)) or base_value == 0 \
+            or not np.isfinite(base_value):
+        raise ScenarioError(scn.path, f"{_sample_where(path.text)}.relative", True,
+                            f"a key with a non-zero number of its own to multiply ({path.text} is "
+                            f"{'not set and has no preset value' if base_value is None else repr(base_value)}{at})")
+    return base_value
+
+
+def _check_finite(scn: Scenario, keys, values: np.ndarray) -> None:
+    bad = ~np.isfinite(values)
+    if bad.any():
+        k, d = map(int, np.argwhere(bad)[0])
+        raise ScenarioError(scn.path, _sample_where(keys[d].text), float(values[k, d]),
+                            f"a finite draw (sample {k})")
 
 
 def _without_study(data: dict) -> dict:
@@ -198,6 +263,13 @@ def _sample(scn: Scenario, base_scn: Scenario, base: dict, table, pantograph) ->
     its warnings (a Saltelli N that is not a power of 2)."""
     from sweep.study import design as dz
 
+    if table.pair_with_realisations and table.design in NOT_PAIRABLE:
+        raise ScenarioError(scn.path, "sweep.sample.pair_with_realisations", True,
+                            f"false with design {table.design!r}: its estimator compares points that share "
+                            "coordinates (Saltelli's rows A, AB_i and B of one base sample; a Morris trajectory's "
+                            "steps), which must see the same irregularity, or the realisations' noise is counted "
+                            "as a parameter effect; cross the sample with the realisations (the default), or pair "
+                            "a random, lhs or sobol design")
     keys, marginals, bases = [], [], []
     for name, dist in table.parameters.items():
         path = parse_key(name, scn.path, _sample_where(name))
@@ -212,13 +284,7 @@ def _sample(scn: Scenario, base_scn: Scenario, base: dict, table, pantograph) ->
             m.check(name)
         except dz.DesignError as err:
             raise ScenarioError(scn.path, f"sweep.sample.{err.field}", err.value, err.expected) from None
-        base_value = None
-        if dist.relative:
-            base_value = scenario_value(base_scn, base, path, pantograph)
-            if isinstance(base_value, bool) or not isinstance(base_value, (int, float)) or base_value == 0:
-                raise ScenarioError(scn.path, f"{_sample_where(name)}.relative", True,
-                                    f"a key with a non-zero number of its own to multiply ({name} is "
-                                    f"{'not set and has no preset value' if base_value is None else repr(base_value)})")
+        base_value = _relative_base(scn, base_scn, base, path, pantograph) if dist.relative else None
         keys.append(path)
         marginals.append(m)
         bases.append(base_value)
@@ -226,14 +292,18 @@ def _sample(scn: Scenario, base_scn: Scenario, base: dict, table, pantograph) ->
         dz.check_size(table.design, table.n, len(keys))
     except dz.DesignError as err:
         raise ScenarioError(scn.path, f"sweep.sample.{err.field}", err.value, err.expected) from None
-    values = dz.sample_values(table.design, table.n, table.seed, marginals, bases, names=[k.text for k in keys])
-    bad = ~np.isfinite(values)
-    if bad.any():
-        k, d = map(int, np.argwhere(bad)[0])
-        raise ScenarioError(scn.path, _sample_where(keys[d].text), float(values[k, d]),
-                            f"a finite draw (sample {k})")
+    # The marginals' draws (a relative one's factors), then scaled by the scenario's own
+    # values (each grid point scales the factors by its own: `_sample_on`).
+    names = [k.text for k in keys]
+    factors = dz.sample_values(table.design, table.n, table.seed, marginals,
+                               [1.0 if m.relative else None for m in marginals], names=names)
+    values = factors.copy()
+    for d, m in enumerate(marginals):
+        if m.relative:
+            values[:, d] *= bases[d]
+    _check_finite(scn, keys, values)
     spec = SampleSpec(table.design, table.n, table.seed, table.pair_with_realisations, tuple(keys),
-                      tuple(marginals), values)
+                      tuple(marginals), values, factors)
     return spec, tuple(dz.design_warnings(table.design, table.n, len(keys)))
 
 
