@@ -1138,12 +1138,13 @@ def run_prepared_batch(prepared, arch: str = "cpu", chunk_steps: int | None = No
 def _run_monitored(arrays: PackedBatch, part, arch, chunk_steps, monitor: Monitor, launched: dict) -> None:
     j = monitor.next_part()
     n_max = int(arrays["grp_i"][:, G_STEPS].max()) if arrays.n_groups else 0
+    code = getattr(monitor, "code_digest", lambda: None)  # called only to make or restore a snapshot
     if monitor.stop_requested():  # before this part started: it runs from its start next time
-        raise Suspended({i: snapshot(a, k) for i, (a, k) in launched.items()})
+        raise Suspended({i: snapshot(a, k, code()) for i, (a, k) in launched.items()})
     k0, saved = 1, monitor.saved(j)
     if saved is not None:
         try:
-            k0 = restore(arrays, saved)
+            k0 = restore(arrays, saved, code())
         except ValueError as err:  # not this part's snapshot (nothing restored): from the start
             monitor.restore_failed(j, str(err))
     n_steps = [pc.n_steps for pc in part]
@@ -1154,7 +1155,7 @@ def _run_monitored(arrays: PackedBatch, part, arch, chunk_steps, monitor: Monito
                        stop=monitor.stop_requested)
     except StopBetweenChunks as stop:
         launched[j] = (arrays, stop.k_next)
-        raise Suspended({i: snapshot(a, k) for i, (a, k) in launched.items()}) from None
+        raise Suspended({i: snapshot(a, k, code()) for i, (a, k) in launched.items()}) from None
     launched[j] = (arrays, n_max + 1)
     monitor.chunk(j, sum(n_steps))
 

@@ -9,8 +9,10 @@ run of the same batch restores them (`restore`) and runs only what was left.
 
 A snapshot records a hash of the part's read-only arrays (pattern, factor values, tables),
 so that it is never restored into a batch that packs differently (other cases, another
-lane width, another pantosweep version): `restore` refuses it and the batch runs from the
-start.
+lane width, another pantosweep version), and the digest of the code that made it (the
+monitor's ``code_digest()``, `sweep.io.code_digest` in the sweep), so that it is never
+restored by other code even where the packing is the same: `restore` refuses either and the
+batch runs from the start.
 """
 
 from __future__ import annotations
@@ -28,6 +30,10 @@ MUTABLE = tuple(PackedBatch.field_names(STATE))
 
 
 class Monitor(Protocol):
+    """May also have ``code_digest() -> str``: the code running the batch, recorded in its
+    snapshots and required of a snapshot to restore (`snapshot`, `restore`); called only
+    when a snapshot is made or restored."""
+
     def next_part(self) -> int: ...
     def saved(self, part: int) -> dict | None: ...
     def restore_failed(self, part: int, reason: str) -> None: ...
@@ -67,15 +73,21 @@ def _input_digest(arrays: Any) -> str:
     return h.hexdigest()
 
 
-def snapshot(arrays: Any, k_next: int) -> dict:
-    """The part's mutable arrays (copies), the next step to run and its inputs' digest."""
-    return {"k_next": int(k_next), "inputs_sha256": _input_digest(arrays),
+def snapshot(arrays: Any, k_next: int, code_digest: str | None = None) -> dict:
+    """The part's mutable arrays (copies), the next step to run, its inputs' digest and
+    ``code_digest``, the code that ran it."""
+    return {"k_next": int(k_next), "inputs_sha256": _input_digest(arrays), "code_digest": code_digest,
             "arrays": {n: np.array(arrays[n], copy=True) for n in MUTABLE}}
 
 
-def restore(arrays: Any, saved: dict) -> int:
+def restore(arrays: Any, saved: dict, code_digest: str | None = None) -> int:
     """Write a snapshot into freshly packed ``arrays``; returns the step to continue at.
-    Raises ValueError when the snapshot is not of this part (nothing is written then)."""
+    Raises ValueError when the snapshot is not of this part or was made by other code
+    (its ``code_digest`` is not ``code_digest``; none recorded counts as other code unless
+    ``code_digest`` is None too): nothing is written then."""
+    if saved.get("code_digest") != code_digest:
+        raise ValueError(f"the snapshot was made by other code (code digest {saved.get('code_digest') or 'unknown'}, "
+                         f"this code {code_digest or 'unknown'})")
     if saved.get("inputs_sha256") != _input_digest(arrays):
         raise ValueError("the snapshot's inputs differ from this batch's (other cases or another version)")
     for n in MUTABLE:

@@ -10,8 +10,10 @@ reports nothing and is never asked to stop.
 
 `BatchMonitor` is the kernels' `kernels.suspend.Monitor` for one batch: it adds up the steps
 done over the batch's launch parts, forwards them with the batch's key, and hands the
-kernels the snapshots of a batch that was stopped before (`Batch.checkpoint`). The numpy
-and reference backends, which run a batch case by case, report each case as it ends.
+kernels the snapshots of a batch that was stopped before (`Batch.checkpoint`) and the digest
+of the code that runs it (`sweep.io.code_digest`: a snapshot of other code is not restored).
+The numpy and reference backends, which run a batch case by case, report each case as it
+ends.
 A stopped batch comes back from `sweep.run.worker.run_batch` as a `BatchSuspension`,
 which the parent writes (`sweep.run.store.RunStore.write_suspension`).
 """
@@ -70,6 +72,13 @@ class BatchMonitor:
 
     def saved(self, part: int) -> dict | None:
         return (self.checkpoint or {}).get(part)
+
+    def code_digest(self) -> str:
+        """The code this process runs (`sweep.io.code_digest`): recorded in the batch's
+        snapshots, required of a saved one to restore it."""
+        from sweep.io.code_digest import code_digest
+
+        return code_digest()
 
     def restore_failed(self, part: int, reason: str) -> None:
         self.warnings.append(f"batch {self.key}: its saved state was not used ({reason}); the batch ran from "
