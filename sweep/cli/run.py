@@ -85,6 +85,10 @@ def run(
     overwrite: bool = typer.Option(False, "--overwrite", help="Start the run in DIR over: remove its finished cases "
                                    "(how many is said). Without it or --resume, a DIR with finished cases is "
                                    "refused."),
+    accept_code_change: bool = typer.Option(
+        False, "--accept-code-change", help="With --resume: keep the finished cases of a run made by other code "
+        "(another pantosweep version or source; refused without it), recorded in run.json; its stopped batches "
+        "run from their start."),
     executor: str = typer.Option("local", "--executor", metavar="local|dask", help="Where batches run: local (process pool) or dask "
                                  "(dask.distributed)."),
     scheduler: str | None = typer.Option(
@@ -105,9 +109,9 @@ def run(
 
     Exit codes: 0 every case ok; 1 some case failed (its error is in cases.parquet) or a
     worker died; 2 bad input (scenario, options, a DIR that holds something else or
-    finished cases without --resume/--overwrite, --executor dask without dask.distributed,
-    a scheduler that does not answer); 130 interrupted by Ctrl-C (SIGINT); 143 stopped by
-    SIGTERM.
+    finished cases without --resume/--overwrite, --resume of a run made by other code
+    without --accept-code-change, --executor dask without dask.distributed, a scheduler
+    that does not answer); 130 interrupted by Ctrl-C (SIGINT); 143 stopped by SIGTERM.
     """
     from concurrent.futures.process import BrokenProcessPool
 
@@ -125,7 +129,8 @@ def run(
     bar = _RichProgress()
     try:
         s = run_sweep(scenario, out, arch=arch, workers=workers, resume=resume, overwrite=overwrite, progress=bar,
-                      executor_kind=executor, scheduler=scheduler, scheduler_timeout_s=scheduler_timeout)
+                      executor_kind=executor, scheduler=scheduler, scheduler_timeout_s=scheduler_timeout,
+                      accept_code_change=accept_code_change)
     except (BrokenProcessPool, WorkerLostError) as err:
         bar.stop()  # before the message, so that it is not drawn over
         typer.echo(f"error: a worker process died ({err}); the finished cases are kept in {out}/parts: "

@@ -5,7 +5,8 @@
 
 1. load and plan the scenario (`sweep.run.plan`), expand the cases (`sweep.run.cases`);
 2. open and lock the run directory (`sweep.run.store`): a run of the same scenario is
-   resumed (``resume``, its parts read back, damaged ones moved aside) or started over
+   resumed (``resume``, its parts read back, damaged ones moved aside; a run of other code,
+   `sweep.io.code_digest`, only with ``accept_code_change``) or started over
    (``overwrite``; without either, a directory with finished cases is refused), anything
    else is an error;
 3. the irregularity profiles (key points, filtered series) of the realisations that still
@@ -41,7 +42,7 @@ from sweep.run.interrupt import RunInterrupted, raise_if_pending, stop_on_signal
 from sweep.run.monitor import BatchSuspension
 from sweep.run.executor import (DEFAULT_SCHEDULER_TIMEOUT_S, DaskExecutor, LocalExecutor, check_executor_options,
                                 make_executor)
-from sweep.run.store import SCHEMA_VERSION, RunStore, now_utc
+from sweep.run.store import ACCEPT_WITHOUT_RESUME, SCHEMA_VERSION, RunStore, now_utc
 from sweep.run.worker import run_batch
 from sweep.scenario import load_scenario
 from sweep.run.study_run import StudyRun
@@ -132,12 +133,17 @@ def run_sweep(scenario_path: str | Path, out_dir: str | Path, arch: str = "cpu",
               resume: bool = False, progress: Progress | None = None, overwrite: bool = False,
               executor: LocalExecutor | DaskExecutor | None = None, executor_kind: str = "local",
               scheduler: str | None = None,
-              scheduler_timeout_s: float = DEFAULT_SCHEDULER_TIMEOUT_S) -> RunSummary:
+              scheduler_timeout_s: float = DEFAULT_SCHEDULER_TIMEOUT_S,
+              accept_code_change: bool = False) -> RunSummary:
     """``workers``: local pool size (default 1) or LocalCluster size (default: CPU count);
-    ``executor`` (already open, left open) overrides ``executor_kind``/``scheduler``."""
+    ``executor`` (already open, left open) overrides ``executor_kind``/``scheduler``;
+    ``accept_code_change`` (with ``resume``): keep the finished cases of a run made by other
+    code (`sweep.run.store`)."""
     t0 = time.perf_counter()
     if resume and overwrite:
         raise InputError("--resume and --overwrite: choose one (continue the run in --out, or start it over)")
+    if accept_code_change and not resume:
+        raise InputError(ACCEPT_WITHOUT_RESUME)
     if executor is None:  # bad options fail before the scenario is read
         check_executor_options(executor_kind, workers, scheduler, arch, scheduler_timeout_s)
     scn = load_scenario(scenario_path)
@@ -150,7 +156,7 @@ def run_sweep(scenario_path: str | Path, out_dir: str | Path, arch: str = "cpu",
         ex = executor or make_executor(executor_kind, workers, scheduler, arch, run.plan.backend,
                                        scheduler_timeout_s)
         try:
-            return _run(scn, run, out_dir, arch, resume, overwrite, progress, ex, t0)
+            return _run(scn, run, out_dir, arch, resume, overwrite, progress, ex, t0, accept_code_change)
         finally:
             if own:
                 ex.close()
@@ -179,13 +185,13 @@ def _warn(progress: Progress | None, message: str) -> None:
 
 
 def _run(scn, run: StudyRun, out_dir, arch: str, resume: bool, overwrite: bool, progress: Progress | None, ex,
-         t0: float) -> RunSummary:
+         t0: float, accept_code_change: bool = False) -> RunSummary:
     where = ex.describe()
     store = RunStore(out_dir)
     store.set_study_columns(timeseries_columns(run.study, run.entries), timeseries_dtypes(run.study))
     done = store.open(run.fingerprint, str(scn.path), scn.name, resume,
                       {"started_utc": now_utc(), "arch": arch, "resume": resume, "overwrite": overwrite, **where},
-                      timeseries=run.plan.timeseries, overwrite=overwrite)
+                      timeseries=run.plan.timeseries, overwrite=overwrite, accept_code_change=accept_code_change)
     saved: list[str] = []
     try:
         return _run_locked(scn, run, store, done, arch, progress, ex, t0, where, saved)
@@ -260,7 +266,8 @@ def _run_locked(scn, run: StudyRun, store: RunStore, done: set[str], arch: str, 
         settings=plan.settings_dict(), irregularity=plan.irregularity_dict(), speeds_kmh=list(plan.speeds_kmh),
         methods=list(plan.methods), defect_sets=plan.defects_dict(), n_realisations=plan.n_realisations,
         pantograph_positions_m=[list(t) for t in plan.trains], schema_version=SCHEMA_VERSION,
-        invocations=store.info["invocations"], study=run.study.describe(), **_as_built_provenance(run),
+        invocations=store.info["invocations"], study=run.study.describe(), **store.code_provenance(),
+        **_as_built_provenance(run),
     )
     write_parquet_atomic(table, store.dir / "cases.parquet", meta)
     write_parquet_atomic(psd, store.dir / "psd.parquet", meta)

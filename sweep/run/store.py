@@ -2,7 +2,7 @@
 
 Layout of ``DIR``::
 
-    run.json                      scenario fingerprint, file, and one entry per invocation
+    run.json                      scenario fingerprint, file, code digest, and one entry per invocation
     parts/<case_id>.case.parquet  the case's row of cases.parquet (written last: the case is done)
     parts/<case_id>.psd.parquet   its PSD rows (ok cases)
     parts/suspended/<key>.npz     the state of a batch stopped in its middle (taichi backend),
@@ -20,6 +20,14 @@ A run holds ``.pantosweep.lock`` (`sweep.run.lock`) from `RunStore.open` to
 parts. On ``--resume`` every part a done case relies on is read back (`check_parts`): one
 that cannot be read, or whose case id or scenario fingerprint does not match, is moved to
 ``parts/damaged/`` with its case's other files, and the case is computed again.
+
+run.json, every row part and every saved batch record the digest of the code that wrote
+them (`sweep.io.code_digest`). ``--resume`` of a DIR that holds finished cases or stopped
+batches of other code is refused (`InputError`, before anything is changed), unless
+``accept_code_change``: its finished cases are then kept (run.json lists their digests in
+``accepted_code_digests`` and the invocation records ``accepted_code_change``) and its
+stopped batches of other code are moved to ``parts/damaged/`` (their cases run from their
+start: a batch is never continued by other code).
 """
 
 from __future__ import annotations
@@ -38,6 +46,7 @@ import pyarrow.parquet as pq
 
 from sweep.errors import InputError
 from sweep.io.atomic import TMP_PREFIX, write_bytes_atomic, write_text_atomic
+from sweep.io.code_digest import code_digest
 from sweep.io.parquet import read_provenance, write_parquet_atomic
 from sweep.run.lock import LOCK_FILE, RunLock
 
@@ -52,6 +61,9 @@ DAMAGED = "damaged"  # parts/damaged/: parts that could not be used, kept for in
 SUSPENDED = "suspended"  # parts/suspended/: batches stopped between two chunks (`sweep.run.monitor`)
 TIMESERIES = "timeseries"
 TABLES = ("cases.parquet", "psd.parquet", "comparison.parquet")
+UNKNOWN_CODE = "unknown"  # the code digest of what was written before digests were recorded
+ACCEPT_WITHOUT_RESUME = ("--accept-code-change goes with --resume only (it keeps the finished cases of a run "
+                         "made by other code)")
 
 # The tables' layout version, in their provenance (``schema_version``): 2 added the
 # pantograph columns (a row per case and pantograph); 3 the parameter study's columns (point,
@@ -82,27 +94,32 @@ class RunStore:
         self.ts_dir = self.dir / TIMESERIES
         self.lock = RunLock(self.dir)
         self.fingerprint: str | None = None
+        self.code: str | None = None  # the code digest of this run (`open`)
+        self._part_codes: dict[str, str] = {}  # case id -> its row part's code digest (`_part_problem`)
         self.warnings: list[str] = []  # one line per damaged part moved aside
         self._study_ts: dict[str, dict[str, Any]] = {}  # `set_study_columns`
         self._study_dtypes: dict[str, str] = {}
 
     # --- opening -------------------------------------------------------------------------
     def open(self, fingerprint: str, scenario_file: str, scenario_name: str, resume: bool,
-             invocation: dict[str, Any], timeseries: bool = False, overwrite: bool = False) -> set[str]:
+             invocation: dict[str, Any], timeseries: bool = False, overwrite: bool = False,
+             accept_code_change: bool = False, code: str | None = None) -> set[str]:
         """Check that ``DIR`` is empty, or a run of the same scenario, and lock it. Finished
         cases are never deleted silently: a run of the same scenario that holds some is
         continued (``resume``), started over (``overwrite``, which removes them and says how
         many in `warnings`) or refused; ``overwrite`` also replaces a run of another scenario
-        (never a directory that holds no pantosweep run). Returns the ids of the cases
-        already done (on resume: those whose parts read back whole, ``timeseries``: with
-        their time series)."""
+        (never a directory that holds no pantosweep run). ``resume`` refuses finished cases
+        and stopped batches of code other than ``code`` (default: `code_digest`) unless
+        ``accept_code_change`` (`_check_code`). Returns the ids of the cases already done
+        (on resume: those whose parts read back whole, ``timeseries``: with their time
+        series)."""
         if self._read_run_info() is None and self._foreign_content():
             raise InputError(f"{self.dir}: --out is not empty and holds no pantosweep run ({RUN_FILE} "
                              "missing): choose an empty or new directory")
         self.lock.acquire()  # before anything is changed; released by close() or by the OS
         try:
             return self._open_locked(fingerprint, scenario_file, scenario_name, resume, invocation, timeseries,
-                                     overwrite)
+                                     overwrite, accept_code_change, code or code_digest())
         except BaseException:
             self.close()
             raise
@@ -114,11 +131,14 @@ class RunStore:
         return self.dir.exists() and any(p.name != LOCK_FILE for p in self.dir.iterdir())
 
     def _open_locked(self, fingerprint: str, scenario_file: str, scenario_name: str, resume: bool,
-                     invocation: dict[str, Any], timeseries: bool, overwrite: bool) -> set[str]:
-        self.fingerprint = fingerprint
+                     invocation: dict[str, Any], timeseries: bool, overwrite: bool, accept_code_change: bool,
+                     code: str) -> set[str]:
+        self.fingerprint, self.code = fingerprint, code
         info = self._read_run_info()
         if resume and overwrite:
             raise InputError("--resume and --overwrite: choose one (continue the run in --out, or start it over)")
+        if accept_code_change and not resume:
+            raise InputError(ACCEPT_WITHOUT_RESUME)
         if info is None:
             if self._foreign_content():
                 raise InputError(f"{self.dir}: --out is not empty and holds no pantosweep run ({RUN_FILE} "
@@ -146,16 +166,60 @@ class RunStore:
                                  "add --resume to continue them, or --overwrite to start over")
             self._clear()
             info = {"fingerprint": fingerprint, "invocations": []}
+        problems = self._read_parts(timeseries) if resume else {}  # nothing changed yet
+        invocation = {**invocation, "code_digest": code}
+        accepted = self._check_code(info, problems, accept_code_change) if resume else []
+        if accepted:
+            invocation["accepted_code_change"] = {"from": accepted, "to": code}
         self.dir.mkdir(parents=True, exist_ok=True)
         self.parts.mkdir(exist_ok=True)
         self.remove_temporaries()
         for name in TABLES:  # rebuilt at the end; never leave tables of an older state
             (self.dir / name).unlink(missing_ok=True)
-        info.update(scenario_file=scenario_file, scenario_name=scenario_name)
+        info.update(scenario_file=scenario_file, scenario_name=scenario_name, code_digest=code)
+        info.pop("accepted_code_digests", None)
+        older = sorted({self._part_codes[cid] for cid, p in problems.items() if p is None} - {code})
+        if older:  # the codes of the finished cases kept (accepted now or before)
+            info["accepted_code_digests"] = older
         info["invocations"] = list(info.get("invocations", [])) + [invocation]
         self.info = info
         self._write_run_info()
-        return self.check_parts(timeseries) if resume else self.done_ids()
+        return self._keep_whole(problems) if resume else self.done_ids()
+
+    def _check_code(self, info: dict, problems: dict[str, str | None], accept: bool) -> list[str]:
+        """On resume: the finished cases (whole parts) and stopped batches of code other than
+        this run's are refused (`InputError` naming their digests and this code's), unless
+        ``accept``; returns the digests accepted. Codes accepted before (run.json's
+        ``accepted_code_digests``) count as this code's while run.json's own digest is it;
+        without anything held there is nothing to refuse."""
+        run_code = info.get("code_digest") or UNKNOWN_CODE
+        allowed = {self.code} | (set(info.get("accepted_code_digests", ())) if run_code == self.code else set())
+        parts: dict[str, int] = {}
+        for cid, problem in problems.items():
+            if problem is None and (c := self._part_codes[cid]) not in allowed:
+                parts[c] = parts.get(c, 0) + 1
+        batches: dict[str, int] = {}
+        held = sum(p is None for p in problems.values())
+        for path in self._suspension_files():
+            meta = self._suspension_meta(path)
+            if meta is None or meta.get("fingerprint") != self.fingerprint:
+                continue  # damaged: `suspensions` moves it aside
+            held += 1
+            if (c := meta.get("code_digest") or UNKNOWN_CODE) != self.code:
+                batches[c] = batches.get(c, 0) + 1
+        if not held or (run_code in allowed and not parts and not batches):
+            return []
+        stale = sorted({run_code} - allowed | set(parts) | set(batches))
+        if accept:
+            return stale
+        what = [f"run.json's code digest {run_code}"] if run_code not in allowed else []
+        what += [f"{n} finished case{'s' if n != 1 else ''} of code digest {c}" for c, n in sorted(parts.items())]
+        what += [f"{n} stopped batch{'es' if n != 1 else ''} of code digest {c}" for c, n in sorted(batches.items())]
+        raise InputError(
+            f"{self.dir} holds a run of other code ({', '.join(what)}; this code: {self.code}; pantosweep was "
+            "upgraded or its source changed): add --accept-code-change to --resume to keep its finished cases "
+            "anyway (recorded in run.json; stopped batches then run from their start), or --overwrite to compute "
+            "them again with this code")
 
     def _read_run_info(self) -> dict | None:
         path = self.dir / RUN_FILE
@@ -208,9 +272,18 @@ class RunStore:
         """Read back every done case's row, PSD (ok cases) and, with ``timeseries``, its
         time series; a case with a part that is unreadable, of another case or of another
         scenario is moved to ``parts/damaged/`` (one warning line each) and is not done."""
+        return self._keep_whole(self._read_parts(timeseries))
+
+    def _read_parts(self, timeseries: bool) -> dict[str, str | None]:
+        """Every done case's problem (None: whole), changing nothing; the code digests of
+        the row parts go to ``_part_codes``."""
+        self._part_codes = {}
+        return {cid: self._part_problem(cid, timeseries) for cid in sorted(self.done_ids())}
+
+    def _keep_whole(self, problems: dict[str, str | None]) -> set[str]:
+        """The whole cases of `_read_parts`; the others' files moved to ``parts/damaged/``."""
         done = set()
-        for cid in sorted(self.done_ids()):
-            problem = self._part_problem(cid, timeseries)
+        for cid, problem in problems.items():
             if problem is None:
                 done.add(cid)
                 continue
@@ -233,6 +306,7 @@ class RunStore:
             return f"{path} (holds case {row['case_id'].iloc[0]!r})"
         if meta.get("fingerprint") != self.fingerprint:
             return f"{path} (written by a run of another scenario)"
+        self._part_codes[cid] = meta.get("code_digest") or UNKNOWN_CODE  # `_check_code` compares it
         if row["status"].iloc[0] != "ok":
             return None
         files = [(self._psd_part(cid), PSD_COLUMNS)]
@@ -315,8 +389,14 @@ class RunStore:
         write_parquet_atomic(_typed_cases(df), self._case_part(case.case_id), self._part_meta())
 
     def _part_meta(self) -> dict:
-        """What a row part records of its run (`check_parts` compares it)."""
-        return {"fingerprint": self.fingerprint, "schema_version": SCHEMA_VERSION}
+        """What a row part records of its run (`check_parts` compares it, `_check_code` its
+        code digest)."""
+        return {"fingerprint": self.fingerprint, "schema_version": SCHEMA_VERSION, "code_digest": self.code}
+
+    def code_provenance(self) -> dict:
+        """The run's code digest, and those of the finished cases kept from other code, for
+        the tables' provenance."""
+        return {k: self.info[k] for k in ("code_digest", "accepted_code_digests") if k in self.info}
 
     def copy_case(self, src: Case, dst: Case) -> None:
         """``dst`` shares ``src``'s computation (ideal of another realisation): same results."""
@@ -344,17 +424,26 @@ class RunStore:
         """A stopped batch's state, atomically (nothing to write when it had not started)."""
         if not s.parts:
             return
-        meta = {"fingerprint": self.fingerprint, "key": s.key, "case_ids": list(s.case_ids), "wall_s": s.wall_s,
-                "steps_done": s.steps_done,
+        meta = {"fingerprint": self.fingerprint, "code_digest": self.code, "key": s.key,
+                "case_ids": list(s.case_ids), "wall_s": s.wall_s, "steps_done": s.steps_done,
                 "parts": {str(j): {k: v for k, v in snap.items() if k != "arrays"} for j, snap in s.parts.items()}}
         arrays = {f"p{j}__{name}": a for j, snap in s.parts.items() for name, a in snap["arrays"].items()}
         buf = io.BytesIO()
         np.savez(buf, meta=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8), **arrays)
         write_bytes_atomic(self._suspension_path(s.key), buf.getvalue())
 
+    def _suspension_meta(self, path: Path) -> dict | None:
+        """A saved batch's metadata; None when it cannot be read (`suspensions` moves it aside)."""
+        try:
+            with np.load(path) as z:
+                return json.loads(z["meta"].tobytes().decode())
+        except Exception:  # noqa: BLE001 - any unreadable file is damaged
+            return None
+
     def suspensions(self) -> dict[str, BatchSuspension]:
-        """The stopped batches of this scenario, by key; one that cannot be read is moved to
-        ``parts/damaged/`` (a warning; its batch runs from its start)."""
+        """The stopped batches of this scenario and this code, by key; one that cannot be
+        read, or was saved by other code, is moved to ``parts/damaged/`` (a warning; its
+        batch runs from its start)."""
         from sweep.run.monitor import BatchSuspension
 
         out = {}
@@ -364,6 +453,8 @@ class RunStore:
                     meta = json.loads(z["meta"].tobytes().decode())
                     if meta.get("fingerprint") != self.fingerprint or meta.get("key") != path.stem:
                         raise ValueError("written by a run of another scenario or for another batch")
+                    if (c := meta.get("code_digest") or UNKNOWN_CODE) != self.code:
+                        raise _OtherCode(f"saved by other code (code digest {c}, this code {self.code})")
                     parts = {int(j): dict(m, arrays={n.split("__", 1)[1]: z[n] for n in z.files
                                                      if n.startswith(f"p{j}__")})
                              for j, m in meta["parts"].items()}
@@ -372,8 +463,9 @@ class RunStore:
                 dst.mkdir(parents=True, exist_ok=True)
                 os.replace(path, dst / path.name)
                 dst = dst / path.name
-                self.warnings.append(f"damaged saved batch {path} ({type(err).__name__}: {err}): moved to {dst}; "
-                                     "its cases are computed from their start")
+                what = f"saved batch {path} ({err})" if isinstance(err, _OtherCode) else \
+                    f"damaged saved batch {path} ({type(err).__name__}: {err})"
+                self.warnings.append(f"{what}: moved to {dst}; its cases are computed from their start")
                 continue
             out[path.stem] = BatchSuspension(path.stem, tuple(meta["case_ids"]), parts, float(meta["wall_s"]),
                                              int(meta["steps_done"]))
@@ -408,6 +500,10 @@ class RunStore:
                                               else np.int64 if k == "pantograph" else float)
                                  for k in PSD_COLUMNS})
         return pd.concat(frames, ignore_index=True)[list(PSD_COLUMNS)]
+
+
+class _OtherCode(ValueError):
+    """A saved batch of other code (`RunStore.suspensions`)."""
 
 
 def _typed_cases(df: pd.DataFrame) -> pd.DataFrame:
