@@ -10,6 +10,7 @@ planning) exits 130 with one line and no traceback.
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import time
@@ -151,6 +152,57 @@ def test_a_saved_state_of_other_inputs_is_not_restored(tmp_path, uninterrupted, 
     sink = Sink()
     run_sweep(scn, out, progress=sink, resume=True)
     assert any(e[0] == "warn" and "saved state was not used" in e[1] for e in sink.events)
+    assert_same_tables(out, whole)
+
+
+OTHER_CODE = "0.1.0+ffffffffffffffff"
+
+
+def test_a_snapshot_of_other_code_is_not_restored(tmp_path, uninterrupted, monkeypatch):
+    """A snapshot that the run directory takes for this code's but whose batch now runs other
+    code (the batch monitor's digest, `sweep.io.code_digest`) is refused by the kernels with a
+    warning, and the batch runs from its start, with the same results."""
+    scn, whole, _ = uninterrupted
+    out = tmp_path / "out"
+    with pytest.raises(RunInterrupted):
+        run_sweep(scn, out, progress=Sink(interrupt_at=1))
+    import sweep.io.code_digest as code
+
+    monkeypatch.setattr(code, "code_digest", lambda: OTHER_CODE)
+    sink = Sink()
+    run_sweep(scn, out, progress=sink, resume=True)
+    warned = [e[1] for e in sink.events if e[0] == "warn"]
+    assert any("saved state was not used" in w and f"this code {OTHER_CODE}" in w for w in warned), warned
+    assert_same_tables(out, whole)
+
+
+def test_a_stopped_batch_of_other_code_needs_the_acceptance_and_runs_from_its_start(tmp_path, uninterrupted,
+                                                                                     monkeypatch):
+    """A run stopped in the middle of its batch, then resumed by other code: --resume is
+    refused naming both digests; with --accept-code-change the saved state is moved aside
+    with a warning (a batch is never continued by other code) and the batch runs from its
+    start, with the same results."""
+    from sweep.errors import InputError
+    import sweep.io.code_digest as code
+    import sweep.run.store as store
+
+    scn, whole, _ = uninterrupted
+    out = tmp_path / "out"
+    with pytest.raises(RunInterrupted):
+        run_sweep(scn, out, progress=Sink(interrupt_at=1))
+    this = code.code_digest()
+    monkeypatch.setattr(store, "code_digest", lambda: OTHER_CODE)
+    monkeypatch.setattr(code, "code_digest", lambda: OTHER_CODE)
+    with pytest.raises(InputError, match=rf"1 stopped batch of code digest {re.escape(this)}; this code: "
+                                         rf"{re.escape(OTHER_CODE)}"):
+        run_sweep(scn, out, resume=True)
+    sink = Sink()
+    s = run_sweep(scn, out, progress=sink, resume=True, accept_code_change=True)
+    start = next(e for e in sink.events if e[0] == "start")
+    assert s.n_ok == 4 and s.n_continued == 0 and start[4] == 0  # no step counted as done
+    warned = [e[1] for e in sink.events if e[0] == "warn"]
+    assert len(warned) == 1 and f"saved by other code (code digest {this}, this code {OTHER_CODE})" in warned[0]
+    assert len(list((out / "parts" / "damaged").glob("*.npz"))) == 1
     assert_same_tables(out, whole)
 
 
