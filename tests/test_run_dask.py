@@ -1,6 +1,7 @@
 """``pantosweep run --executor dask``: the same tables as the local executor, bitwise
 (wall_s aside), on a real dask.distributed LocalCluster of worker processes; resume;
-retried tasks give one result; bad options exit 2.
+retried tasks give one result; bad options exit 2; a worker SIGKILLed in the middle of a
+run (its batch rerun by Dask; or, once Dask gives up on the batch, exit 1 and --resume).
 
 The cases are tiny (5 spans, 1 m contact-wire elements, 2 ms steps, a 48 m window), so a
 run costs about as much as the cluster's start-up.
@@ -8,8 +9,13 @@ run costs about as much as the cluster's start-up.
 
 from __future__ import annotations
 
+import contextlib
+import json
+import logging
 import os
+import signal
 import socket
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -19,7 +25,7 @@ import pytest
 
 distributed = pytest.importorskip("distributed")
 
-from helpers import PANTOGRAPH_SAMPLE, assert_same_tables, write  # noqa: E402
+from helpers import PANTOGRAPH_SAMPLE, SPEEDS, assert_same_tables, tiny_scenario, write  # noqa: E402
 from helpers import run_tables as tables  # noqa: E402
 from sweep.cli.app import run  # noqa: E402
 from sweep.io.parquet import read_provenance  # noqa: E402
@@ -226,3 +232,173 @@ def test_a_parameter_study_on_dask_gives_the_local_tables(cluster, tmp_path):
     assert_same_tables(tmp_path / "dask", tmp_path / "local")
     cases = pd.read_parquet(tmp_path / "dask" / "cases.parquet")
     assert len(cases) == 4 and cases["dynamics.contact_stiffness_N_m"].nunique() == 2
+
+
+# --- a worker lost in the middle of a run -----------------------------------------------------
+
+def _killer_plugin(parts: Path, marks: Path):
+    """A worker plugin that SIGKILLs its worker process once in the whole cluster (the first
+    worker to get the marker file ``marks/killed``): while the worker runs a batch and
+    ``parts`` already holds a finished case, so the kill lands in the middle of a batch and
+    of the run. Before it dies the worker records its pid, the batch's task key and the
+    ``(inode, mtime)`` of every part then in ``parts`` (``marks/killed``); every batch start
+    is logged to ``marks/starts`` as ``pid key``. Defined in a function, so it is pickled by
+    value (the workers need not import this module); the nanny's replacement worker gets it
+    too, and finds the marker taken."""
+    from distributed import WorkerPlugin
+
+    class KillOnce(WorkerPlugin):
+        name = "pantosweep-test-kill-once"
+
+        def __init__(self, parts: str, marks: str):
+            self.parts, self.marks = parts, marks
+            self.executing = None
+
+        def setup(self, worker) -> None:  # noqa: ANN001
+            import threading
+
+            threading.Thread(target=self._watch, name="kill-once", daemon=True).start()
+
+        def transition(self, key, start, finish, **kwargs) -> None:  # noqa: ANN001
+            if finish == "executing":
+                with open(os.path.join(self.marks, "starts"), "a") as f:
+                    f.write(f"{os.getpid()} {key}\n")
+                self.executing = key
+            elif start == "executing":
+                self.executing = None
+
+        def _watch(self) -> None:
+            while True:
+                time.sleep(0.01)
+                key = self.executing
+                if key is None or not any(n.endswith(".case.parquet") for n in _names(self.parts)):
+                    continue
+                try:
+                    fd = os.open(os.path.join(self.marks, "killed"), os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+                except FileExistsError:
+                    return  # another worker (or this one's predecessor) was killed
+                stats = {}
+                for n in _names(self.parts):
+                    with contextlib.suppress(FileNotFoundError):
+                        st = os.stat(os.path.join(self.parts, n))
+                        stats[n] = [st.st_ino, st.st_mtime_ns]
+                os.write(fd, json.dumps({"pid": os.getpid(), "key": str(key), "parts": stats}).encode())
+                os.close(fd)
+                os.kill(os.getpid(), signal.SIGKILL)
+
+    def _names(d: str) -> list[str]:
+        try:
+            return [n for n in os.listdir(d) if n.endswith(".parquet") and not n.startswith(".")]
+        except FileNotFoundError:
+            return []
+
+    return KillOnce(str(parts), str(marks))
+
+
+@contextlib.contextmanager
+def cluster_that_loses_a_worker(parts: Path, marks: Path, allowed_failures: int | None = None):
+    """A fresh LocalCluster of 2 worker processes (nannies), one of which SIGKILLs itself
+    once in the middle of a batch (`_killer_plugin`); ``allowed_failures``: the scheduler's
+    ``distributed.scheduler.allowed-failures`` (None: Dask's default, 3)."""
+    import dask
+
+    marks.mkdir(parents=True, exist_ok=True)
+    config = {} if allowed_failures is None else {"distributed.scheduler.allowed-failures": allowed_failures}
+    with dask.config.set(config):
+        c = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                     silence_logs=logging.CRITICAL)
+    with c:
+        assert c.scheduler.allowed_failures == (3 if allowed_failures is None else allowed_failures)
+        with distributed.Client(c.scheduler_address) as client:
+            client.register_plugin(_killer_plugin(parts, marks))
+        yield c.scheduler_address
+
+
+def run_cli(scn: Path, out: Path, *extra: str, timeout_s: float = 180.0) -> tuple[int, str, str]:
+    """``pantosweep run SCN --out OUT ...`` in a child process (its own session), which
+    fails the test after ``timeout_s`` instead of hanging: (exit code, stdout, stderr)."""
+    proc = subprocess.Popen(
+        [sys.executable, "-c", "from sweep.cli.app import main; main()", "run", str(scn), "--out", str(out), *extra],
+        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        stdout, stderr = proc.communicate(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+        stdout, stderr = proc.communicate()
+        pytest.fail(f"`pantosweep run {' '.join(extra)}` did not end within {timeout_s:g} s (a hang?):\n"
+                    f"{stdout[-2000:]}\n{stderr[-4000:]}")
+    return proc.returncode, stdout, stderr
+
+
+def _kill_record(marks: Path) -> dict:
+    assert (marks / "killed").exists(), "no worker was killed: the run ended before a batch started after a part"
+    return json.loads((marks / "killed").read_text())
+
+
+def _assert_parts_untouched(out: Path, parts: dict) -> None:
+    """The parts that existed when the worker died are still there, never rewritten."""
+    for name, (ino, mtime_ns) in parts.items():
+        st = (out / "parts" / name).stat()
+        assert (st.st_ino, st.st_mtime_ns) == (ino, mtime_ns), f"{name} was rewritten"
+
+
+def _case_parts(out: Path) -> int:
+    return len(list((out / "parts").glob("*.case.parquet")))
+
+
+def test_a_lost_worker_is_replaced_and_its_batch_rerun(full_run, tmp_path):
+    """One of the 2 worker processes is SIGKILLed in the middle of a batch, with some cases
+    done and others pending (12 cases, one per batch): the scheduler hands that batch (and any
+    finished result the worker still held) to a live worker, the nanny starts a new worker
+    process, and the run ends as if nothing happened: exit 0, every case computed and written
+    once (the parts written before the kill untouched), the tables bitwise those of an
+    uninterrupted local run."""
+    _, full_out = full_run
+    scn = write(tmp_path / "s.toml", tiny_scenario(SPEEDS, batch_cases=1))
+    out, marks = tmp_path / "out", tmp_path / "marks"
+    with cluster_that_loses_a_worker(out / "parts", marks) as address:
+        rc, stdout, stderr = run_cli(scn, out, "--executor", "dask", "--scheduler", address)
+        with distributed.Client(address) as client:
+            client.wait_for_workers(2, timeout=60)  # the nanny replaced the killed process
+            pids = set(client.run(os.getpid).values())
+    assert rc == 0, stderr
+    assert "12 cases: 12 ok, 0 failed (12 computed now, 0 from earlier parts" in stdout
+    assert "Traceback" not in stderr
+    killed = _kill_record(marks)
+    assert 1 <= sum(n.endswith(".case.parquet") for n in killed["parts"]) < 12  # in the middle of the run
+    starts = [line.split() for line in (marks / "starts").read_text().splitlines()]
+    reruns = {int(pid) for pid, key in starts if key == killed["key"]} - {killed["pid"]}
+    assert (killed["pid"], killed["key"]) in {(int(p), k) for p, k in starts} and reruns, \
+        "the killed worker's batch was not run again elsewhere"
+    assert killed["pid"] not in pids
+    _assert_parts_untouched(out, killed["parts"])
+    assert _case_parts(out) == 12 and not list(out.rglob(".tmp-*")) and not (out / "parts" / "damaged").exists()
+    assert_same_tables(out, full_out)
+
+
+def test_a_batch_dask_gives_up_on_stops_the_run_and_resume_completes_it(full_run, tmp_path):
+    """When Dask gives up on a batch (its workers died more than
+    ``distributed.scheduler.allowed-failures`` times: set to 0 here, so the one kill is
+    enough; 3 by default): the run stops with exit 1 and one line saying a worker died and to
+    rerun with --resume, no traceback; every part written before is kept untouched, no
+    temporary file is left; --resume on the cluster computes the missing cases and gives the
+    tables of an uninterrupted local run."""
+    _, full_out = full_run
+    scn = write(tmp_path / "s.toml", tiny_scenario(SPEEDS, batch_cases=1))
+    out, marks = tmp_path / "out", tmp_path / "marks"
+    with cluster_that_loses_a_worker(out / "parts", marks, allowed_failures=0) as address:
+        rc, stdout, stderr = run_cli(scn, out, "--executor", "dask", "--scheduler", address)
+        assert rc == 1, (stdout, stderr)
+        assert "error: a worker process died (a Dask worker died while running a batch" in stderr
+        assert "rerun with --resume" in stderr and "Traceback" not in stderr
+        killed = _kill_record(marks)
+        _assert_parts_untouched(out, killed["parts"])
+        kept = _case_parts(out)
+        assert 1 <= kept < 12 and not list(out.rglob(".tmp-*"))
+        rc, stdout, stderr = run_cli(scn, out, "--resume", "--executor", "dask", "--scheduler", address)
+    assert rc == 0, stderr
+    assert f"({12 - kept} computed now, {kept} from earlier parts" in stdout
+    _assert_parts_untouched(out, killed["parts"])
+    assert _case_parts(out) == 12 and not list(out.rglob(".tmp-*"))
+    assert_same_tables(out, full_out)
