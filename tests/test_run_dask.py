@@ -402,3 +402,22 @@ def test_a_batch_dask_gives_up_on_stops_the_run_and_resume_completes_it(full_run
     _assert_parts_untouched(out, killed["parts"])
     assert _case_parts(out) == 12 and not list(out.rglob(".tmp-*"))
     assert_same_tables(out, full_out)
+
+
+def test_a_cluster_left_without_workers_is_a_lost_worker():
+    """A cluster whose workers are all gone (none replaced) holds the batches until a worker
+    joins; a scheduler with ``distributed.scheduler.no-workers-timeout`` set fails them after
+    that time (Dask's NoWorkerError), which `map_batches` raises as `WorkerLostError` (the CLI:
+    exit 1, the finished cases kept) instead of a traceback."""
+    import dask
+
+    from sweep.run.executor import WorkerLostError
+
+    with dask.config.set({"distributed.scheduler.no-workers-timeout": "1s"}):
+        c = distributed.LocalCluster(n_workers=0, processes=True, dashboard_address=None,
+                                     silence_logs=logging.CRITICAL)
+    with c, DaskExecutor(c.scheduler_address) as ex:
+        t0 = time.perf_counter()
+        with pytest.raises(WorkerLostError, match="no Dask worker was left to run a batch"):
+            list(ex.map_batches(lambda b: b, range(3)))
+        assert time.perf_counter() - t0 < 30

@@ -30,6 +30,16 @@ writes files. A task that Dask retries (its worker died) returns at most one res
 which `as_completed` yields once, so nothing is written twice and a worker never leaves a
 half-written file: exactly-once output is the driver's, as with the process pool (it
 writes each case once and would drop a case id delivered twice).
+
+A worker lost in the middle of a run (killed, its node gone) costs nothing but time: the
+scheduler hands its batches, and the finished results it held that the parent had not yet
+fetched, to the other workers (a worker's nanny starts a new process in its place), and
+the run ends as if nothing happened. Dask gives up on a batch whose workers died more than
+``distributed.scheduler.allowed-failures`` times (default 3; a batch waiting in a dying
+worker's queue counts too), and, where ``distributed.scheduler.no-workers-timeout`` is set,
+on a batch left that long without any worker: both reach the driver as `WorkerLostError`
+(the CLI exits 1; the finished cases are kept, ``--resume`` computes the rest). Without
+that timeout, a cluster left with no worker at all waits for one to join.
 """
 
 from __future__ import annotations
@@ -92,8 +102,9 @@ EXECUTORS = ("local", "dask")
 
 
 class WorkerLostError(RuntimeError):
-    """A worker died (or the scheduler went away) while a batch ran: the finished cases are
-    kept, the run can be resumed."""
+    """A worker died (or the scheduler went away) while a batch ran, and the executor gave
+    the batch up (Dask: after ``allowed-failures`` lost workers, or no worker left): the
+    finished cases are kept, the run can be resumed."""
 
 
 class LocalExecutor:
@@ -311,6 +322,9 @@ class DaskExecutor:
                     on_progress: Callable[[str, int], None] | None = None) -> Iterator[Any]:
         """(No chunk reports from Dask workers: ``on_progress`` is not called.)"""
         distributed = self._distributed
+        # (a scheduler with distributed.scheduler.no-workers-timeout set fails the tasks that
+        # wait longer than that with no worker at all; absent from older versions)
+        no_worker = getattr(distributed.scheduler, "NoWorkerError", ())
         batches = list(batches)
         futures = [self.client.submit(_run_serialised, fn, b, pure=False) for b in batches]
         try:
@@ -319,6 +333,8 @@ class DaskExecutor:
                     result = fut.result()
                 except distributed.KilledWorker as err:
                     raise WorkerLostError(f"a Dask worker died while running a batch ({err})") from None
+                except no_worker as err:
+                    raise WorkerLostError(f"no Dask worker was left to run a batch ({err})") from None
                 except CancelledError as err:
                     raise WorkerLostError(f"the Dask scheduler cancelled or lost a batch ({err!r})") from None
                 fut.release()
