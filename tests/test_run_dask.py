@@ -237,10 +237,10 @@ def test_a_parameter_study_on_dask_gives_the_local_tables(cluster, tmp_path):
 # --- a worker lost in the middle of a run -----------------------------------------------------
 
 def _killer_plugin(parts: Path, marks: Path):
-    """A worker plugin that SIGKILLs its worker process once in the whole cluster (the first
-    worker to get the marker file ``marks/killed``): while the worker runs a batch and
-    ``parts`` already holds a finished case, so the kill lands in the middle of a batch and
-    of the run. Before it dies the worker records its pid, the batch's task key and the
+    """A worker plugin by which one worker process of the cluster SIGKILLs itself, once (the
+    first to create the marker file ``marks/killed``), while it runs a batch and ``parts``
+    already holds a finished case: the kill lands in the middle of a batch and of the run.
+    Before it dies the worker records its pid, the batch's task key and the
     ``(inode, mtime)`` of every part then in ``parts`` (``marks/killed``); every batch start
     is logged to ``marks/starts`` as ``pid key``. Defined in a function, so it is pickled by
     value (the workers need not import this module); the nanny's replacement worker gets it
