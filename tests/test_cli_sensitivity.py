@@ -130,3 +130,17 @@ def test_report_sensitivity_section(tmp_path, capsys):
     page = (plain / "report" / "report.html").read_text()
     assert "Sensitivity" not in page and not (plain / "sensitivity.parquet").exists()
     assert not [p for p in (plain / "report").iterdir() if p.name.startswith(("sensitivity_", "scatter_"))]
+
+
+def test_sensitivity_command_prints_the_irregularitys_share(tmp_path, capsys):
+    """A sample crossed with two realisations: the command prints the irregularity's share
+    of each quantity's variance per group, with its interval."""
+    d = make_sampled_run(tmp_path / "run")
+    cases = pd.read_parquet(d / "cases.parquet")
+    meta = read_provenance(d / "cases.parquet")
+    other = cases.assign(realisation=1, case_id=cases["case_id"] + "-r1", std_N=cases["std_N"] + 2.0)
+    write_parquet_atomic(pd.concat([cases, other], ignore_index=True), d / "cases.parquet", meta)
+    assert run(["sensitivity", str(d), "--resamples", "50", "--quantity", "std_N"]) == 0
+    out = capsys.readouterr().out
+    assert "std_N: the irregularity's share of the variance, E[Var(Y|θ)] / Var(Y) [95 % interval]" in out
+    assert "  speed 300, tcud: " in out and "over 256 samples" in out

@@ -29,6 +29,7 @@ from sweep.errors import InputError
 from sweep.io.parquet import provenance, write_parquet_atomic
 from sweep.stats.sensitivity import (analyse_run, output_columns, per_sample, sensitivity_analysis,
                                      sensitivity_table, top_parameters)
+from sweep.stats.variance_share import MEASURES as VARIANCE_MEASURES
 
 Z = norm.ppf(0.975)
 RESAMPLES = 200
@@ -263,6 +264,8 @@ def test_failed_samples_and_grid(tmp_path):
     assert list(t.columns)[:7] == ["quantity", "speed_kmh", "method", "defect_set", "pantograph_positions_m",
                                    "pantograph", gk]
     assert set(t[gk]) == {14000.0, 16000.0}
+    assert set(t["measure"]) >= set(VARIANCE_MEASURES)  # two realisations crossed: the shares (tested below)
+    t = t[~t["measure"].isin(VARIANCE_MEASURES)]
     bad = t[t["speed_kmh"] == 300.0]
     assert set(bad["measure"]) == {"spearman", "src"} and (bad["n_samples"] == npts - 3).all()
     good = t[t["speed_kmh"] == 340.0]
@@ -285,7 +288,7 @@ def test_failed_samples_and_grid(tmp_path):
     assert st[NAMES[0]] > 0.8 and (st[NAMES[1:]] == 0).all() and (s1[NAMES[1:]] == 0).all()
     # the same through the run directory; the table function carries the notes in attrs
     t2 = analyse_run(d, ("std_N", "max_N"), n_resamples=50)
-    pd.testing.assert_frame_equal(t2, t)
+    pd.testing.assert_frame_equal(t2, res.table)
     assert t2.attrs["notes"] == res.notes == sensitivity_table(cases, study, n_resamples=50).attrs["notes"]
 
 
@@ -331,3 +334,47 @@ def test_a_sample_with_failed_realisations_is_left_out_with_a_note(tmp_path, des
     if design == "saltelli":
         assert not t["measure"].isin(["S1", "ST"]).any() and "failed_samples" in reasons
     assert (t[t["measure"] == "spearman"]["n_samples"] == npts - 1).all()
+
+
+def test_the_irregularitys_share_of_the_variance(tmp_path):
+    """A sample crossed with realisations: y_kr = 3 θ1 + b_r + e_kr, θ ~ U(0, 1)³ (θ2, θ3 no
+    effect), b_r ~ N(0, 0.5²) common to every sample, e ~ N(0, 0.5²): Var(E[Y|θ]) = 9/12 =
+    0.75 and E[Var(Y|θ)] = 0.25 + 0.25 = 0.5, shares 0.6 and 0.4, each within 3 sd of its
+    pigeonhole-bootstrap interval (which is not vacuous); the naive between-minus-within
+    estimator would be biased by the common b_r. A paired design gets no shares; a group
+    with too few complete samples gets a note."""
+    from sweep.stats import variance_share as vs
+
+    k_n, r_n = 300, 12
+    rng = np.random.default_rng(3)
+    x = rng.random((k_n, 3))
+    b = 0.5 * rng.standard_normal(r_n)
+    e = 0.5 * rng.standard_normal((k_n, r_n))
+    out = {"std_N": lambda k, r, v, g: 3 * x[k, 0] + b[r] + e[k, r]}
+    cases = make_cases(x, out, n_real=r_n)
+    study = study_block("random", k_n, k_n, 0.0, 1.0)
+    res = sensitivity_analysis(cases, study, ("std_N",), n_resamples=300)
+    t = res.table[res.table["measure"].isin(vs.MEASURES)].set_index(["parameter", "measure"])
+    exact = {(vs.PARAMETERS, "variance"): 0.75, (vs.IRREGULARITY, "variance"): 0.5,
+             (vs.PARAMETERS, "variance_share"): 0.6, (vs.IRREGULARITY, "variance_share"): 0.4}
+    for key, v in exact.items():
+        r = t.loc[key]
+        sd = (r["ci_high"] - r["ci_low"]) / (2 * Z)
+        assert abs(r["value"] - v) <= 3 * sd and 3 * sd < 0.5 * v, (key, r.to_dict(), v)
+        assert r["n_samples"] == k_n
+    shares = t.xs("variance_share", level="measure")["value"]
+    assert shares.sum() == pytest.approx(1.0)
+    # the method of moments on the two-way table, by hand on a 3 x 2 table
+    y = np.array([[1.0, 2.0], [3.0, 5.0], [4.0, 4.0]])
+    ms_a = 2 * np.var(y.mean(axis=1), ddof=1)
+    ms_b = 3 * np.var(y.mean(axis=0), ddof=1)
+    ms_e = np.sum((y - y.mean(axis=1)[:, None] - y.mean(axis=0)[None, :] + y.mean()) ** 2) / 2
+    assert vs.components(y) == pytest.approx(((ms_a - ms_e) / 2, (ms_b - ms_e) / 3 + ms_e))
+
+    paired = study_block("random", k_n, k_n, 0.0, 1.0)
+    paired["sample"]["pair_with_realisations"] = True
+    assert not sensitivity_analysis(cases, paired, ("std_N",), n_resamples=20).table["measure"].isin(
+        vs.MEASURES).any()
+    few = cases[cases["sample"] < 2]
+    notes = sensitivity_analysis(few, study_block("random", 2, 2, 0.0, 1.0), ("std_N",), n_resamples=20).notes
+    assert any(n["reason"] == "too_few_for_shares" for n in notes)

@@ -62,5 +62,26 @@ def sensitivity(
             m = str(g["measure"].iloc[0])
             items = "; ".join(f"{r.parameter} {r.value:.3g} [{r.ci_low:.3g}, {r.ci_high:.3g}]" for r in g.itertuples())
             typer.echo(f"  {label}, by {'|spearman|' if m == 'spearman' else m}: {items}")
+    _print_shares(table)
     for line in out.result.note_lines():
         typer.echo(f"note: {line}")
+
+
+def _print_shares(table) -> None:
+    """The irregularity's share of each quantity's variance per group, where the run has it
+    (a sample crossed with realisations: `sweep.stats.variance_share`)."""
+    from sweep.stats.sensitivity import group_label
+    from sweep.stats.variance_share import IRREGULARITY
+
+    t = table[(table["measure"] == "variance_share") & (table["parameter"] == IRREGULARITY)]
+    if t.empty:
+        return
+    fixed = [c for c in t.columns if c not in ("quantity", "parameter", "measure", "value", "ci_low", "ci_high",
+                                                "n_samples", "design")]
+    shown = [c for c in fixed if c in ("speed_kmh", "method") or t[c].nunique(dropna=False) > 1]
+    for q, tq in t.groupby("quantity", sort=False):
+        typer.echo(f"{q}: the irregularity's share of the variance, E[Var(Y|θ)] / Var(Y) [95 % interval]")
+        for r in tq.itertuples(index=False):
+            key = dict(zip(tq.columns, r))
+            typer.echo(f"  {group_label(key, shown)}: {key['value']:.3g} [{key['ci_low']:.3g}, {key['ci_high']:.3g}] "
+                       f"over {key['n_samples']} samples")

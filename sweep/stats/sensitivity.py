@@ -419,11 +419,39 @@ def sensitivity_analysis(cases: pd.DataFrame, study: dict[str, Any], quantities:
             sp = np.array([spearman_ci(x[:, j], y_ok, conf_level) for j in range(d)]).reshape(d, 3)
             rows += _rows(meta, names, "spearman", sp[:, 0], sp[:, 1], sp[:, 2], n_ok)
             rows += _rows(meta, names, "src", *src_ci(x, y_ok, conf_level, n_resamples, rng), n_ok)
+        rows += _irregularity_shares(cases, study, group_cols, q, kind, shown, seed, n_resamples, conf_level, notes)
     columns = output_columns(study)
     table = pd.DataFrame(rows, columns=columns)
     if not rows:
         table = table.astype({"value": float, "ci_low": float, "ci_high": float, "n_samples": "int64"})
     return SensitivityResult(table, notes)
+
+
+def _irregularity_shares(cases: pd.DataFrame, study: dict[str, Any], group_cols: list[str], q: str, kind: str,
+                         shown: list[str], seed: int, n_resamples: int, conf_level: float,
+                         notes: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The parameters' and the irregularity's share of ``q``'s variance per group, where the
+    sample is crossed with two or more realisations (`sweep.stats.variance_share`); notes
+    where a group has too few complete samples."""
+    from sweep.stats import variance_share as vs
+
+    paired = bool((sampled_design(study) or {}).get("pair_with_realisations"))
+    if paired or "realisation" not in cases.columns or cases["realisation"].nunique() < vs.MIN_REALISATIONS:
+        return []
+    rows: list[dict[str, Any]] = []
+    for gkey, g in cases.groupby(group_cols, dropna=False, sort=True):
+        key = dict(zip(group_cols, gkey if isinstance(gkey, tuple) else (gkey,)))
+        y, left_out = vs.table_of(g, q)
+        if y.shape[0] < vs.MIN_SAMPLES or y.shape[1] < vs.MIN_REALISATIONS:
+            notes.append({"quantity": q, **key, "n_failed": left_out, "n_samples": y.shape[0] + left_out,
+                          "reason": "too_few_for_shares",
+                          "text": f"{group_label(key, shown)}: {y.shape[0]} complete samples of {y.shape[1]} "
+                                  f"realisations; the irregularity's share needs at least {vs.MIN_SAMPLES} samples "
+                                  f"of {vs.MIN_REALISATIONS} realisations"})
+            continue
+        rng = np.random.default_rng(_group_seed(seed, key | {"measure": "variance_share"}))
+        rows += vs.variance_share_rows(y, {"quantity": q} | key | {"design": kind}, conf_level, n_resamples, rng)
+    return rows
 
 
 def output_columns(study: dict[str, Any]) -> list[str]:
