@@ -5,6 +5,19 @@ sys.path.insert(0, os.path.dirname(__file__))
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 
+def pytest_addoption(parser):
+    parser.addoption("--full-probes", action="store_true", default=False,
+                     help="local_windows checks every contact-wire node's and every dropper's local solve "
+                          "(not every 16th and 4th): sets PANTOSWEEP_FULL_PROBES for this run and its subprocesses")
+
+
+def pytest_configure(config):
+    if config.getoption("--full-probes"):
+        from sweep.dynamics.linear_model import FULL_PROBES_ENV
+
+        os.environ[FULL_PROBES_ENV] = "1"
+
+
 # Fixtures shared by several test modules (no test module imports another); the solver's
 # modules are imported inside them, so that collecting a light test module stays light.
 import pytest  # noqa: E402

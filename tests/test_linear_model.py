@@ -11,9 +11,10 @@ import scipy.sparse as sp
 from helpers import small_design
 
 from sweep.catenary.mesh import build_mesh
-from sweep.dynamics import DynamicsSettings
+from sweep.dynamics import DynamicsSettings, linear_model
 from sweep.dynamics.linear_model import (LOCAL_REL_ERROR, build_linear_catenary, cable_remainder, local_windows,
                                          remainder_window, row_chainage_m)
+from sweep.errors import ConvergenceError
 from sweep.statics.tcud import solve_tcud
 
 
@@ -105,14 +106,20 @@ def _loads(cat):
         yield f"dropper {j}", g, cat.dropper_window[j]
 
 
-def test_local_solves_meet_their_bound_at_every_load():
+@pytest.mark.parametrize("time_step_s, most_m", [(1e-3, 60.0), (2e-3, 100.0)])
+def test_local_solves_meet_their_bound_at_every_load(time_step_s, most_m):
     """Windows grown from a 5 m half-width (too short: the check makes them grow) bound
     the truncation of every contact-wire node's and every dropper's local solve, not only
-    the probes' that chose the width; the windows are shorter than the line, and the local
+    the probes' that chose the width, at two time steps (a longer one decays more slowly:
+    57 and 85 m here); the full probe set (every node and dropper) chooses the same
+    half-width as the default probes; the windows are shorter than the line, and the local
     solve is zero outside its window."""
-    cat = local_windows(build_linear_catenary(solve_tcud(build_mesh(small_design(spans=(50.0, 50.0, 50.0)), 0.5)),
-                                              DynamicsSettings()), half_width_m=5.0)
-    assert 5.0 < cat.local_half_width_m < 60.0
+    cat = build_linear_catenary(solve_tcud(build_mesh(small_design(spans=(50.0, 50.0, 50.0)), 0.5)),
+                                DynamicsSettings(time_step_s=time_step_s))
+    full_m = local_windows(cat, half_width_m=5.0, probe_stride=(1, 1)).local_half_width_m
+    cat = local_windows(cat, half_width_m=5.0)  # the default probes (the full set under --full-probes)
+    assert cat.local_half_width_m == full_m
+    assert 5.0 < cat.local_half_width_m < most_m
     short = 0
     for name, b, (lo, first, hi) in _loads(cat):
         full, loc = cat.solve(b), cat.local_solve(b, (lo, first, hi))
@@ -123,6 +130,28 @@ def test_local_solves_meet_their_bound_at_every_load():
         assert not np.any(loc[outside]), name
         short += hi - lo < cat.n
     assert short > 0
+
+
+def test_local_windows_fail_loudly_where_the_bound_cannot_be_met(monkeypatch):
+    """A bound that no window meets (0: even the whole line's local solve differs from
+    SuperLU's by round-off) raises, naming the largest window, the error reached and the
+    bound, instead of returning the whole line's windows unchecked."""
+    cat = build_linear_catenary(solve_tcud(build_mesh(small_design(spans=(50.0, 50.0)), 1.0)), DynamicsSettings())
+    monkeypatch.setattr(linear_model, "LOCAL_REL_ERROR", 0.0)
+    with pytest.raises(ConvergenceError, match=r"LOCAL_REL_ERROR = 0 does not hold at the largest window \(half-width "
+                                               r"[0-9.]+ m, beyond the whole [0-9.]+ m line\): relative error [0-9.e-]+ at "):
+        local_windows(cat)
+
+
+def test_full_probes_are_an_option(monkeypatch):
+    """`linear_model.FULL_PROBES_ENV` (the tests' ``--full-probes``) makes the check probe every
+    contact-wire node and dropper; by default every 16th and 4th."""
+    monkeypatch.delenv(linear_model.FULL_PROBES_ENV, raising=False)
+    assert linear_model.default_probe_stride() == linear_model.PROBE_STRIDE == (16, 4)
+    monkeypatch.setenv(linear_model.FULL_PROBES_ENV, "1")
+    assert linear_model.default_probe_stride() == (1, 1)
+    monkeypatch.setenv(linear_model.FULL_PROBES_ENV, "0")
+    assert linear_model.default_probe_stride() == (16, 4)
 
 
 def test_a_window_that_is_too_short_is_not_accepted(cat):

@@ -40,6 +40,7 @@ the reference solver (see its docstring).
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -66,6 +67,18 @@ JACOBI_MASS_SHARE = 0.25  # 1 ms steps: >= 0.45 (dropper nodes); 20 ms: 0.003
 # grows until the check passes (to the whole line at worst).
 LOCAL_HALF_WIDTH_M = 60.0
 LOCAL_REL_ERROR = 1e-12
+# The check's probes: every 16th contact-wire node and every 4th dropper (their loads'
+# windows differ little along a line). With the environment variable below set (to anything
+# but "" or "0"; the tests' ``--full-probes`` sets it) every node and every dropper is
+# probed (`default_probe_stride`, which `local_windows` reads where its ``probe_stride`` is None).
+PROBE_STRIDE = (16, 4)
+FULL_PROBES_ENV = "PANTOSWEEP_FULL_PROBES"
+
+
+def default_probe_stride() -> tuple[int, int]:
+    """The probes' strides (contact-wire nodes, droppers): `PROBE_STRIDE`, or (1, 1) where
+    `FULL_PROBES_ENV` is set."""
+    return (1, 1) if os.environ.get(FULL_PROBES_ENV, "") not in ("", "0") else PROBE_STRIDE
 
 
 @dataclass(frozen=True)
@@ -337,14 +350,20 @@ def row_chainage_m(cat: LinearCatenary) -> np.ndarray:
     return np.round(cat.state.mesh.x0_m[node, 0], 3)
 
 
-def local_windows(cat: LinearCatenary, half_width_m: float = LOCAL_HALF_WIDTH_M) -> LinearCatenary:
+def local_windows(cat: LinearCatenary, half_width_m: float = LOCAL_HALF_WIDTH_M,
+                  probe_stride: tuple[int, int] | None = None) -> LinearCatenary:
     """``cat`` with the windows of its local solves (`LinearCatenary.local_solve`): for the
     e_i of every contact-wire node and the g of every dropper, the DOFs (factor rows) within
     ``half_width_m`` of its DOFs' chainages (`row_chainage_m`).
     The half-width is checked: the local solve of every 16th contact-wire node (the first
-    and last among them) and of every 4th dropper against the full solve, at most
-    `LOCAL_REL_ERROR` of its largest entry; where a check fails the half-width grows by
-    half until it passes (at most to the whole line, where the local solve is the full one)."""
+    and last among them) and of every 4th dropper (``probe_stride``: the two strides;
+    None: `default_probe_stride`, the full set where `FULL_PROBES_ENV` is set) against the full
+    solve, at most `LOCAL_REL_ERROR` of its largest entry; where a check fails the
+    half-width grows by half until it passes, at most to the whole line (where the local
+    solve is the full one). Raises ConvergenceError when the bound does not hold there."""
+    cw_stride, d_stride = default_probe_stride() if probe_stride is None else probe_stride
+    if cw_stride < 1 or d_stride < 1:
+        raise ValueError(f"probe strides must be >= 1, got {(cw_stride, d_stride)}")
     x_row_m = row_chainage_m(cat)
     span_m = float(x_row_m[-1] - x_row_m[0]) if cat.n else 0.0
     cw_rows = [np.array([d]) if d >= 0 else np.zeros(0, np.int64) for d in cat.cw_dof]
@@ -359,16 +378,17 @@ def local_windows(cat: LinearCatenary, half_width_m: float = LOCAL_HALF_WIDTH_M)
                           np.searchsorted(x_row_m, xs.max() + w, "right"))
         return out
 
-    # The probes: every 16th contact-wire node (and the last) and every 4th dropper, solved
+    # The probes (by default every 16th contact-wire node, and the last, and every 4th dropper), solved
     # in chunks of columns (the transient memory of a check stays a few MB).
-    probes = [(cat.cw_dof[j:j + 1], np.ones(1), "cw", j) for j in _every(len(cat.cw_dof), 16) if cat.cw_dof[j] >= 0]
-    for j in _every(len(cat.dropper_dof), 4):
+    probes = [(cat.cw_dof[j:j + 1], np.ones(1), "cw", j) for j in _every(len(cat.cw_dof), cw_stride)
+              if cat.cw_dof[j] >= 0]
+    for j in _every(len(cat.dropper_dof), d_stride):
         ok = cat.dropper_dof[j] >= 0
         probes.append((cat.dropper_dof[j][ok], cat.dropper_g[j][ok], "d", j))
     w = half_width_m
     while True:
         cat.cw_window, cat.dropper_window = windows(cw_rows, w), windows(d_rows, w)
-        worst = 0.0
+        worst, at = 0.0, ""
         for c0 in range(0, len(probes), 32):
             chunk = probes[c0:c0 + 32]
             P = np.zeros((cat.n, len(chunk)))
@@ -378,8 +398,15 @@ def local_windows(cat: LinearCatenary, half_width_m: float = LOCAL_HALF_WIDTH_M)
             for c, (_, _, kind, j) in enumerate(chunk):
                 win = cat.cw_window[j] if kind == "cw" else cat.dropper_window[j]
                 err = np.max(np.abs(cat.local_solve(P[:, c], win) - full[:, c]))
-                worst = max(worst, float(err / max(np.max(np.abs(full[:, c])), 1e-300)))
-        if worst <= LOCAL_REL_ERROR or w > span_m:
+                rel = float(err / max(np.max(np.abs(full[:, c])), 1e-300))
+                if not np.isnan(worst) and not rel <= worst:  # a NaN stays the worst
+                    worst, at = rel, f"{'contact-wire node' if kind == 'cw' else 'dropper'} {j}"
+        if not worst <= LOCAL_REL_ERROR and w > span_m:
+            raise ConvergenceError(
+                f"local solves: the bound LOCAL_REL_ERROR = {LOCAL_REL_ERROR:.3g} does not hold at the largest window "
+                f"(half-width {w:.1f} m, beyond the whole {span_m:.1f} m line): relative error {worst:.3g} at {at} "
+                f"({len(probes)} probes)")
+        if worst <= LOCAL_REL_ERROR:
             cat.local_half_width_m = w
             cat._band_arrays = None  # 12 MB on a 1 km line: the kernels do not need them (the twin makes them again)
             return cat
