@@ -437,9 +437,113 @@ def _lane_tables(pc, case_i: np.ndarray, case_f: np.ndarray, pant: np.ndarray) -
     pant[NP + NP * NP:] = Si.ravel()
 
 
+def check_groups(prepared, groups: list[list[int]]) -> None:
+    """Every lane group holds cases of one factor (one `LinearCatenary` object): the kernel
+    reads the factor's values once for the group's lanes and takes lane 0's Jacobi flag for
+    the group (`kernels.newmark_batch._geometric_estimate`). Raises ValueError."""
+    for g, grp in enumerate(groups):
+        cats = {id(prepared[c].cat) for c in grp}
+        if len(cats) != 1:
+            raise ValueError(f"lane group {g} (cases {grp}) holds cases of {len(cats)} factors: the lanes of a group "
+                             "share one LinearCatenary (kernels.layout)")
+
+
+# The kernels index their arrays with 32-bit integers (Taichi's i32: `Offsets`, the indices
+# of `kernels.newmark_batch`, the offsets in grp_i and pat_i): every array's entries, and
+# so its largest index + 1, at most this (`pack` refuses a batch that would pass it).
+INDEX_LIMIT = 2**31 - 1
+
+
+def index_extents(lanes: int, heads: int, n_groups: int, dof: int, droppers: int, steps: int, steady_arms: int,
+                  factor: dict[str, int], pattern: dict[str, int]) -> dict[str, int]:
+    """The entries of every kernel array of `PackedBatch` (its largest index + 1, which
+    bounds every index and offset the kernel computes into it) for a batch of ``n_groups``
+    groups ``lanes`` wide with ``heads`` pantographs per case, whose groups hold ``dof``
+    DOFs, ``droppers`` droppers, ``steps`` steps (their n_t) and ``steady_arms`` steady arms
+    in all (each of a group's lanes has its own); ``factor``: the factors' DOFs, L, U and K
+    values, droppers and cable elements in all (keys dof, L, U, K, d, c), ``pattern``: the
+    patterns' number n and their sizes in all (dof, ptr, L, U, K, d, cw, sa, c, as
+    `_patterns` counts them). Computed from the sizes, before anything is allocated."""
+    n_lanes, f, p = n_groups * lanes, factor, pattern
+    return dict(
+        pat_i=max(p["n"], 1) * (P_BW + 1), grp_i=n_groups * (G_FD + 1), case_i=n_lanes * (C_JAC + 1),
+        case_f=n_lanes * (F_ZP0_TRAILING + heads - 1), pant=n_lanes * (NP + 2 * NP * NP),
+        perm=p["dof"], L_ptr=p["ptr"], L_idx=p["L"], U_ptr=p["ptr"], U_idx=p["U"], K_ptr=p["ptr"], K_idx=p["K"],
+        d_dof=6 * p["d"], c_dof=6 * p["c"], c_drange=2 * p["c"], cw_dof=p["cw"], cw_win=3 * p["cw"],
+        d_win=3 * p["d"], sa_dof=p["sa"],
+        mass=f["dof"], L_val=f["L"], U_val=f["U"], U_diag=f["dof"], S_diag=f["dof"], K_val=f["K"], d_g=6 * f["d"],
+        d_f=3 * f["d"], c_d0=3 * f["c"], c_e0=3 * f["c"], c_par=3 * f["c"],
+        elem=steps * heads * lanes, c_lo=steps * lanes, c_hi=steps * lanes, Nj_s=steps * heads * lanes,
+        zref=steps * heads * lanes,
+        work=n_rows(heads) * dof * lanes, sigma=droppers * lanes, tension=droppers * lanes,
+        slot_d=n_lanes * n_slots(heads), slot_t=n_lanes * n_slots(heads),
+        out_f=3 * heads * steps * lanes, out_i=2 * steps * lanes, sa_max=steady_arms * lanes,
+        pstate=n_lanes * heads * PS_BLOCK, lstate=n_lanes * (LS_STEP + 1 + 2 * (heads - 1)),
+    )
+
+
+def _pattern_sizes(cat) -> dict[str, int]:
+    """What one pattern adds to the pattern arrays (`_patterns`)."""
+    f = cat.factor_arrays()
+    return dict(n=1, dof=cat.n, ptr=cat.n + 1, L=len(f["L_val"]), U=len(f["U_val"]), K=cat.K_damp.nnz,
+                d=len(cat.dropper_T0_N), cw=len(cat.cw_dof), sa=len(cat.sa_dof), c=len(cat.cable_dof))
+
+
+def _factor_sizes(cat) -> dict[str, int]:
+    """What one factor adds to the factor values (`pack`)."""
+    f = cat.factor_arrays()
+    return dict(dof=cat.n, L=len(f["L_val"]), U=len(f["U_val"]), K=cat.K_damp.nnz, d=len(cat.dropper_T0_N),
+                c=len(cat.cable_dof))
+
+
+def batch_extents(prepared, groups: list[list[int]], lanes: int, heads: int) -> list[dict[str, int]]:
+    """`index_extents` of the first g groups of ``groups``, for g = 1..len(groups) (the last:
+    the whole batch's), from the cases' sizes."""
+    sizes = dict(dof=0, droppers=0, steps=0, steady_arms=0)
+    factor = dict(dof=0, L=0, U=0, K=0, d=0, c=0)
+    pattern = dict(n=0, dof=0, ptr=0, L=0, U=0, K=0, d=0, cw=0, sa=0, c=0)
+    factors, patterns, out = set(), set(), []
+    for g, grp in enumerate(groups):
+        cat = prepared[grp[0]].cat
+        if id(cat) not in factors:
+            factors.add(id(cat))
+            for k, v in _factor_sizes(cat).items():
+                factor[k] += v
+            key = pattern_key(cat)
+            if key not in patterns:
+                patterns.add(key)
+                for k, v in _pattern_sizes(cat).items():
+                    pattern[k] += v
+        sizes["dof"] += cat.n
+        sizes["droppers"] += len(cat.dropper_T0_N)
+        sizes["steps"] += max(prepared[c].n_steps for c in grp) + 1
+        sizes["steady_arms"] += len(cat.sa_dof)
+        out.append(index_extents(lanes, heads, g + 1, **sizes, factor=factor, pattern=pattern))
+    return out
+
+
+def check_indices(prepared, groups: list[list[int]], lanes: int, heads: int) -> None:
+    """Raise ValueError where an array of the batch would hold more than `INDEX_LIMIT`
+    entries (the kernels' int32 indices), naming it and how many of the batch's cases (its
+    first groups) fit in one batch."""
+    ext = batch_extents(prepared, groups, lanes, heads)
+    if not ext or max(ext[-1].values()) <= INDEX_LIMIT:
+        return
+    name, n = max(ext[-1].items(), key=lambda kv: kv[1])
+    fit = 0
+    while fit < len(ext) and max(ext[fit].values()) <= INDEX_LIMIT:
+        fit += 1
+    cases = sum(len(grp) for grp in groups[:fit])
+    raise ValueError(f"a batch of {len(prepared)} cases is too large for the kernels' 32-bit indices: its {name} would "
+                     f"hold {n:,} entries (at most {INDEX_LIMIT:,}); {cases} cases of this size fit in one batch "
+                     f"({lanes} wide): make the batches smaller (dynamics.batch_cases)")
+
+
 def pack(prepared, lanes: int = 1) -> PackedBatch:
     """Lane-group arrays of a batch of `PreparedCase` (`group_cases`, ``lanes`` wide), every
-    case with the same number of pantographs (`PackedBatch.heads`)."""
+    case with the same number of pantographs (`PackedBatch.heads`). Raises ValueError on a
+    batch whose arrays the kernels' int32 indices would not reach (`check_indices`), before
+    allocating them, and on a lane group of several factors (`check_groups`)."""
     if lanes < 1:
         raise ValueError(f"lane width must be >= 1, got {lanes}")
     n_heads = {len(pc.tracks) for pc in prepared} or {1}
@@ -447,6 +551,8 @@ def pack(prepared, lanes: int = 1) -> PackedBatch:
         raise ValueError(f"one batch, one number of pantographs per case: got {sorted(n_heads)}")
     heads = n_heads.pop()
     groups = group_cases(prepared, lanes)
+    check_groups(prepared, groups)
+    check_indices(prepared, groups, lanes, heads)
     grp_pat, out = _patterns(prepared, groups)
 
     # Factors: each one's values once, in the order their first groups come.

@@ -794,7 +794,8 @@ def _geometric_estimate(B: ti.template(), NH: ti.template(), chk: ti.template(),
                         state: ti.template()):
     """`geometric`'s measure for the lanes in ``chk``: u (row UC), the remainder there (row
     RN2) and per lane the estimated move of a re-solve (u kept in row UL where measured).
-    Where the estimate is Jacobi's (a factor's property: every lane of the group), it is 0
+    Where the estimate is Jacobi's (a factor's property: every lane of the group, whose
+    cases are of one factor: `kernels.layout.check_groups`, so lane 0's flag is read), it is 0
     outside the window's DOFs d_lo:d_hi, and u is needed on them only (the remainder reads
     no other): both are taken there; else on every DOF."""
     a, z = 0, o.n_dofs

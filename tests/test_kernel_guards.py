@@ -1,0 +1,71 @@
+"""Inputs and sizes the kernels must not take silently (issue 33): a non-finite input is the
+case's failure where it is prepared (`sweep.dynamics.prepare`), a gap that is not finite
+fails its lane as NON_FINITE in the kernel and the twin (not as a contact loss), and
+`kernels.layout.pack` refuses a batch past the kernels' int32 indices and a lane group of
+several factors. On the kernel tests' three-span catenary (`states` in conftest.py)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from types import SimpleNamespace
+
+import pytest
+from helpers import spec
+
+from kernels import layout
+from sweep.dynamics.prepare import prepare_all
+
+
+# --- the layout's checks -------------------------------------------------------------------
+
+def test_index_extents_are_the_packed_sizes(states):
+    """`kernels.layout.index_extents`, computed from the sizes before anything is allocated,
+    is the entries of every kernel array `pack` makes: two factors on one pattern, two
+    lanes; two pantographs one wide."""
+    _, ideal, tcud, z_r = states
+    batches = [(prepare_all([spec(ideal, 300.0, "a"), spec(ideal, 320.0, "b", z_r=z_r), spec(tcud, 300.0, "c")]), 2),
+               (prepare_all([replace(spec(ideal, 300.0, "train"), pantograph_offsets_m=(0.0, 10.0))]), 1)]
+    for prepared, lanes in batches:
+        heads = len(prepared[0].tracks)
+        ext = layout.batch_extents(prepared, layout.group_cases(prepared, lanes), lanes, heads)[-1]
+        arrays = layout.pack(prepared, lanes)
+        assert set(ext) == set(layout.PackedBatch.field_names())
+        for name in ext:
+            assert max(ext[name], 1) == arrays[name].size, name
+
+
+def test_index_extents_of_a_large_batch():
+    """Synthetic sizes (nothing allocated): cases on a 1 km line (9117 DOFs, 12 000 steps),
+    four wide: the work rows (23 per DOF) reach the int32 limit first: 10 240 cases fit, 10 244 do not."""
+    def ext(cases):
+        g = cases // 4
+        return layout.index_extents(4, 1, g, dof=9117 * g, droppers=180 * g, steps=12001 * g, steady_arms=40 * g,
+                                    factor=dict(dof=9117, L=40000, U=40000, K=80000, d=180, c=4500),
+                                    pattern=dict(n=1, dof=9117, ptr=9118, L=40000, U=40000, K=80000, d=180, cw=4500,
+                                                 sa=40, c=4500))
+    assert ext(10240)["work"] == layout.n_rows(1) * 9117 * 10240 <= layout.INDEX_LIMIT
+    assert max(ext(10240).values()) == ext(10240)["work"]
+    assert ext(10244)["work"] > layout.INDEX_LIMIT
+
+
+def test_pack_refuses_a_batch_past_the_int32_indices(states, monkeypatch):
+    """With the limit lowered to the largest array of a batch of two cases (nothing large
+    allocated), a batch of four such cases is refused before its arrays are made, naming the
+    array and how many cases fit; two still pack."""
+    _, ideal, _, z_r = states
+    prepared = prepare_all([spec(ideal, 300.0, f"c{i}", z_r=replace(z_r, z_m=0.1 * i * z_r.z_m)) for i in range(4)])
+    limit = max(a.size for a in layout.pack(prepared[:2], 1).kernel_args())
+    monkeypatch.setattr(layout, "INDEX_LIMIT", limit)
+    layout.pack(prepared[:2], 1)
+    with pytest.raises(ValueError, match=r"a batch of 4 cases is too large for the kernels' 32-bit indices: its \w+ "
+                                         r"would hold [0-9,]+ entries \(at most [0-9,]+\); 2 cases of this size fit"):
+        layout.pack(prepared, 1)
+
+
+def test_pack_refuses_a_lane_group_of_two_factors(monkeypatch):
+    """`kernels.newmark_batch._geometric_estimate` takes lane 0's Jacobi flag for the group:
+    a group of cases of two factors (a grouping `group_cases` never makes) is refused."""
+    prepared = [SimpleNamespace(cat=object(), tracks=(None,), n_steps=10) for _ in range(2)]
+    monkeypatch.setattr(layout, "group_cases", lambda p, lanes: [[0, 1]])
+    with pytest.raises(ValueError, match=r"lane group 0 \(cases \[0, 1\]\) holds cases of 2 factors"):
+        layout.pack(prepared, 2)
