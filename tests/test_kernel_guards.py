@@ -6,14 +6,56 @@ several factors. On the kernel tests' three-span catenary (`states` in conftest.
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 from types import SimpleNamespace
 
+import numpy as np
 import pytest
-from helpers import spec
+from helpers import settings_of, spec
 
 from kernels import layout
+from sweep.dynamics.batch import run_cases
 from sweep.dynamics.prepare import prepare_all
+
+def _nan_from_30_m(x):
+    """A rigid z_r that is NaN from 30 m on."""
+    return np.where(np.asarray(x) >= 30.0, np.nan, 0.0)
+
+
+@pytest.mark.parametrize("backend", ["numpy", "taichi"])
+def test_prepare_refuses_non_finite_inputs_with_the_case_reason(states, backend):
+    """Non-finite inputs (a rigid z_r, the contact stiffness, a pantograph mass, the speed,
+    the time step, which a system is built on) fail their cases with the input named and
+    where it is; the good cases of the batch run as alone; an infinite geometric window
+    (everywhere) is an input, not a failure."""
+    _, ideal, _, _ = states
+    good = replace(spec(ideal, 300.0, "good"), end_x_m=60.0)
+    p = good.pantograph
+    x = prepare_all([good])[0].x_m
+    k = int(np.argmax(x >= 30.0))
+    bad = {
+        "z_r": (replace(good, case_id="z_r", z_r=_nan_from_30_m),
+                f"zref_m of head 0 at step {k} (x = {x[k]:.3f} m) = nan"),
+        "ks": (replace(good, case_id="ks", settings=settings_of(contact_stiffness_N_m=math.inf)),
+               "settings contact_stiffness_N_m = inf"),
+        "mass": (replace(good, case_id="mass", pantograph=replace(p, mass_kg=(p.mass_kg[0], math.nan) + p.mass_kg[2:])),
+                 f"pantograph {p.name} mass_kg[1] = nan"),
+        "speed": (replace(good, case_id="speed", speed_kmh=math.nan), "speed_kmh = nan"),
+        "dt": (replace(good, case_id="dt", settings=settings_of(time_step_s=math.nan)), "settings time_step_s = nan"),
+    }
+    specs = [good] + [s for s, _ in bad.values()] + [replace(good, case_id="good-2")]
+    res = run_cases(specs, backend=backend)
+    assert [r.status for r in res] == ["ok"] + ["failed"] * len(bad) + ["ok"], [r.error for r in res]
+    for r, (_, reason) in zip(res[1:], bad.values()):
+        assert r.error == f"ValueError: non-finite input: {reason}", r.error
+        assert r.output is None
+    alone = run_cases([good], backend=backend)[0]
+    for f in ("contact_force_N", "head_displacement_m", "contact_wire_uplift_m", "solves"):
+        np.testing.assert_array_equal(getattr(res[0].output, f), getattr(alone.output, f))
+        np.testing.assert_array_equal(getattr(res[-1].output, f), getattr(alone.output, f))
+    everywhere = replace(good, settings=settings_of(geometric_window_m=math.inf))
+    assert not isinstance(prepare_all([everywhere])[0], str)
 
 
 # --- the layout's checks -------------------------------------------------------------------

@@ -112,6 +112,57 @@ def _dropper_tension(cat: LinearCatenary, u: np.ndarray) -> np.ndarray:
     return cat.dropper_T0_N + cat.dropper_k_N_m * np.einsum("mi,mi->m", cat.dropper_g, du)
 
 
+# --- non-finite inputs ---------------------------------------------------------------------
+# A NaN or an infinity in a case's input would not fail where it enters: a NaN gap fails
+# ``gap > 0`` and reads as contact loss, a NaN limit never trips. They are refused here, with
+# the case's reason (a ValueError: `CASE_ERRORS`, the case fails, its batch runs on).
+_FINITE_SETTINGS = ("time_step_s", "contact_stiffness_N_m", "rayleigh_alpha_1_s", "rayleigh_beta_s",
+                    "steady_arm_stiffness_N_m", "max_displacement_m")
+_FINITE_LINEARISED = ("slack_tolerance_N", "geometric_tolerance_m")  # geometric_window_m: inf means everywhere
+_FINITE_PANTOGRAPH = ("mass_kg", "stiffness_N_m", "damping_Ns_m", "uplift_N", "aero_Ns2_m2")
+
+
+def _non_finite(what: str, values, entry: str = "") -> None:
+    """Raise ValueError naming ``what`` (and the first non-finite entry of an array:
+    ``[i]``, or ``at {entry} i``) unless every value is finite."""
+    a = np.asarray(values, float)
+    bad = np.flatnonzero(~np.isfinite(a.ravel()))
+    if len(bad):
+        at = (f" at {entry} {bad[0]}" if entry else f"[{bad[0]}]") if a.ndim else ""
+        raise ValueError(f"non-finite input: {what}{at} = {a.ravel()[bad[0]]}")
+
+
+def _non_finite_steps(what: str, values: np.ndarray, x_m: np.ndarray) -> None:
+    """Per-step values (step k = 0..n at chainage ``x_m[k]``): raise ValueError naming the
+    first non-finite step."""
+    bad = np.flatnonzero(~np.isfinite(np.asarray(values, float)))
+    if len(bad):
+        k = int(bad[0])
+        raise ValueError(f"non-finite input: {what} at step {k} (x = {x_m[k]:.3f} m) = {values[k]}")
+
+
+def check_finite_inputs(spec: CaseSpec) -> None:
+    """The case's scalar inputs finite: speed, run, pantograph offsets, the pantograph's
+    values and the settings the linearised backends read (``geometric_window_m`` may be
+    inf, not NaN). Raises ValueError naming the input (before any system is built on them:
+    `prepare_all`)."""
+    _non_finite("speed_kmh", spec.speed_kmh)
+    _non_finite("start_x_m", spec.start_x_m)
+    _non_finite("end_x_m", spec.end_x_m)
+    _non_finite("pantograph_offsets_m", np.asarray(spec.pantograph_offsets_m, float))
+    p = spec.pantograph
+    for name in _FINITE_PANTOGRAPH:
+        v = getattr(p, name)
+        _non_finite(f"pantograph {p.name} {name}", np.asarray(v, float) if isinstance(v, tuple) else v)
+    s = spec.settings
+    for name in _FINITE_SETTINGS:
+        _non_finite(f"settings {name}", getattr(s, name))
+    for name in _FINITE_LINEARISED:
+        _non_finite(f"settings linearised.{name}", getattr(s.linearised, name))
+    if np.isnan(s.linearised.geometric_window_m):
+        _non_finite("settings linearised.geometric_window_m", s.linearised.geometric_window_m)
+
+
 STARTUP_STEPS = 50  # Jacobi steps of the start-up's slack droppers, then as many Newton steps at most
 
 
@@ -138,7 +189,10 @@ def _static_slack_step(cat: LinearCatenary, Klu, zs: dict, T: np.ndarray, r: np.
 
 
 def prepare(spec: CaseSpec, cat: LinearCatenary) -> PreparedCase:
-    """Contact tables, pantograph matrices and the static start-up of one case."""
+    """Contact tables, pantograph matrices and the static start-up of one case. Raises
+    ValueError on a non-finite input (`check_finite_inputs`; per step: every head's
+    reference height, with the rigid method's z_r; the static force; the start-up)."""
+    check_finite_inputs(spec)
     s = spec.settings
     offsets = check_offsets(cat.state, spec.pantograph_offsets_m, spec.start_x_m)
     _, n_steps, x = passage_grid(cat.state, spec.speed_kmh, spec.start_x_m, spec.end_x_m + offsets[-1],
@@ -147,15 +201,17 @@ def prepare(spec: CaseSpec, cat: LinearCatenary) -> PreparedCase:
     if p.n_masses > MAX_PANTOGRAPH_MASSES:
         raise ValueError(f"pantograph {p.name}: at most {MAX_PANTOGRAPH_MASSES} masses in the kernels")
     paths = []  # (x, element, N_j, zref) of every head
-    for off in offsets:
+    for h, off in enumerate(offsets):
         xh = x - off if off else x
         e, Nj = _contact_shape(cat, xh)
         zref = (1.0 - Nj) * cat.cw_z_m[e] + Nj * cat.cw_z_m[e + 1]
         if spec.z_r is not None:
             zref = zref + np.asarray(spec.z_r(xh), float)
+        _non_finite_steps(f"zref_m of head {h}", zref, xh)
         paths.append((xh, e, Nj, zref))
 
     f_s = p.static_contact_force_N(spec.speed_kmh)
+    _non_finite("static_contact_force_N", f_s)
     # Static start-up with the pantographs pressing at their start (slack droppers iterated on K).
     Klu = cat.static_lu()
     load = None
@@ -172,6 +228,7 @@ def prepare(spec: CaseSpec, cat: LinearCatenary) -> PreparedCase:
     zs: dict[int, np.ndarray] = {}  # K^-1 g_d of the droppers the Newton steps move
     for it in range(2 * STARTUP_STEPS):
         u0 = Klu.solve(load + _scatter_droppers(cat, sigma))
+        _non_finite("u0 (the static start-up)", u0, "DOF")  # else the iteration below runs on NaN and reports it
         T = _dropper_tension(cat, u0)
         r = np.minimum(T, 0.0) - sigma
         if np.max(np.abs(r), initial=0.0) <= s.linearised.slack_tolerance_N:
@@ -198,14 +255,19 @@ def prepare(spec: CaseSpec, cat: LinearCatenary) -> PreparedCase:
               + f_s / s.contact_stiffness_N_m)
         for off, (xh, eh, Njh, zh) in zip(offsets, paths))
 
+    _non_finite("sigma0 (the static start-up)", sigma, "dropper")
+    for h, tr in enumerate(tracks):
+        _non_finite(f"z_p0_m of head {h}", tr.z_p0_m)
     Mp, Cp, Kp = p.matrices()
     co = cat.coefficients
     Sp = Kp + co.a0 * np.diag(Mp) + co.a1 * Cp
+    Sp_inv = np.linalg.inv(Sp)
+    _non_finite("the pantograph's Sp^-1", Sp_inv)
     c_lo, c_hi = remainder_window(cat, x, s.linearised.geometric_window_m)
     for xh, _, _, _ in paths[1:]:  # the window covers every head
         lo, hi = remainder_window(cat, xh, s.linearised.geometric_window_m)
         c_lo, c_hi = np.minimum(c_lo, lo), np.maximum(c_hi, hi)
-    return PreparedCase(spec, cat, n_steps, tracks, c_lo, c_hi, Mp, Cp, np.linalg.inv(Sp), f_s, u0, sigma)
+    return PreparedCase(spec, cat, n_steps, tracks, c_lo, c_hi, Mp, Cp, Sp_inv, f_s, u0, sigma)
 
 
 # --- preparation of many cases -------------------------------------------------------------
@@ -214,6 +276,11 @@ def prepare_all(specs: list[CaseSpec]):
     systems: dict[tuple, LinearCatenary | str] = {}
     out = []
     for spec in specs:
+        try:  # a non-finite setting is the case's failure, before a system is built on it
+            check_finite_inputs(spec)
+        except CASE_ERRORS as err:
+            out.append(error_text(err))
+            continue
         key = (id(spec.state),) + system_key(spec.settings)
         if key not in systems:
             try:
