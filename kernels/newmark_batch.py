@@ -150,8 +150,8 @@ class Step(NamedTuple):
     cable elements and the DOFs d_lo:d_hi that hold theirs (`heads_at`); the gaps without
     contact z_free (`free_gaps`); the heads' compliance matrix cc[h NH + g] (`columns`);
     the contact forces fc, and per lane
-    whether their active set failed to settle (`contact_heads`); per lane the step's solves
-    (out_i's). Bundled as `Lanes` is."""
+    whether their active set failed to settle and whether a gap was not finite
+    (`contact_heads`); per lane the step's solves (out_i's). Bundled as `Lanes` is."""
 
     k: Any
     e: Any
@@ -167,6 +167,7 @@ class Step(NamedTuple):
     cc: Any
     fc: Any
     unsettled: Any
+    gap_non_finite: Any
     solves: Any
 
 
@@ -548,9 +549,11 @@ def remainder(B: ti.template(), out: ti.i32, src: ti.i32, mask: ti.template(), s
 def contact(B: ti.template(), b: ti.i32, step: ti.template(), Ks: ti.f64, o: ti.template(),
             state: ti.template()) -> ti.f64:
     """Exact penalty force of the linear step at ub of lane b's one head (its gap without
-    contact z_free)."""
+    contact z_free); a gap that is not finite marks the lane (``gap_non_finite``: it fails
+    as NON_FINITE at the step, not as a contact loss)."""
     gap_b = step.z_free[0, b] - (step.Ni[0, b] * _at(B, o, state, UB, step.di[0, b], b)
                                  + step.Nj[0, b] * _at(B, o, state, UB, step.dj[0, b], b))
+    step.gap_non_finite[b] = step.gap_non_finite[b] | (not (ti.abs(gap_b) <= 1.0e308))  # NaN or infinite
     fc = 0.0
     if gap_b > 0.0:
         fc = Ks * gap_b / (1.0 + Ks * step.cc[0, b])
@@ -562,8 +565,8 @@ def contact_heads(B: ti.template(), NH: ti.template(), b: ti.i32, step: ti.templ
                   o: ti.template(), state: ti.template()):
     """`contact` of every head of lane b at ub, solved together: f = K_s max(0, g - C f)
     (C: the compliance matrix ``cc``) by active sets, as the twin's `contact_heads`;
-    writes fc[h, b], and marks the lane unsettled when the active set did not settle
-    (one head: `contact`)."""
+    writes fc[h, b], and marks the lane unsettled when the active set did not settle and
+    ``gap_non_finite`` when a head's gap is not finite (one head: `contact`)."""
     if ti.static(NH == 1):
         step.fc[0, b] = contact(B, b, step, Ks, o, state)
     else:
@@ -572,6 +575,7 @@ def contact_heads(B: ti.template(), NH: ti.template(), b: ti.i32, step: ti.templ
         for h in ti.static(range(NH)):
             g[h] = step.z_free[h, b] - (step.Ni[h, b] * _at(B, o, state, UB, step.di[h, b], b)
                                         + step.Nj[h, b] * _at(B, o, state, UB, step.dj[h, b], b))
+            step.gap_non_finite[b] = step.gap_non_finite[b] | (not (ti.abs(g[h]) <= 1.0e308))  # NaN or infinite
             if g[h] > 0.0:
                 act[h] = 1
         f = ti.Vector.zero(ti.f64, NH)
@@ -966,8 +970,10 @@ def _run(variant: ti.template(), k_begin: ti.i32, k_end: ti.i32, pattern: Patter
             cc = ti.Matrix.zero(ti.f64, NH * NH, B)
             fc = ti.Matrix.zero(ti.f64, NH, B)
             unsettled = ti.Vector.zero(ti.i32, B)  # a lane whose heads' active set did not settle
+            gap_non_finite = ti.Vector.zero(ti.i32, B)  # a lane with a gap that is NaN or infinite
             solves_b = ti.Vector.zero(ti.i32, B)
-            step = ti.static(Step(k, e, e_lo, e_hi, d_lo, d_hi, di, dj, Ni, Nj, z_free, cc, fc, unsettled, solves_b))
+            step = ti.static(Step(k, e, e_lo, e_hi, d_lo, d_hi, di, dj, Ni, Nj, z_free, cc, fc, unsettled,
+                                  gap_non_finite, solves_b))
             heads_at(B, NH, step, o, pattern, cases)
             columns(B, NH, act, step, o, pattern, cases, state, variant.columns_runs)
             for _ in ti.static(range(variant.rhs_runs)):
@@ -1017,7 +1023,9 @@ def _run(variant: ti.template(), k_begin: ti.i32, k_end: ti.i32, pattern: Patter
                 if act[b] != 0:
                     if conv[b] == 1 and done[b] == 0:
                         code[b], fail[b] = NOT_CONVERGED_GEOMETRIC, k
-                    if unsettled[b] != 0:
+                    if gap_non_finite[b] != 0:  # first: the twin stops at the gap (`contact_heads`)
+                        code[b], fail[b] = NON_FINITE, k
+                    elif unsettled[b] != 0:
                         code[b], fail[b] = CONTACT_NOT_SETTLED, k
                     elif conv[b] == 0:
                         code[b], fail[b] = NOT_CONVERGED, k

@@ -15,8 +15,93 @@ import pytest
 from helpers import settings_of, spec
 
 from kernels import layout
+from kernels.contract import NON_FINITE, OK
 from sweep.dynamics.batch import run_cases
 from sweep.dynamics.prepare import prepare_all
+from sweep.dynamics.twin import run_prepared_numpy
+from sweep.dynamics.types import failure_message
+from sweep.errors import ConvergenceError
+from sweep.pantograph import dsa380_like
+
+NAN_STEP = 123  # the step whose reference height is made NaN
+HISTORIES = ("contact_force_N", "head_displacement_m", "contact_wire_uplift_m", "solves", "slack_droppers",
+             "steady_arm_max_uplift_m")
+
+
+def _with_nan_zref(pc, k: int, head: int = 0):
+    """A copy of prepared case ``pc`` whose head ``head`` has a NaN reference height at step k."""
+    z = pc.tracks[head].zref_m.copy()
+    z[k] = np.nan
+    return replace(pc, tracks=tuple(replace(tr, zref_m=z) if h == head else tr for h, tr in enumerate(pc.tracks)))
+
+
+def _kernel(prepared, lanes: int, poison=None):
+    """The kernel's ``(code, step, histories)`` per case of ``prepared`` packed ``lanes``
+    wide; ``poison(arrays)`` edits the packed arrays before the launch."""
+    from kernels import newmark_batch
+
+    arrays = layout.pack(prepared, lanes)
+    if poison is not None:
+        poison(arrays)
+    newmark_batch.run_packed(arrays)
+    return newmark_batch._results(arrays, prepared)
+
+
+def _nan_zref_at(case: int, k: int, head: int = 0):
+    """``poison`` for `_kernel`: case ``case``'s reference height of ``head`` NaN at step k
+    (the per-step tables' entry ((step_offset + k) * heads + head) * B + lane)."""
+    def poison(arrays):
+        g, b = arrays.lane_of(case)
+        so = arrays.grp_i[g, layout.G_STEP]
+        arrays.zref[((so + k) * arrays.heads + head) * arrays.lanes + b] = np.nan
+    return poison
+
+
+def _same(a: dict, b: dict) -> None:
+    for f in HISTORIES:
+        np.testing.assert_array_equal(a[f], b[f], err_msg=f)
+    for ha, hb in zip(a["heads"], b["heads"]):
+        for x, y in zip(ha, hb):
+            np.testing.assert_array_equal(x, y)
+
+
+def test_a_nan_gap_fails_its_lane_as_non_finite(states):
+    """A NaN written into the packed reference heights of lane 1 of a group of four (one
+    factor) at step `NAN_STEP`: that lane fails with NON_FINITE at that step (one wide too),
+    and its three lane-mates give bitwise what they give alone; the twin, given the same NaN
+    in its prepared case, fails with the same text at the same step."""
+    _, ideal, _, z_r = states
+    four = [spec(ideal, 300.0, "ideal"), spec(ideal, 300.0, "rigid", z_r=z_r),
+            spec(ideal, 320.0, "dsa", pantograph=dsa380_like()), spec(ideal, 280.0, "slow")]
+    prepared = prepare_all(four)
+    bad = layout.pack(prepared, 4).lane.index(1)  # the case in lane 1
+    wide = _kernel(prepared, 4, _nan_zref_at(bad, NAN_STEP))
+    assert wide[bad][:2] == (NON_FINITE, NAN_STEP) and wide[bad][2] is None
+    assert _kernel([prepared[bad]], 1, _nan_zref_at(0, NAN_STEP))[0][:2] == (NON_FINITE, NAN_STEP)
+    for c, pc in enumerate(prepared):
+        if c != bad:
+            (code, _, alone), = _kernel([pc], 1)
+            assert wide[c][0] == code == OK
+            _same(wide[c][2], alone)
+
+    twin_bad = _with_nan_zref(prepared[bad], NAN_STEP)
+    with pytest.raises(ConvergenceError) as err:
+        run_prepared_numpy(twin_bad)
+    assert str(err.value) == failure_message(NON_FINITE, NAN_STEP, twin_bad.x_m[NAN_STEP])
+
+
+def test_a_nan_gap_of_a_trailing_head_fails_as_non_finite(states):
+    """Two pantographs (the heads' contacts solved together, `contact_heads`): a NaN in the
+    trailing head's reference height fails the case as NON_FINITE at that step, in the
+    kernel and in the twin."""
+    _, ideal, _, _ = states
+    s = replace(spec(ideal, 300.0, "train"), end_x_m=60.0, pantograph_offsets_m=(0.0, 10.0))
+    (pc,) = prepare_all([s])
+    assert _kernel([pc], 1, _nan_zref_at(0, NAN_STEP, head=1))[0][:2] == (NON_FINITE, NAN_STEP)
+    bad = _with_nan_zref(pc, NAN_STEP, head=1)
+    with pytest.raises(ConvergenceError, match=f"non-finite value at step {NAN_STEP} "):
+        run_prepared_numpy(bad)
+
 
 def _nan_from_30_m(x):
     """A rigid z_r that is NaN from 30 m on."""

@@ -259,9 +259,12 @@ def contact_heads(pc: PreparedCase, k: int, heads: list[Head], wbs: list[np.ndar
     together (``C``: the heads' compliance matrix), by active sets (k <= 4). Operation for
     operation the kernel's `contact_heads`: Gaussian elimination without pivoting on
     (I + K_s C_AA) f_A = K_s g_A (symmetric positive definite), the inactive heads' rows the
-    identity. Raises ConvergenceError when the set does not settle."""
+    identity. Raises ConvergenceError when the set does not settle, and as NON_FINITE when a
+    gap is not finite (the kernel marks the lane there and fails it at the step's end)."""
     Ks = pc.settings.contact_stiffness_N_m
     g = [float(tr.z_p0_m + wb[0] - tr.zref_m[k] - hd.dot(ub)) for tr, hd, wb in zip(pc.tracks, heads, wbs)]
+    if not all(abs(gh) <= 1.0e308 for gh in g):  # NaN or infinite: a failure, not a contact loss
+        raise ConvergenceError(failure_message(NON_FINITE, k, pc.x_m[k]))
     nh = len(g)
     act = [gh > 0.0 for gh in g]
     for _ in range(2 * nh + 2):
