@@ -518,7 +518,7 @@ def index_extents(lanes: int, heads: int, n_groups: int, dof: int, droppers: int
     `_patterns` counts them). Computed from the sizes, before anything is allocated."""
     n_lanes, f, p = n_groups * lanes, factor, pattern
     return dict(
-        pat_i=max(p["n"], 1) * (P_BW + 1), grp_i=n_groups * (G_FD + 1), case_i=n_lanes * (C_JAC + 1),
+        pat_i=max(p["n"], 1) * (P_BW + 1), grp_i=n_groups * (G_FD + 1), case_i=n_lanes * N_CASE_I,
         case_f=n_lanes * (F_ZP0_TRAILING + heads - 1), pant=n_lanes * (NP + 2 * NP * NP),
         perm=p["dof"], L_ptr=p["ptr"], L_idx=p["L"], U_ptr=p["ptr"], U_idx=p["U"], K_ptr=p["ptr"], K_idx=p["K"],
         d_dof=6 * p["d"], c_dof=6 * p["c"], c_drange=2 * p["c"], cw_dof=p["cw"], cw_win=3 * p["cw"],

@@ -193,3 +193,22 @@ def test_case_ids_are_those_of_before(name):
     rows = [(c.case_id, c.compute_id, c.geometry_id) for p in study.points
             for c in expand_cases(p.plan, p.realisations, p.index)]
     assert (hashlib.sha256(json.dumps(rows).encode()).hexdigest()[:16], len(rows)) == IDS_BEFORE[name]
+
+
+def test_every_declared_number_is_checked_for_finiteness(states):
+    """`check_finite_inputs` refuses NaN in any declared setting (the Newton settings field
+    by field), naming it; inf only where it is a value (the remainder's window)."""
+    from sweep.dynamics.prepare import _setting_numbers, check_finite_inputs
+
+    _, ideal, _, _ = states
+    base = spec(ideal, 300.0, "base")
+    paths = [p for p, _ in _setting_numbers(base.settings)]
+    assert "newton.force_tolerance" in paths and "linearised.max_solves" in paths
+    assert "linearised.geometric_nonlinearity" not in paths  # a boolean
+    check_finite_inputs(base)
+    for path in paths:
+        bad = dataclasses.replace(base, settings=apply_settings(base.settings, {path: float("nan")}))
+        with pytest.raises(ValueError, match=f"settings {path}"):
+            check_finite_inputs(bad)
+    inf = dataclasses.replace(base, settings=apply_settings(base.settings, {"linearised.geometric_window_m": np.inf}))
+    check_finite_inputs(inf)

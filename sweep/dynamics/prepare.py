@@ -8,6 +8,7 @@ shares the linear systems between the cases of a batch. The numpy twin
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -16,6 +17,7 @@ from sweep.dynamics.common import passage_grid
 from sweep.dynamics.linear_model import LinearCatenary, build_linear_catenary, remainder_window, system_key
 from sweep.dynamics.types import CASE_ERRORS, MAX_PANTOGRAPH_MASSES, CaseSpec, check_offsets, error_text
 from sweep.errors import ConvergenceError
+from sweep.scopes import get_path, setting_scopes
 
 
 @dataclass(frozen=True)
@@ -116,9 +118,9 @@ def _dropper_tension(cat: LinearCatenary, u: np.ndarray) -> np.ndarray:
 # A NaN or an infinity in a case's input would not fail where it enters: a NaN gap fails
 # ``gap > 0`` and reads as contact loss, a NaN limit never trips. They are refused here, with
 # the case's reason (a ValueError: `CASE_ERRORS`, the case fails, its batch runs on).
-_FINITE_SETTINGS = ("time_step_s", "contact_stiffness_N_m", "rayleigh_alpha_1_s", "rayleigh_beta_s",
-                    "steady_arm_stiffness_N_m", "max_displacement_m")
-_FINITE_LINEARISED = ("slack_tolerance_N", "geometric_tolerance_m")  # geometric_window_m: inf means everywhere
+# Every declared setting (`sweep.scopes.setting_scopes`) must be finite, but these, where inf
+# is a value: the remainder's window (inf: everywhere).
+_INF_ALLOWED = frozenset({"linearised.geometric_window_m"})
 _FINITE_PANTOGRAPH = ("mass_kg", "stiffness_N_m", "damping_Ns_m", "uplift_N", "aero_Ns2_m2")
 
 
@@ -155,12 +157,22 @@ def check_finite_inputs(spec: CaseSpec) -> None:
         v = getattr(p, name)
         _non_finite(f"pantograph {p.name} {name}", np.asarray(v, float) if isinstance(v, tuple) else v)
     s = spec.settings
-    for name in _FINITE_SETTINGS:
-        _non_finite(f"settings {name}", getattr(s, name))
-    for name in _FINITE_LINEARISED:
-        _non_finite(f"settings linearised.{name}", getattr(s.linearised, name))
-    if np.isnan(s.linearised.geometric_window_m):
-        _non_finite("settings linearised.geometric_window_m", s.linearised.geometric_window_m)
+    for path, value in _setting_numbers(s):
+        if path in _INF_ALLOWED and not np.isnan(value):
+            continue
+        _non_finite(f"settings {path}", value)
+
+
+def _setting_numbers(settings):
+    """``(path, value)`` of every number among the declared settings (a dataclass-valued
+    setting, such as the Newton settings, field by field; booleans are not numbers here)."""
+    for path in setting_scopes(type(settings)):
+        value = get_path(settings, path)
+        items = ([(f"{path}.{f.name}", getattr(value, f.name)) for f in dataclasses.fields(value)]
+                 if dataclasses.is_dataclass(value) else [(path, value)])
+        for p, v in items:
+            if isinstance(v, (int, float)) and not isinstance(v, bool):
+                yield p, float(v)
 
 
 STARTUP_STEPS = 50  # Jacobi steps of the start-up's slack droppers, then as many Newton steps at most
