@@ -32,6 +32,8 @@ class _RichProgress:
         self.started = False
 
     def start(self, total: int, completed: int, steps_total: int = 0, steps_done: int = 0) -> None:
+        if self.task is not None:  # a precision-targeted run's next round: a bar of its own
+            self.bar.remove_task(self.task)
         self.bar.start()
         self.started = True
         self.cases = completed
@@ -126,11 +128,22 @@ def run(
 
     raise_if_interrupted()  # a Ctrl-C during those imports, whatever caught its exception
 
+    from sweep.run.precision import precision_target, round_line, run_precise
+    from sweep.scenario import load_scenario
+
+    target = precision_target(load_scenario(scenario))
     bar = _RichProgress()
     try:
-        s = run_sweep(scenario, out, arch=arch, workers=workers, resume=resume, overwrite=overwrite, progress=bar,
-                      executor_kind=executor, scheduler=scheduler, scheduler_timeout_s=scheduler_timeout,
-                      accept_code_change=accept_code_change)
+        kw = dict(arch=arch, workers=workers, resume=resume, overwrite=overwrite, progress=bar, executor_kind=executor,
+                  scheduler=scheduler, scheduler_timeout_s=scheduler_timeout, accept_code_change=accept_code_change)
+        if target is None:
+            s = run_sweep(scenario, out, **kw)
+        else:
+            def on_round(r: dict) -> None:
+                bar.stop()  # the round's line below its bar; the next round starts a new one
+                typer.echo(round_line(target, r))
+
+            s, _ = run_precise(scenario, out, target, on_round=on_round, **kw)
     except (BrokenProcessPool, WorkerLostError) as err:
         bar.stop()  # before the message, so that it is not drawn over
         typer.echo(f"error: a worker process died ({err}); the finished cases are kept in {out}/parts: "

@@ -41,6 +41,10 @@ Every key, its unit and default::
                       instead of fitting ``record``; relative to the scenario's
                       directory
     n_realisations    number of stochastic realisations a sweep draws              1
+    precision         {quantity, comparison, half_width, max_realisations}: grow
+                      n_realisations in rounds until the paired difference is
+                      precise (`sweep.run.precision`); left out of the dump, which
+                      says max_realisations for n_realisations                    none
     seed              base seed; realisation k uses SeedSequence([seed, k])        0
     target_rms_m      optional RMS (m) over the section of each *filtered*
                       realisation; raw and filtered are scaled by the same factor
@@ -64,8 +68,9 @@ turns it into `sweep.errors.ScenarioError` naming ``irregularity.<key>``
 model is such an error too.
 
 ``stochastic_model`` is left out of a dump (``model_dump``) while it is "psd", the
-default, and ``dropper_position_std_m`` while it is 0: the dump enters case ids and run
-fingerprints (`sweep.study.plan`), which stay as they were before the keys existed. Whether a
+default, ``dropper_position_std_m`` while it is 0, and ``precision`` always (with one, the
+dump's ``n_realisations`` is ``max_realisations``: every round's cases are a prefix of that
+run's): the dump enters case ids and run fingerprints (`sweep.study.plan`), which stay as they were before the keys existed. Whether a
 ``dropper_position_std_m`` fits the catenary (3 sigma within every dropper's room) is
 checked where the catenary is built (`sweep.scenario.loader`, `sweep.irregularity.as_built.std_problem`).
 """
@@ -86,6 +91,20 @@ from pydantic import (
 
 from sweep.scenario.base import StrictModel, key_info
 from sweep.signal import zero_phase_design_factor
+
+
+class RealisationPrecision(StrictModel):
+    """``[irregularity] precision``: a Monte Carlo run over realisations that stops when its
+    paired differences are precise (`sweep.run.precision`)."""
+
+    quantity: Literal["delta_std_pct", "delta_max_N", "delta_max_pct"] = Field(
+        "delta_std_pct", description="paired difference of comparison.parquet whose interval is targeted")
+    comparison: Literal["tcud_vs_ideal", "rigid_vs_tcud"] = Field(
+        "tcud_vs_ideal", description="the method pair whose difference is targeted")
+    half_width: float = Field(description="largest half-width of its 95 % interval at every speed, in the "
+                                          "quantity's unit", gt=0, allow_inf_nan=False)
+    max_realisations: int = Field(description="realisations at most (the rounds double n_realisations up to it)",
+                                  gt=0)
 
 
 class IrregularityConfig(StrictModel):
@@ -123,6 +142,9 @@ class IrregularityConfig(StrictModel):
         'and sin(k pi xi), as many as the record\'s spans support) + a stationary residual PSD '
         '(docs/model.md#span-locked-realisations)')
     n_realisations: int = Field(1, description="number of stochastic realisations", json_schema_extra=key_info(">= 1"))
+    precision: RealisationPrecision | None = Field(
+        None, description="grow n_realisations in rounds until the paired differences are precise",
+        json_schema_extra=key_info("source stochastic; max_realisations >= n_realisations"))
     seed: int = Field(0, description="base seed of the realisations", json_schema_extra=key_info(">= 0"))
     target_rms_m: float | None = Field(
         None, allow_inf_nan=False, description="RMS of each filtered realisation over the section in m",
@@ -155,6 +177,13 @@ class IrregularityConfig(StrictModel):
             data.pop("stochastic_model", None)
         if isinstance(data, dict) and self.dropper_position_std_m == 0.0:
             data.pop("dropper_position_std_m", None)
+        if isinstance(data, dict):
+            # A precision target says how many of the realisations run, not what any of them
+            # is: the dump (case ids, fingerprints) is that of a run of max_realisations, of
+            # which each round runs the first n_realisations (`sweep.run.precision`).
+            data.pop("precision", None)
+            if self.precision is not None:
+                data["n_realisations"] = self.precision.max_realisations
         return data
 
     @field_validator("grid_step_m")
@@ -208,6 +237,19 @@ class IrregularityConfig(StrictModel):
     def _n_real(cls, v: int) -> int:
         if v < 1:
             raise ValueError("at least 1 realisation")
+        return v
+
+    @field_validator("precision")
+    @classmethod
+    def _precision(cls, v: RealisationPrecision | None, info: ValidationInfo) -> RealisationPrecision | None:
+        if v is None:
+            return v
+        if info.data.get("source") != "stochastic":
+            raise ValueError("no precision target without realisations: source = \"stochastic\"")
+        n = info.data.get("n_realisations")
+        if n is not None and v.max_realisations < n:
+            raise ValueError(f"max_realisations >= n_realisations ({v.max_realisations} < {n}): the first round "
+                             "runs n_realisations")
         return v
 
     @field_validator("seed")

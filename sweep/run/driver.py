@@ -134,11 +134,14 @@ def run_sweep(scenario_path: str | Path, out_dir: str | Path, arch: str = "cpu",
               executor: LocalExecutor | DaskExecutor | None = None, executor_kind: str = "local",
               scheduler: str | None = None,
               scheduler_timeout_s: float = DEFAULT_SCHEDULER_TIMEOUT_S,
-              accept_code_change: bool = False) -> RunSummary:
+              accept_code_change: bool = False, overrides: dict | None = None,
+              invocation: dict | None = None) -> RunSummary:
     """``workers``: local pool size (default 1) or LocalCluster size (default: CPU count);
     ``executor`` (already open, left open) overrides ``executor_kind``/``scheduler``;
     ``accept_code_change`` (with ``resume``): keep the finished cases of a run made by other
-    code (`sweep.run.store`)."""
+    code (`sweep.run.store`); ``overrides`` (dotted key -> value) set keys of the scenario
+    as if written in its file (a precision-targeted run's rounds, `sweep.run.precision`),
+    ``invocation`` adds fields to the invocation's entry in run.json."""
     t0 = time.perf_counter()
     if resume and overwrite:
         raise InputError("--resume and --overwrite: choose one (continue the run in --out, or start it over)")
@@ -146,7 +149,7 @@ def run_sweep(scenario_path: str | Path, out_dir: str | Path, arch: str = "cpu",
         raise InputError(ACCEPT_WITHOUT_RESUME)
     if executor is None:  # bad options fail before the scenario is read
         check_executor_options(executor_kind, workers, scheduler, arch, scheduler_timeout_s)
-    scn = load_scenario(scenario_path)
+    scn = load_scenario(scenario_path, overrides)
     study = build_study(scn)
     run = StudyRun.of(scn, study)
     for message in run.warnings:
@@ -156,7 +159,8 @@ def run_sweep(scenario_path: str | Path, out_dir: str | Path, arch: str = "cpu",
         ex = executor or make_executor(executor_kind, workers, scheduler, arch, run.plan.backend,
                                        scheduler_timeout_s)
         try:
-            return _run(scn, run, out_dir, arch, resume, overwrite, progress, ex, t0, accept_code_change)
+            return _run(scn, run, out_dir, arch, resume, overwrite, progress, ex, t0, accept_code_change,
+                        invocation or {})
         finally:
             if own:
                 ex.close()
@@ -185,12 +189,13 @@ def _warn(progress: Progress | None, message: str) -> None:
 
 
 def _run(scn, run: StudyRun, out_dir, arch: str, resume: bool, overwrite: bool, progress: Progress | None, ex,
-         t0: float, accept_code_change: bool = False) -> RunSummary:
+         t0: float, accept_code_change: bool = False, invocation: dict | None = None) -> RunSummary:
     where = ex.describe()
     store = RunStore(out_dir)
     store.set_study_columns(timeseries_columns(run.study, run.entries), timeseries_dtypes(run.study))
     done = store.open(run.fingerprint, str(scn.path), scn.name, resume,
-                      {"started_utc": now_utc(), "arch": arch, "resume": resume, "overwrite": overwrite, **where},
+                      {"started_utc": now_utc(), "arch": arch, "resume": resume, "overwrite": overwrite, **where,
+                       **(invocation or {})},
                       timeseries=run.plan.timeseries, overwrite=overwrite, accept_code_change=accept_code_change)
     saved: list[str] = []
     try:

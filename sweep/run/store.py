@@ -359,6 +359,10 @@ class RunStore:
         return ts
 
     def _study_values_match(self, ts: pd.DataFrame, case_id: str) -> bool:
+        if self._study_dtypes and case_id not in self._study_ts:
+            # Not a case of this invocation's study (a smaller n than the one that wrote it, a
+            # precision run's earlier round): nothing to compare it with, and it is not damaged.
+            return True
         expected = self._with_study(ts.head(1), case_id)
         return expected.astype(object).equals(ts.head(1)[list(expected.columns)].astype(object))
 

@@ -83,11 +83,22 @@ class Scenario:
     dynamics: DynamicsSection = DynamicsSection()
     analysis: AnalysisSection = AnalysisSection()
     output: OutputSection = OutputSection()
+    # The parsed TOML the scenario was built from (with any overrides: a precision-targeted
+    # run's rounds, `sweep.run.precision`); a study's points are made from it.
+    data: dict | None = dataclasses.field(default=None, compare=False, repr=False)
 
 
-def load_scenario(path: str | Path) -> Scenario:
-    """Read, validate and build the scenario in ``path`` (see the module docstring)."""
+def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None) -> Scenario:
+    """Read, validate and build the scenario in ``path`` (see the module docstring);
+    ``overrides``: dotted keys of tables (``"sweep.sample.n"``) set as if the file said so
+    (the file's text stays the provenance's)."""
     file, text, data = _read_toml(path)
+    for key, value in (overrides or {}).items():
+        node = data
+        *tables, leaf = key.split(".")
+        for t in tables:
+            node = node.setdefault(t, {})
+        node[leaf] = value
     return scenario_from_data(data, file, text)
 
 
@@ -114,6 +125,7 @@ def scenario_from_data(data: dict[str, Any], file: Path, text: str) -> Scenario:
         dynamics=raw.dynamics,
         analysis=raw.analysis,
         output=raw.output,
+        data=data,
     )
 
 

@@ -228,6 +228,18 @@ class DistributionSection(StrictModel):
     relative: bool = Field(False, description="values are factors on the scenario's own value of the key")
 
 
+class SamplePrecisionSection(StrictModel):
+    """``[sweep.sample] precision``: a sampled study that stops when its indices are precise
+    (`sweep.run.precision`)."""
+
+    quantity: str = Field("std_N", description="statistic of cases.parquet whose total Sobol' indices are targeted")
+    half_width: PositiveFloat = Field(description="largest half-width of the 95 % interval of every total index "
+                                                  "above min_index")
+    max_n: PositiveInt = Field(description="samples at most (the rounds double n up to it)",
+                               json_schema_extra=key_info(">= n"))
+    min_index: UnitFraction = Field(0.05, description="total indices at or below this need no precision")
+
+
 class SampleSection(StrictModel):
     """``[sweep.sample]``: scenario keys drawn from distributions by a design
     (`sweep.study.design`); every draw is validated as if it were written in the file."""
@@ -243,6 +255,23 @@ class SampleSection(StrictModel):
                                    "random, lhs or sobol only"))
     parameters: Annotated[dict[str, DistributionSection], Field(min_length=1)] = Field(
         description="one table per sampled key (a dotted scenario key, list elements as [i])")
+    precision: SamplePrecisionSection | None = Field(
+        None, description="grow n in rounds until the total Sobol' indices are precise",
+        json_schema_extra=key_info("random or sobol (prefix-stable)"))
+
+    @field_validator("precision")
+    @classmethod
+    def _precision(cls, v: SamplePrecisionSection | None, info: ValidationInfo) -> SamplePrecisionSection | None:
+        if v is None:
+            return v
+        design = info.data.get("design")
+        if design is not None and design not in ("random", "sobol"):
+            raise ValueError(f"a prefix-stable design (random or sobol) for a precision target: a {design} design's "
+                             "samples change with n, so its rounds would recompute every case")
+        n = info.data.get("n")
+        if n is not None and v.max_n < n:
+            raise ValueError(f"max_n >= n ({v.max_n} < {n}): the first round runs n samples")
+        return v
 
 
 class SweepSection(StrictModel):

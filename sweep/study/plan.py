@@ -265,7 +265,7 @@ def scenario_fingerprint(scn: Scenario, files: dict[str, str] | None = None) -> 
         from sweep.study.design import PREFIX_STABLE  # lazily: SALib and scipy.stats only for studies
 
         if scn.sweep.sample.design in PREFIX_STABLE:
-            sweep["sample"] = {"n"}
+            sweep["sample"] = {"n", "precision"}  # a precision target grows n (`sweep.run.precision`)
     return sha256_hex({
         "scenario": scn.raw.model_dump(mode="json", exclude={"name": True, "description": True, "sweep": sweep}),
         "files": _input_files(scn) if files is None else files,

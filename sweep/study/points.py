@@ -108,9 +108,10 @@ def build_study(scn: Scenario) -> Study:
     if not grid_table and sample_table is None:
         plan = build_plan(scn)
         return Study({}, None, (Point(0, NO_SAMPLE, {}, plan),), ())
+    import copy
     import tomllib
 
-    data = tomllib.loads(scn.text)
+    data = copy.deepcopy(scn.data) if scn.data is not None else tomllib.loads(scn.text)
     base = _without_study(data)
     base_scn = scenario_from_data(base, scn.path, scn.text)
     pantograph = resolved_pantograph(base_scn)  # the own value of pantograph.* keys
