@@ -264,8 +264,9 @@ def scenario_fingerprint(scn: Scenario, files: dict[str, str] | None = None) -> 
     if scn.sweep.sample is not None:
         from sweep.study.design import PREFIX_STABLE  # lazily: SALib and scipy.stats only for studies
 
-        if scn.sweep.sample.design in PREFIX_STABLE:
-            sweep["sample"] = {"n", "precision"}  # a precision target grows n (`sweep.run.precision`)
+        # A precision target only says how far n grows (`sweep.run.precision`); it is left
+        # out for every design, so that fingerprints stay as they were before it existed.
+        sweep["sample"] = {"n", "precision"} if scn.sweep.sample.design in PREFIX_STABLE else {"precision"}
     return sha256_hex({
         "scenario": scn.raw.model_dump(mode="json", exclude={"name": True, "description": True, "sweep": sweep}),
         "files": _input_files(scn) if files is None else files,
