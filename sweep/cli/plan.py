@@ -34,6 +34,8 @@ def plan(
     arch: str = typer.Option("cpu", "--arch", help="Taichi arch of the taichi backend: cpu or cuda."),
     calibrate: bool = typer.Option(True, "--calibrate/--no-calibrate", help="Solve one static state and run one "
                                    "case for a few hundred steps to estimate the time and memory (a few seconds)."),
+    reuse: list[Path] = typer.Option(None, "--reuse", metavar="OTHER_DIR", help="Count the finished cases a run "
+                                     "with --reuse OTHER_DIR would take instead of computing; repeat for several."),
     verbose: bool = typer.Option(False, "--verbose", help=VERBOSE_HELP),
 ) -> None:
     """Print the dimensions of a scenario's sweep and their sizes, its cases, the distinct
@@ -49,7 +51,7 @@ def plan(
     check_executor_options("local", workers, None, arch)
     if workers < 1:
         raise InputError(f"--workers = {workers}: expected an integer >= 1")
-    p = preview(scenario, workers=workers, arch=arch, calibrate=calibrate)
+    p = preview(scenario, workers=workers, arch=arch, calibrate=calibrate, reuse=reuse or ())
     for w in p.warnings:
         typer.echo(f"warning: {w}", err=True)
     typer.echo(f"plan of {p.scenario} ({p.name!r}, backend {p.backend})")
@@ -61,9 +63,14 @@ def plan(
     if p.n_points > 1:
         typer.echo(f"  points        {p.n_points} parameter points (the grid's product times the samples); "
                    "cases.parquet has a row per point")
-    shared = p.n_cases - p.n_computations
+    n_taken = sum(p.reused.values())
+    shared = p.n_cases - p.n_computations - n_taken
     typer.echo(f"  cases         {p.n_cases} ({p.n_rows} rows of cases.parquet), {p.n_computations} computed"
+               + (f", {n_taken} taken from other runs" if n_taken else "")
                + (f", {shared} sharing a computation (ideal over realisations)" if shared else ""))
+    for d, n in p.reused.items():
+        typer.echo(f"  reused        {n} finished case{'s' if n != 1 else ''} taken from {d} (same id, schema and "
+                   "code), not computed")
     typer.echo(f"  static states {p.n_states} TCUD solve{'s' if p.n_states != 1 else ''}, "
                f"{p.n_factors} factorised system{'s' if p.n_factors != 1 else ''}")
     sizes = sorted({n for n, _ in p.batches})

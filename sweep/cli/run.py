@@ -91,6 +91,9 @@ def run(
         False, "--accept-code-change", help="With --resume: keep the finished cases of a run made by other code "
         "(another pantosweep version or source; refused without it), recorded in run.json; its stopped batches "
         "run from their start."),
+    reuse: list[Path] = typer.Option(
+        None, "--reuse", metavar="OTHER_DIR", help="Take the finished cases of another run directory instead of "
+        "computing them, where their case id, schema version and code are this run's; repeat for several."),
     executor: str = typer.Option("local", "--executor", metavar="local|dask", help="Where batches run: local (process pool) or dask "
                                  "(dask.distributed)."),
     scheduler: str | None = typer.Option(
@@ -135,7 +138,8 @@ def run(
     bar = _RichProgress()
     try:
         kw = dict(arch=arch, workers=workers, resume=resume, overwrite=overwrite, progress=bar, executor_kind=executor,
-                  scheduler=scheduler, scheduler_timeout_s=scheduler_timeout, accept_code_change=accept_code_change)
+                  scheduler=scheduler, scheduler_timeout_s=scheduler_timeout, accept_code_change=accept_code_change,
+                  reuse=reuse or None)
         if target is None:
             s = run_sweep(scenario, out, **kw)
         else:
@@ -167,8 +171,9 @@ def run(
     points = f" of {s.n_points} parameter points" if s.n_points > 1 else ""
     states = (f"; {s.n_static_states} static state{'s' if s.n_static_states != 1 else ''} (TCUD) solved for them"
               if s.n_computed else "")
+    taken = "".join(f", {n} taken from {d}" for d, n in s.taken_from.items())
     typer.echo(f"{s.n_cases} cases{points}: {s.n_ok} ok, {s.n_failed} failed ({s.n_computed} computed now, "
-               f"{s.n_reused} from earlier parts{continued}{states}) in {s.wall_s:.1f} s")
+               f"{s.n_reused} from earlier parts{taken}{continued}{states}) in {s.wall_s:.1f} s")
     typer.echo(f"  written to {s.out_dir}")
     _print_summary(s.out_dir)
     for cid, err in s.errors[:5]:

@@ -42,7 +42,7 @@ from sweep.run.interrupt import RunInterrupted, raise_if_pending, stop_on_signal
 from sweep.run.monitor import BatchSuspension
 from sweep.run.executor import (DEFAULT_SCHEDULER_TIMEOUT_S, DaskExecutor, LocalExecutor, check_executor_options,
                                 make_executor)
-from sweep.run.store import ACCEPT_WITHOUT_RESUME, SCHEMA_VERSION, RunStore, now_utc
+from sweep.run.store import ACCEPT_WITHOUT_RESUME, SCHEMA_VERSION, RunStore, check_reuse_sources, now_utc
 from sweep.run.worker import run_batch
 from sweep.scenario import load_scenario
 from sweep.run.study_run import StudyRun
@@ -74,6 +74,8 @@ class RunSummary:
     n_continued: int = 0  # batches that had a state saved by a stopped run to continue from
     n_static_states: int = 0  # static states (TCUD, defects) the computed cases needed
     n_points: int = 1  # parameter-study points (1 without a study)
+    n_taken: int = 0  # cases taken from other run directories (``reuse``)
+    taken_from: dict[str, int] = field(default_factory=dict)  # those, by directory
 
 
 class _Steps:
@@ -135,13 +137,15 @@ def run_sweep(scenario_path: str | Path, out_dir: str | Path, arch: str = "cpu",
               scheduler: str | None = None,
               scheduler_timeout_s: float = DEFAULT_SCHEDULER_TIMEOUT_S,
               accept_code_change: bool = False, overrides: dict | None = None,
-              invocation: dict | None = None) -> RunSummary:
+              invocation: dict | None = None, reuse: list[str | Path] | None = None) -> RunSummary:
     """``workers``: local pool size (default 1) or LocalCluster size (default: CPU count);
     ``executor`` (already open, left open) overrides ``executor_kind``/``scheduler``;
     ``accept_code_change`` (with ``resume``): keep the finished cases of a run made by other
     code (`sweep.run.store`); ``overrides`` (dotted key -> value) set keys of the scenario
     as if written in its file (a precision-targeted run's rounds, `sweep.run.precision`),
-    ``invocation`` adds fields to the invocation's entry in run.json."""
+    ``invocation`` adds fields to the invocation's entry in run.json; ``reuse``: run
+    directories whose finished cases of the same id, schema and code are taken instead of
+    computed (`RunStore.reuse`)."""
     t0 = time.perf_counter()
     if resume and overwrite:
         raise InputError("--resume and --overwrite: choose one (continue the run in --out, or start it over)")
@@ -149,6 +153,7 @@ def run_sweep(scenario_path: str | Path, out_dir: str | Path, arch: str = "cpu",
         raise InputError(ACCEPT_WITHOUT_RESUME)
     if executor is None:  # bad options fail before the scenario is read
         check_executor_options(executor_kind, workers, scheduler, arch, scheduler_timeout_s)
+    sources = check_reuse_sources(reuse or (), out_dir)
     scn = load_scenario(scenario_path, overrides)
     study = build_study(scn)
     run = StudyRun.of(scn, study)
@@ -160,7 +165,7 @@ def run_sweep(scenario_path: str | Path, out_dir: str | Path, arch: str = "cpu",
                                        scheduler_timeout_s)
         try:
             return _run(scn, run, out_dir, arch, resume, overwrite, progress, ex, t0, accept_code_change,
-                        invocation or {})
+                        invocation or {}, sources)
         finally:
             if own:
                 ex.close()
@@ -189,17 +194,26 @@ def _warn(progress: Progress | None, message: str) -> None:
 
 
 def _run(scn, run: StudyRun, out_dir, arch: str, resume: bool, overwrite: bool, progress: Progress | None, ex,
-         t0: float, accept_code_change: bool = False, invocation: dict | None = None) -> RunSummary:
+         t0: float, accept_code_change: bool = False, invocation: dict | None = None,
+         sources: list[Path] = ()) -> RunSummary:
     where = ex.describe()
     store = RunStore(out_dir)
     store.set_study_columns(timeseries_columns(run.study, run.entries), timeseries_dtypes(run.study))
     done = store.open(run.fingerprint, str(scn.path), scn.name, resume,
                       {"started_utc": now_utc(), "arch": arch, "resume": resume, "overwrite": overwrite, **where,
                        **(invocation or {})},
-                      timeseries=run.plan.timeseries, overwrite=overwrite, accept_code_change=accept_code_change)
+                      timeseries=run.plan.timeseries, overwrite=overwrite, accept_code_change=accept_code_change,
+                      planned=set(run.by_id), scenario_text=scn.text)
     saved: list[str] = []
     try:
-        return _run_locked(scn, run, store, done, arch, progress, ex, t0, where, saved)
+        if sources:
+            taken, lines = store.reuse(list(sources), run.cases, run.plan.timeseries)
+            store.record_invocation(reused=taken)
+            for line in lines:
+                _warn(progress, line)
+            done = done | store.done_ids()
+        return _run_locked(scn, run, store, done, arch, progress, ex, t0, where, saved,
+                           sum(taken.values()) if sources else 0)
     except RunInterrupted as stop:
         store.remove_temporaries()
         stop.kept_cases, stop.total_cases = len(store.done_ids() & set(run.by_id)), len(run.cases)
@@ -211,13 +225,13 @@ def _run(scn, run: StudyRun, out_dir, arch: str, resume: bool, overwrite: bool, 
 
 
 def _run_locked(scn, run: StudyRun, store: RunStore, done: set[str], arch: str, progress: Progress | None, ex,
-                t0: float, where: dict, saved: list[str]) -> RunSummary:
+                t0: float, where: dict, saved: list[str], n_taken: int = 0) -> RunSummary:
     cases, by_id, plan = run.cases, run.by_id, run.plan
     workers = where["workers"]
     warned = list(store.warnings)
     for message in warned:
         _warn(progress, message)
-    n_reused = sum(c.case_id in done for c in cases)
+    n_reused = sum(c.case_id in done for c in cases) - n_taken
 
     # Cases sharing a computation that is already done are copied, not recomputed.
     for c in cases:
@@ -284,4 +298,4 @@ def _run_locked(scn, run: StudyRun, store: RunStore, done: set[str], arch: str, 
     bad = per_case[per_case["status"] != "ok"]
     return RunSummary(store.dir, len(per_case), int((per_case["status"] == "ok").sum()), len(bad), len(todo),
                       n_reused, wall, list(zip(bad["case_id"], bad["error"])), len(resumable), n_states,
-                      len(run.study.points))
+                      len(run.study.points), n_taken, dict(store.info["invocations"][-1].get("reused", {})))

@@ -20,9 +20,11 @@ import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from sweep.io.code_digest import code_digest
 from sweep.pantograph.model import KMH_PER_M_S
 from sweep.run.cases import Batch, make_study_batches
 from sweep.study.plan import RunPlan
+from sweep.run.store import RunStore, check_reuse_sources
 from sweep.run.study_run import StudyRun
 from sweep.scenario import load_scenario
 from sweep.study.points import build_study
@@ -57,6 +59,7 @@ class Preview:
     batches: list[tuple[int, int]]  # per batch: its cases and their steps in all
     calibration: Calibration | None = None
     warnings: list[str] = field(default_factory=list)
+    reused: dict[str, int] = field(default_factory=dict)  # ``--reuse`` directory -> cases it would give
 
 
     @property
@@ -88,12 +91,24 @@ def _values(xs) -> str:
     return text + (f", ... ({len(xs)})" if len(xs) > 6 else "")
 
 
-def preview(scenario_path: str | Path, workers: int = 1, arch: str = "cpu", calibrate: bool = True) -> Preview:
+def preview(scenario_path: str | Path, workers: int = 1, arch: str = "cpu", calibrate: bool = True,
+            reuse=()) -> Preview:
+    """``reuse``: run directories whose finished cases a run with ``--reuse`` would take
+    (counted, `RunStore.reuse`; the cases left are planned as computed)."""
+    sources = check_reuse_sources(reuse)
     scn = load_scenario(scenario_path)
     study = build_study(scn)
     run = StudyRun.of(scn, study)
     plan, cases = run.plan, run.cases
-    computed = [c for c in cases if c.computed]
+    taken: dict[str, int] = {}
+    if sources:
+        probe = RunStore(Path(scenario_path).parent / ".pantosweep-plan-probe")  # nothing is written
+        probe.code = code_digest()
+        taken, _ = probe.reuse(sources, cases, plan.timeseries, take=False)
+        left = [c for c in cases if c.case_id not in probe.taken_ids]
+    else:
+        left = cases
+    computed = [c for c in left if c.computed]
     runs = run.point_runs(computed, arch)
     batches = make_study_batches(lambda c: runs[c.point], computed, plan.batch_cases, workers)
     states = {b.geometry_id for b in batches}
@@ -116,7 +131,7 @@ def preview(scenario_path: str | Path, workers: int = 1, arch: str = "cpu", cali
         n_cases=len(cases), n_rows=sum(len(c.positions_m) for c in run.entries), n_computations=len(computed),
         n_states=len(states), n_factors=len(factors), n_points=len(study.points),
         batches=[(len(b.tasks), sum(t.n_steps for t in b.tasks)) for b in batches],
-        warnings=list(run.warnings))
+        warnings=list(run.warnings), reused=taken)
     if calibrate and batches:
         p.calibration = _calibrate(plan, batches[0])
     return p

@@ -94,8 +94,10 @@ class RunStore:
         self.ts_dir = self.dir / TIMESERIES
         self.lock = RunLock(self.dir)
         self.fingerprint: str | None = None
+        self.fingerprints: set[str | None] = set()  # this run's and those it grew from (`open`)
         self.code: str | None = None  # the code digest of this run (`open`)
         self._part_codes: dict[str, str] = {}  # case id -> its row part's code digest (`_part_problem`)
+        self._restudy: dict[str, Path] = {}  # case id -> its time series whose study columns are not this study's
         self.warnings: list[str] = []  # one line per damaged part moved aside
         self._study_ts: dict[str, dict[str, Any]] = {}  # `set_study_columns`
         self._study_dtypes: dict[str, str] = {}
@@ -103,23 +105,27 @@ class RunStore:
     # --- opening -------------------------------------------------------------------------
     def open(self, fingerprint: str, scenario_file: str, scenario_name: str, resume: bool,
              invocation: dict[str, Any], timeseries: bool = False, overwrite: bool = False,
-             accept_code_change: bool = False, code: str | None = None) -> set[str]:
+             accept_code_change: bool = False, code: str | None = None, planned: set[str] | None = None,
+             scenario_text: str | None = None) -> set[str]:
         """Check that ``DIR`` is empty, or a run of the same scenario, and lock it. Finished
         cases are never deleted silently: a run of the same scenario that holds some is
         continued (``resume``), started over (``overwrite``, which removes them and says how
         many in `warnings`) or refused; ``overwrite`` also replaces a run of another scenario
         (never a directory that holds no pantosweep run). ``resume`` refuses finished cases
         and stopped batches of code other than ``code`` (default: `code_digest`) unless
-        ``accept_code_change`` (`_check_code`). Returns the ids of the cases already done
-        (on resume: those whose parts read back whole, ``timeseries``: with their time
-        series)."""
+        ``accept_code_change`` (`_check_code`). A ``resume`` of another scenario that only
+        adds to the run (every finished case is among its ``planned`` case ids: more speeds,
+        realisations, grid values, methods) grows it: run.json records both scenarios
+        (``scenarios``; ``scenario_text`` is this one's); one that drops or changes finished
+        cases is refused, with the reason. Returns the ids of the cases already done (on
+        resume: those whose parts read back whole, ``timeseries``: with their time series)."""
         if self._read_run_info() is None and self._foreign_content():
             raise InputError(f"{self.dir}: --out is not empty and holds no pantosweep run ({RUN_FILE} "
                              "missing): choose an empty or new directory")
         self.lock.acquire()  # before anything is changed; released by close() or by the OS
         try:
             return self._open_locked(fingerprint, scenario_file, scenario_name, resume, invocation, timeseries,
-                                     overwrite, accept_code_change, code or code_digest())
+                                     overwrite, accept_code_change, code or code_digest(), planned, scenario_text)
         except BaseException:
             self.close()
             raise
@@ -132,8 +138,9 @@ class RunStore:
 
     def _open_locked(self, fingerprint: str, scenario_file: str, scenario_name: str, resume: bool,
                      invocation: dict[str, Any], timeseries: bool, overwrite: bool, accept_code_change: bool,
-                     code: str) -> set[str]:
+                     code: str, planned: set[str] | None = None, scenario_text: str | None = None) -> set[str]:
         self.fingerprint, self.code = fingerprint, code
+        self.fingerprints = {fingerprint}
         info = self._read_run_info()
         if resume and overwrite:
             raise InputError("--resume and --overwrite: choose one (continue the run in --out, or start it over)")
@@ -150,6 +157,15 @@ class RunStore:
             info = {"fingerprint": fingerprint, "invocations": []}
             self.warnings.append(f"--overwrite: removed {n} finished case{'s' if n != 1 else ''} of scenario "
                                  f"{old!r} from {self.dir}")
+        elif info.get("fingerprint") != fingerprint and resume and planned is not None and \
+                self._grows(info, planned, scenario_file):
+            old = {k: info.get(k) for k in ("fingerprint", "scenario_file", "scenario_name")}
+            old["scenario_text"] = self._tables_scenario_text()
+            scenarios = list(info.get("scenarios") or [old])
+            info["scenarios"] = scenarios + [{"fingerprint": fingerprint, "scenario_file": scenario_file,
+                                              "scenario_name": scenario_name, "scenario_text": scenario_text}]
+            info["fingerprint"] = fingerprint
+            invocation = {**invocation, "grown_from": old["fingerprint"]}
         elif info.get("fingerprint") != fingerprint:
             raise InputError(
                 f"{self.dir}: --out holds a run of another scenario ({info.get('scenario_file')!r}, "
@@ -166,6 +182,7 @@ class RunStore:
                                  "add --resume to continue them, or --overwrite to start over")
             self._clear()
             info = {"fingerprint": fingerprint, "invocations": []}
+        self.fingerprints = {fingerprint} | {x.get("fingerprint") for x in info.get("scenarios", ())}
         problems = self._read_parts(timeseries) if resume else {}  # nothing changed yet
         invocation = {**invocation, "code_digest": code}
         accepted = self._check_code(info, problems, accept_code_change) if resume else []
@@ -186,6 +203,34 @@ class RunStore:
         self._write_run_info()
         return self._keep_whole(problems) if resume else self.done_ids()
 
+    def _tables_scenario_text(self) -> str | None:
+        """The scenario text in the provenance of DIR's cases.parquet (None without one)."""
+        try:
+            return (read_provenance(self.dir / "cases.parquet") or {}).get("scenario_text")
+        except Exception:  # noqa: BLE001 - absent or unreadable: not known
+            return None
+
+    def _grows(self, info: dict, planned: set[str], scenario_file: str) -> bool:
+        """Whether a resume of another scenario only adds to the run in DIR: every finished
+        case is one it plans. InputError, with the reason, when it drops or changes some."""
+        done = self.done_ids()
+        lost = sorted(done - planned)
+        if not lost:
+            return True
+        example = ""
+        try:
+            r = pq.read_table(self._case_part(lost[0])).to_pandas().iloc[0]
+            example = (f"; e.g. case {lost[0]}: speed {float(r['speed_kmh']):g} km/h, method {r['method']}, "
+                       f"realisation {int(r['realisation'])}")
+        except Exception:  # noqa: BLE001 - the example is a courtesy; the refusal stands
+            pass
+        raise InputError(
+            f"{self.dir}: --resume with another scenario ({scenario_file!r}) continues a run only when it adds to it "
+            f"(more speeds, realisations, grid values or methods), and {len(lost)} of the {len(done)} finished "
+            f"cases of {info.get('scenario_file')!r} are not cases of it (a changed setting changes their ids; a "
+            f"removed speed, method or realisation drops them){example}: choose another directory (add "
+            "--reuse of this one to take the cases the two share), or --overwrite to replace the run")
+
     def _check_code(self, info: dict, problems: dict[str, str | None], accept: bool) -> list[str]:
         """On resume: the finished cases (whole parts) and stopped batches of code other than
         this run's are refused (`InputError` naming their digests and this code's), unless
@@ -202,7 +247,7 @@ class RunStore:
         held = sum(p is None for p in problems.values())
         for path in self._suspension_files():
             meta = self._suspension_meta(path)
-            if meta is None or meta.get("fingerprint") != self.fingerprint:
+            if meta is None or meta.get("fingerprint") not in self.fingerprints:
                 continue  # damaged: `suspensions` moves it aside
             held += 1
             if (c := meta.get("code_digest") or UNKNOWN_CODE) != self.code:
@@ -277,7 +322,7 @@ class RunStore:
     def _read_parts(self, timeseries: bool) -> dict[str, str | None]:
         """Every done case's problem (None: whole), changing nothing; the code digests of
         the row parts go to ``_part_codes``."""
-        self._part_codes = {}
+        self._part_codes, self._restudy = {}, {}
         return {cid: self._part_problem(cid, timeseries) for cid in sorted(self.done_ids())}
 
     def _keep_whole(self, problems: dict[str, str | None]) -> set[str]:
@@ -286,6 +331,9 @@ class RunStore:
         for cid, problem in problems.items():
             if problem is None:
                 done.add(cid)
+                if cid in self._restudy:  # a grown study (more points share it): this study's labels
+                    path = self._restudy[cid]
+                    write_parquet_atomic(self._with_study(pq.read_table(path).to_pandas(), cid), path)
                 continue
             moved = self._move_damaged(cid)
             self.warnings.append(f"damaged part {problem}: moved {', '.join(moved)} to "
@@ -304,7 +352,7 @@ class RunStore:
             return f"{path} (not the rows of one case, a row per pantograph, of the cases table)"
         if set(row["case_id"].astype(str)) != {cid}:
             return f"{path} (holds case {row['case_id'].iloc[0]!r})"
-        if meta.get("fingerprint") != self.fingerprint:
+        if meta.get("fingerprint") not in self.fingerprints:
             return f"{path} (written by a run of another scenario)"
         self._part_codes[cid] = meta.get("code_digest") or UNKNOWN_CODE  # `_check_code` compares it
         if row["status"].iloc[0] != "ok":
@@ -322,7 +370,7 @@ class RunStore:
             if list(t.columns) != list(columns) or not (t["case_id"] == cid).all() or len(t) == 0:
                 return f"{p} (not the {'PSD' if columns is PSD_COLUMNS else 'time series'} of case {cid})"
             if columns is not PSD_COLUMNS and not self._study_values_match(t, cid):
-                return f"{p} (its study columns are not those of case {cid} in this study)"
+                self._restudy[cid] = p  # derived labels, not results: rewritten (`_keep_whole`)
         return None
 
     def _timeseries_of(self, cid: str) -> Path | None:
@@ -402,6 +450,72 @@ class RunStore:
         the tables' provenance."""
         return {k: self.info[k] for k in ("code_digest", "accepted_code_digests") if k in self.info}
 
+    # --- finished cases of other run directories (``--reuse``) ------------------------------
+    def reuse(self, sources: list[Path], cases: list[Case], timeseries: bool,
+              take: bool = True) -> tuple[dict[str, int], list[str]]:
+        """Take each of ``cases`` that is not done here and is finished in one of the
+        ``sources`` (run directories, `check_reuse_sources`), the first that has it whole:
+        its row part (rewritten with this run's provenance), PSD and time series (with this
+        study's columns) become this run's, the row last. Verified: the same case id, the
+        same schema version and the same code (`code_digest`); a part that fails is
+        computed. Returns the count taken from each source and one warning line per source
+        and reason; ``take`` False: only counts them, changing nothing (`pantosweep plan`)."""
+        done = self.done_ids() if self.parts.exists() else set()
+        self.taken_ids: set[str] = set()
+        counts = {str(src): 0 for src in sources}
+        failed: dict[tuple[str, str], int] = {}
+        for c in cases:
+            if c.case_id in done:
+                continue
+            for src in sources:
+                other = RunStore(src)
+                if not other._case_part(c.case_id).exists():
+                    continue
+                problem = self._reuse_problem(other, c.case_id, timeseries)
+                if problem is not None:
+                    failed[(str(src), problem)] = failed.get((str(src), problem), 0) + 1
+                    continue
+                if take:
+                    self._take(other, c, timeseries)
+                done.add(c.case_id)
+                self.taken_ids.add(c.case_id)
+                counts[str(src)] += 1
+                break
+        warnings = [f"--reuse {src}: {n} finished case{'s' if n != 1 else ''} not taken ({why}): computed"
+                    for (src, why), n in failed.items()]
+        return counts, warnings
+
+    def _reuse_problem(self, other: RunStore, cid: str, timeseries: bool) -> str | None:
+        path = other._case_part(cid)
+        try:
+            row = pq.read_table(path).to_pandas()
+            meta = read_provenance(path) or {}
+        except Exception as err:  # noqa: BLE001 - unreadable: not taken
+            return f"unreadable: {type(err).__name__}"
+        if list(row.columns) != list(CASE_COLUMNS) or set(row["case_id"].astype(str)) != {cid}:
+            return "not the row part of its case"
+        if meta.get("schema_version") != SCHEMA_VERSION:
+            return f"schema version {meta.get('schema_version')}, this pantosweep writes {SCHEMA_VERSION}"
+        if (meta.get("code_digest") or UNKNOWN_CODE) != self.code:
+            return f"code digest {meta.get('code_digest') or UNKNOWN_CODE}, this code is {self.code}"
+        if row["status"].iloc[0] != "ok":
+            return None
+        if not other._psd_part(cid).exists():
+            return "its PSD is missing"
+        if timeseries and other._timeseries_of(cid) is None:
+            return "its time series is missing"
+        return None
+
+    def _take(self, other: RunStore, case: Case, timeseries: bool) -> None:
+        cid = case.case_id
+        row = pq.read_table(other._case_part(cid)).to_pandas()
+        if row["status"].iloc[0] == "ok":
+            write_bytes_atomic(self._psd_part(cid), other._psd_part(cid).read_bytes())
+            if timeseries:
+                ts = pq.read_table(other._timeseries_of(cid)).to_pandas()
+                write_parquet_atomic(self._with_study(ts, cid), self.timeseries_path(case))
+        write_parquet_atomic(_typed_cases(row), self._case_part(cid), self._part_meta())
+
     def copy_case(self, src: Case, dst: Case) -> None:
         """``dst`` shares ``src``'s computation (ideal of another realisation): same results."""
         row = pd.read_parquet(self._case_part(src.case_id))
@@ -455,7 +569,7 @@ class RunStore:
             try:
                 with np.load(path) as z:
                     meta = json.loads(z["meta"].tobytes().decode())
-                    if meta.get("fingerprint") != self.fingerprint or meta.get("key") != path.stem:
+                    if meta.get("fingerprint") not in self.fingerprints or meta.get("key") != path.stem:
                         raise ValueError("written by a run of another scenario or for another batch")
                     if (c := meta.get("code_digest") or UNKNOWN_CODE) != self.code:
                         raise _OtherCode(f"saved by other code (code digest {c}, this code {self.code})")
@@ -508,6 +622,31 @@ class RunStore:
 
 class _OtherCode(ValueError):
     """A saved batch of other code (`RunStore.suspensions`)."""
+
+
+def check_reuse_sources(sources, out_dir=None) -> list[Path]:
+    """The ``--reuse`` directories, each checked (InputError, exit 2): a pantosweep run
+    directory (run.json), not the output directory ``out_dir`` itself, whose parts are of
+    this schema version."""
+    out = Path(out_dir).resolve() if out_dir is not None else None
+    checked = []
+    for src in sources:
+        d = Path(src)
+        if not (d / RUN_FILE).is_file():
+            raise InputError(f"--reuse {src}: not the output directory of a pantosweep run ({RUN_FILE} missing)")
+        if d.resolve() == out:
+            raise InputError(f"--reuse {src}: the output directory itself (--resume continues it)")
+        part = next(iter(sorted((d / PARTS).glob("*.case.parquet"))), None) if (d / PARTS).is_dir() else None
+        if part is not None:
+            try:
+                version = (read_provenance(part) or {}).get("schema_version")
+            except Exception:  # noqa: BLE001 - a damaged part is checked case by case
+                version = SCHEMA_VERSION
+            if version != SCHEMA_VERSION:
+                raise InputError(f"--reuse {src}: a run of schema version {version}; this pantosweep writes "
+                                 f"{SCHEMA_VERSION} (its parts cannot be taken)")
+        checked.append(d)
+    return checked
 
 
 def _typed_cases(df: pd.DataFrame) -> pd.DataFrame:
