@@ -3,6 +3,7 @@ of its time and memory from a short calibration (`sweep.run.preview`)."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import typer
@@ -56,7 +57,10 @@ def plan(
         typer.echo(f"warning: {w}", err=True)
     typer.echo(f"plan of {p.scenario} ({p.name!r}, backend {p.backend})")
     size = " x ".join(str(n) for _, n, _ in p.dimensions)
-    typer.echo(f"  dimensions    {size} = {p.n_cases} cases")
+    product = math.prod(n for _, n, _ in p.dimensions)
+    distinct = "" if product == p.n_cases else (
+        f", {p.n_cases} distinct (design points that repeat, or points that leave a case unchanged, share it)")
+    typer.echo(f"  dimensions    {size} = {product} cases{distinct}")
     width = max(13, *(len(name) for name, _, _ in p.dimensions))
     for name, n, values in p.dimensions:
         typer.echo(f"    {name:<{width}} {n:>4}  {values}")
@@ -75,7 +79,8 @@ def plan(
                f"{p.n_factors} factorised system{'s' if p.n_factors != 1 else ''}")
     sizes = sorted({n for n, _ in p.batches})
     typer.echo(f"  batches       {len(p.batches)} for {workers} worker{'s' if workers != 1 else ''} "
-               f"({', '.join(map(str, sizes))} cases each), {p.steps_total} time steps in all")
+               f"({', '.join(map(str, sizes))} case{'s' if sizes != [1] else ''} each), {p.steps_total} time steps "
+               "in all")
     c = p.calibration
     if c is None:
         typer.echo("  time, memory  not estimated (--no-calibrate)")

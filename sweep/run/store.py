@@ -119,6 +119,8 @@ class RunStore:
         (``scenarios``; ``scenario_text`` is this one's); one that drops or changes finished
         cases is refused, with the reason. Returns the ids of the cases already done (on
         resume: those whose parts read back whole, ``timeseries``: with their time series)."""
+        if self.dir.exists() and not self.dir.is_dir():
+            raise InputError(f"{self.dir}: --out names a file, expected a directory (new, empty or of a run)")
         if self._read_run_info() is None and self._foreign_content():
             raise InputError(f"{self.dir}: --out is not empty and holds no pantosweep run ({RUN_FILE} "
                              "missing): choose an empty or new directory")
@@ -152,10 +154,12 @@ class RunStore:
                                  "missing): choose an empty or new directory")
             info = {"fingerprint": fingerprint, "invocations": []}
         elif overwrite:
-            n, old = len(self.done_ids()), info.get("scenario_name")
+            n, n_saved, old = len(self.done_ids()), len(self._suspension_files()), info.get("scenario_name")
             self._clear()
             info = {"fingerprint": fingerprint, "invocations": []}
-            self.warnings.append(f"--overwrite: removed {n} finished case{'s' if n != 1 else ''} of scenario "
+            saved = (f" and the saved state of {n_saved} stopped batch{'es' if n_saved != 1 else ''}"
+                     if n_saved else "")
+            self.warnings.append(f"--overwrite: removed {n} finished case{'s' if n != 1 else ''}{saved} of scenario "
                                  f"{old!r} from {self.dir}")
         elif info.get("fingerprint") != fingerprint and resume and planned is not None and \
                 self._grows(info, planned, scenario_file):

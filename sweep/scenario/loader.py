@@ -217,6 +217,13 @@ def _translate(exc: ValidationError, file: str | Path) -> ScenarioError:
         first = max(same, key=lambda e: len(e["loc"]))
         walk = _walk(ScenarioFile, first["loc"])
 
+    if first["type"] == "missing":
+        # An unknown key beside a missing one is most often its misspelling ([catenery]):
+        # name it, with the closest valid key, rather than the key it should have been.
+        near = [e for e in errors if e["type"] == "extra_forbidden" and e["loc"][:-1] == first["loc"][:-1]]
+        if near:
+            first = near[0]
+            walk = _walk(ScenarioFile, first["loc"])
     kind = first["type"]
     if kind == "missing":
         value = None
@@ -287,6 +294,9 @@ def _walk(root: type[BaseModel], loc: tuple[int | str, ...]) -> _Walk:
             key = f"{key}.{name}" if key else name
             args = typing.get_args(ann)
             ann = args[-1] if args else Any
+            if args and _is_sequence(_strip(ann)):  # a table's entry that is a list: describe the list
+                expected = _describe(ann).replace("of a value of type Any", "of values") + (
+                    f" ({description})" if description else "")
         i += 1
     return _Walk(key=key or "<file>", expected=expected, parent=parent, union_at=union_at)
 
