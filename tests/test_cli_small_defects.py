@@ -76,3 +76,11 @@ def test_overwrite_says_it_discards_a_stopped_batchs_state(tmp_path, capsys):
     assert run(["run", str(scn), "--out", str(out), "--overwrite"]) == 0
     assert "--overwrite: removed 1 finished case and the saved state of 1 stopped batch of scenario" in \
         capsys.readouterr().err
+
+
+def test_the_summary_does_not_truncate_grid_key_headers(tmp_path, capsys):
+    key = "catenary.contact_wire.tension_N"
+    scn = write(tmp_path / "s.toml", tiny_scenario((250,), ("ideal",), extra=f'[sweep.grid]\n"{key}" = [24000, 27000]\n'))
+    assert run(["run", str(scn), "--out", str(tmp_path / "out")]) == 0
+    out = capsys.readouterr().out
+    assert key in out and "…" not in out

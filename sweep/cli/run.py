@@ -68,10 +68,15 @@ class _RichProgress:
 def _print_summary(out_dir: Path) -> None:
     """The run's summary per method and speed with the EN 50367 acceptance (stdout)."""
     from rich.console import Console
+    from rich.measure import Measurement
 
     from sweep.run.summary import rich_table, summary_from_dir
 
-    Console(width=max(Console().width, 120)).print(rich_table(summary_from_dir(out_dir)))
+    table = rich_table(summary_from_dir(out_dir))
+    probe = Console(width=100_000)
+    # As wide as the table wants (a study's grid keys are long headers), at least 120 columns.
+    need = Measurement.get(probe, probe.options, table).maximum
+    Console(width=max(Console().width, 120, need)).print(table)
 
 
 @app.command(short_help="Run a scenario's sweep: every case, the tables and a summary.")
