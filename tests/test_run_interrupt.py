@@ -237,3 +237,33 @@ def test_the_bar_moves_within_a_batch_of_the_numpy_backend(tmp_path):
     kinds = [e[0] for e in sink.events]
     assert kinds[:kinds.index("advance")].count("steps") == 4  # one batch of four cases
     assert sum(e[1] for e in sink.events if e[0] == "steps") == sink.events[0][3]
+
+
+@pytest.mark.parametrize("backend", ["numpy", "taichi"])
+def test_a_signal_after_the_last_chunk_keeps_the_batch(tmp_path, monkeypatch, backend):
+    """Issue 35: a Ctrl-C after a batch's kernels had finished (while its statistics were
+    computed) lost the whole batch. Now the signal waits until the batch's outcomes are
+    written: every case of it is kept, then the run stops; --resume computes nothing."""
+    from helpers import tiny_scenario
+
+    from sweep.run import worker
+
+    real = worker.evaluate
+    sent = []
+
+    def evaluate_then_interrupt(ctx, task, result):
+        if not sent:
+            sent.append(True)
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)  # the handler runs here, in the middle of the batch's statistics
+        return real(ctx, task, result)
+
+    monkeypatch.setattr(worker, "evaluate", evaluate_then_interrupt)
+    text = tiny_scenario((250, 300), ("ideal", "tcud")).replace('backend = "numpy"', f'backend = "{backend}"')
+    scn = write(tmp_path / "s.toml", text.replace("batch_cases = 16", "batch_cases = 2"))
+    with pytest.raises(RunInterrupted) as stop:
+        run_sweep(scn, tmp_path / "out")
+    assert stop.value.kept_cases == 2 and stop.value.total_cases == 4  # the first batch, whole
+    monkeypatch.setattr(worker, "evaluate", real)
+    s = run_sweep(scn, tmp_path / "out", resume=True)
+    assert (s.n_computed, s.n_reused) == (2, 2)

@@ -15,6 +15,7 @@ is already requested returns an empty suspension (nothing done).
 
 from __future__ import annotations
 
+import contextlib
 import time
 import traceback
 from collections import OrderedDict
@@ -32,6 +33,7 @@ from sweep.dynamics.types import STATUS_FAILED, STATUS_OK
 from kernels.suspend import Suspended
 from sweep.pantograph.model import KMH_PER_M_S
 from sweep.run.cases import Batch, CaseTask, RunContext
+from sweep.run.interrupt import deferred
 from sweep.run.monitor import BatchMonitor, BatchSuspension, stop_requested
 from sweep.statics.tcud import StaticState
 from sweep.stats.case import case_statistics
@@ -118,16 +120,25 @@ def run_batch(batch: Batch) -> list[CaseOutcome] | BatchSuspension:
     monitor = BatchMonitor(batch.key, saved.parts if saved else None, tuple(t.n_steps for t in batch.tasks))
     before_s = saved.wall_s if saved else 0.0
     t_run = time.perf_counter()
-    try:  # taichi: a signal in this process stops the kernels at the end of a chunk (`BatchMonitor.hold`)
-        results = dyn_batch.run_cases(specs, backend=ctx.backend, arch=ctx.arch, max_batch=max(1, len(specs)),
-                                      monitor=monitor)
+    # taichi: a signal in this process is recorded (`deferred`) from the first launch to the
+    # last result, and the kernels stop at the end of a chunk and hand back their state; a
+    # signal after the last chunk (outputs extracted, statistics computed) lets the batch's
+    # finished cases be written first (`sweep.run.driver` raises it then). The numpy and
+    # reference backends stop where the signal lands (their batch is abandoned), but for
+    # the statistics of cases already computed.
+    chunked = deferred() if ctx.backend == "taichi" else contextlib.nullcontext()
+    try:
+        with chunked:
+            results = dyn_batch.run_cases(specs, backend=ctx.backend, arch=ctx.arch, max_batch=max(1, len(specs)),
+                                          monitor=monitor)
     except Suspended as stop:
         return BatchSuspension(batch.key, batch.case_ids, stop.parts, before_s + time.perf_counter() - t_run,
                                monitor.steps_done())
     except Exception as err:  # noqa: BLE001 - a backend error fails this batch, the run goes on
         msg = f"backend {ctx.backend}: {dyn_batch.error_text(err)}{_where(err)}"
         return [failed(t.case_id, msg, ctx.backend, n_pantographs=len(t.positions_m)) for t in batch.tasks]
-    outcomes = [evaluate(ctx, task, r) for task, r in zip(batch.tasks, results)]
+    with deferred():  # computed: a signal now waits until the outcomes are written
+        outcomes = [evaluate(ctx, task, r) for task, r in zip(batch.tasks, results)]
     for o in outcomes:  # the time the batch had taken before it was stopped, shared as run_cases shares it
         o.wall_s += before_s / len(outcomes)
     if monitor.warnings:
