@@ -3,6 +3,7 @@ of its time and memory from a short calibration (`sweep.run.preview`)."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import typer
@@ -34,6 +35,8 @@ def plan(
     arch: str = typer.Option("cpu", "--arch", help="Taichi arch of the taichi backend: cpu or cuda."),
     calibrate: bool = typer.Option(True, "--calibrate/--no-calibrate", help="Solve one static state and run one "
                                    "case for a few hundred steps to estimate the time and memory (a few seconds)."),
+    reuse: list[Path] = typer.Option(None, "--reuse", metavar="OTHER_DIR", help="Count the finished cases a run "
+                                     "with --reuse OTHER_DIR would take instead of computing; repeat for several."),
     verbose: bool = typer.Option(False, "--verbose", help=VERBOSE_HELP),
 ) -> None:
     """Print the dimensions of a scenario's sweep and their sizes, its cases, the distinct
@@ -49,26 +52,35 @@ def plan(
     check_executor_options("local", workers, None, arch)
     if workers < 1:
         raise InputError(f"--workers = {workers}: expected an integer >= 1")
-    p = preview(scenario, workers=workers, arch=arch, calibrate=calibrate)
+    p = preview(scenario, workers=workers, arch=arch, calibrate=calibrate, reuse=reuse or ())
     for w in p.warnings:
         typer.echo(f"warning: {w}", err=True)
     typer.echo(f"plan of {p.scenario} ({p.name!r}, backend {p.backend})")
     size = " x ".join(str(n) for _, n, _ in p.dimensions)
-    typer.echo(f"  dimensions    {size} = {p.n_cases} cases")
+    product = math.prod(n for _, n, _ in p.dimensions)
+    distinct = "" if product == p.n_cases else (
+        f", {p.n_cases} distinct (design points that repeat, or points that leave a case unchanged, share it)")
+    typer.echo(f"  dimensions    {size} = {product} cases{distinct}")
     width = max(13, *(len(name) for name, _, _ in p.dimensions))
     for name, n, values in p.dimensions:
         typer.echo(f"    {name:<{width}} {n:>4}  {values}")
     if p.n_points > 1:
         typer.echo(f"  points        {p.n_points} parameter points (the grid's product times the samples); "
                    "cases.parquet has a row per point")
-    shared = p.n_cases - p.n_computations
+    n_taken = sum(p.reused.values())
+    shared = p.n_cases - p.n_computations - n_taken
     typer.echo(f"  cases         {p.n_cases} ({p.n_rows} rows of cases.parquet), {p.n_computations} computed"
+               + (f", {n_taken} taken from other runs" if n_taken else "")
                + (f", {shared} sharing a computation (ideal over realisations)" if shared else ""))
+    for d, n in p.reused.items():
+        typer.echo(f"  reused        {n} finished case{'s' if n != 1 else ''} taken from {d} (same id, schema and "
+                   "code), not computed")
     typer.echo(f"  static states {p.n_states} TCUD solve{'s' if p.n_states != 1 else ''}, "
                f"{p.n_factors} factorised system{'s' if p.n_factors != 1 else ''}")
     sizes = sorted({n for n, _ in p.batches})
     typer.echo(f"  batches       {len(p.batches)} for {workers} worker{'s' if workers != 1 else ''} "
-               f"({', '.join(map(str, sizes))} cases each), {p.steps_total} time steps in all")
+               f"({', '.join(map(str, sizes))} case{'s' if sizes != [1] else ''} each), {p.steps_total} time steps "
+               "in all")
     c = p.calibration
     if c is None:
         typer.echo("  time, memory  not estimated (--no-calibrate)")

@@ -32,6 +32,8 @@ class _RichProgress:
         self.started = False
 
     def start(self, total: int, completed: int, steps_total: int = 0, steps_done: int = 0) -> None:
+        if self.task is not None:  # a precision-targeted run's next round: a bar of its own
+            self.bar.remove_task(self.task)
         self.bar.start()
         self.started = True
         self.cases = completed
@@ -66,10 +68,15 @@ class _RichProgress:
 def _print_summary(out_dir: Path) -> None:
     """The run's summary per method and speed with the EN 50367 acceptance (stdout)."""
     from rich.console import Console
+    from rich.measure import Measurement
 
     from sweep.run.summary import rich_table, summary_from_dir
 
-    Console(width=max(Console().width, 120)).print(rich_table(summary_from_dir(out_dir)))
+    table = rich_table(summary_from_dir(out_dir))
+    probe = Console(width=100_000)
+    # As wide as the table wants (a study's grid keys are long headers), at least 120 columns.
+    need = Measurement.get(probe, probe.options, table).maximum
+    Console(width=max(Console().width, 120, need)).print(table)
 
 
 @app.command(short_help="Run a scenario's sweep: every case, the tables and a summary.")
@@ -89,6 +96,9 @@ def run(
         False, "--accept-code-change", help="With --resume: keep the finished cases of a run made by other code "
         "(another pantosweep version or source; refused without it), recorded in run.json; its stopped batches "
         "run from their start."),
+    reuse: list[Path] = typer.Option(
+        None, "--reuse", metavar="OTHER_DIR", help="Take the finished cases of another run directory instead of "
+        "computing them, where their case id, schema version and code are this run's; repeat for several."),
     executor: str = typer.Option("local", "--executor", metavar="local|dask", help="Where batches run: local (process pool) or dask "
                                  "(dask.distributed)."),
     scheduler: str | None = typer.Option(
@@ -126,11 +136,23 @@ def run(
 
     raise_if_interrupted()  # a Ctrl-C during those imports, whatever caught its exception
 
+    from sweep.run.precision import precision_target, round_line, run_precise
+    from sweep.scenario import load_scenario
+
+    target = precision_target(load_scenario(scenario))
     bar = _RichProgress()
     try:
-        s = run_sweep(scenario, out, arch=arch, workers=workers, resume=resume, overwrite=overwrite, progress=bar,
-                      executor_kind=executor, scheduler=scheduler, scheduler_timeout_s=scheduler_timeout,
-                      accept_code_change=accept_code_change)
+        kw = dict(arch=arch, workers=workers, resume=resume, overwrite=overwrite, progress=bar, executor_kind=executor,
+                  scheduler=scheduler, scheduler_timeout_s=scheduler_timeout, accept_code_change=accept_code_change,
+                  reuse=reuse or None)
+        if target is None:
+            s = run_sweep(scenario, out, **kw)
+        else:
+            def on_round(r: dict) -> None:
+                bar.stop()  # the round's line below its bar; the next round starts a new one
+                typer.echo(round_line(target, r))
+
+            s, _ = run_precise(scenario, out, target, on_round=on_round, **kw)
     except (BrokenProcessPool, WorkerLostError) as err:
         bar.stop()  # before the message, so that it is not drawn over
         typer.echo(f"error: a worker process died ({err}); the finished cases are kept in {out}/parts: "
@@ -154,8 +176,9 @@ def run(
     points = f" of {s.n_points} parameter points" if s.n_points > 1 else ""
     states = (f"; {s.n_static_states} static state{'s' if s.n_static_states != 1 else ''} (TCUD) solved for them"
               if s.n_computed else "")
+    taken = "".join(f", {n} taken from {d}" for d, n in s.taken_from.items())
     typer.echo(f"{s.n_cases} cases{points}: {s.n_ok} ok, {s.n_failed} failed ({s.n_computed} computed now, "
-               f"{s.n_reused} from earlier parts{continued}{states}) in {s.wall_s:.1f} s")
+               f"{s.n_reused} from earlier parts{taken}{continued}{states}) in {s.wall_s:.1f} s")
     typer.echo(f"  written to {s.out_dir}")
     _print_summary(s.out_dir)
     for cid, err in s.errors[:5]:

@@ -83,11 +83,22 @@ class Scenario:
     dynamics: DynamicsSection = DynamicsSection()
     analysis: AnalysisSection = AnalysisSection()
     output: OutputSection = OutputSection()
+    # The parsed TOML the scenario was built from (with any overrides: a precision-targeted
+    # run's rounds, `sweep.run.precision`); a study's points are made from it.
+    data: dict | None = dataclasses.field(default=None, compare=False, repr=False)
 
 
-def load_scenario(path: str | Path) -> Scenario:
-    """Read, validate and build the scenario in ``path`` (see the module docstring)."""
+def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None) -> Scenario:
+    """Read, validate and build the scenario in ``path`` (see the module docstring);
+    ``overrides``: dotted keys of tables (``"sweep.sample.n"``) set as if the file said so
+    (the file's text stays the provenance's)."""
     file, text, data = _read_toml(path)
+    for key, value in (overrides or {}).items():
+        node = data
+        *tables, leaf = key.split(".")
+        for t in tables:
+            node = node.setdefault(t, {})
+        node[leaf] = value
     return scenario_from_data(data, file, text)
 
 
@@ -114,6 +125,7 @@ def scenario_from_data(data: dict[str, Any], file: Path, text: str) -> Scenario:
         dynamics=raw.dynamics,
         analysis=raw.analysis,
         output=raw.output,
+        data=data,
     )
 
 
@@ -205,6 +217,13 @@ def _translate(exc: ValidationError, file: str | Path) -> ScenarioError:
         first = max(same, key=lambda e: len(e["loc"]))
         walk = _walk(ScenarioFile, first["loc"])
 
+    if first["type"] == "missing":
+        # An unknown key beside a missing one is most often its misspelling ([catenery]):
+        # name it, with the closest valid key, rather than the key it should have been.
+        near = [e for e in errors if e["type"] == "extra_forbidden" and e["loc"][:-1] == first["loc"][:-1]]
+        if near:
+            first = near[0]
+            walk = _walk(ScenarioFile, first["loc"])
     kind = first["type"]
     if kind == "missing":
         value = None
@@ -275,6 +294,9 @@ def _walk(root: type[BaseModel], loc: tuple[int | str, ...]) -> _Walk:
             key = f"{key}.{name}" if key else name
             args = typing.get_args(ann)
             ann = args[-1] if args else Any
+            if args and _is_sequence(_strip(ann)):  # a table's entry that is a list: describe the list
+                expected = _describe(ann).replace("of a value of type Any", "of values") + (
+                    f" ({description})" if description else "")
         i += 1
     return _Walk(key=key or "<file>", expected=expected, parent=parent, union_at=union_at)
 
