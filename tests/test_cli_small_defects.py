@@ -84,3 +84,25 @@ def test_the_summary_does_not_truncate_grid_key_headers(tmp_path, capsys):
     assert run(["run", str(scn), "--out", str(tmp_path / "out")]) == 0
     out = capsys.readouterr().out
     assert key in out and "…" not in out
+
+
+def test_the_report_of_a_stopped_run_says_resume_it(tmp_path, capsys):
+    """A run directory without tables but with a run.json and finished parts (a run that
+    was stopped): report, summary and sensitivity say how to continue it."""
+    import shutil
+
+    scn = write(tmp_path / "s.toml", tiny_scenario((250,), ("ideal",)))
+    out = tmp_path / "out"
+    assert run(["run", str(scn), "--out", str(out)]) == 0
+    for name in ("cases.parquet", "psd.parquet", "comparison.parquet"):
+        (out / name).unlink()
+    capsys.readouterr()
+    assert run(["report", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "has not finished (1 finished case kept; the tables are written when it does): continue it with " \
+           f"`pantosweep run {scn.resolve()} --out {out} --resume`" in err
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert run(["report", str(empty)]) == 2
+    assert "no cases.parquet; expected the output directory" in capsys.readouterr().err
+    shutil.rmtree(empty)

@@ -23,6 +23,7 @@ import pyarrow.dataset as ds
 
 from sweep.errors import InputError
 from sweep.io.parquet import read_provenance
+from sweep.io.run_files import missing_tables
 from sweep.run.comparison import COLUMNS as COMPARISON_COLUMNS
 from sweep.defects.model import NO_DEFECTS
 from sweep.run.comparison import comparison_table
@@ -163,7 +164,7 @@ def load_run(run_dir: str | Path) -> RunOutput:
         raise InputError(f"{run_dir}: not a directory; {expected}")
     cases_path = run_dir / "cases.parquet"
     if not cases_path.is_file():
-        raise InputError(f"{run_dir}: no cases.parquet; {expected}")
+        raise InputError(missing_tables(run_dir, expected))
     try:
         cases = pd.read_parquet(cases_path)
         meta = read_provenance(cases_path) or {}

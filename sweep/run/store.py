@@ -48,6 +48,7 @@ from sweep.errors import InputError
 from sweep.io.atomic import TMP_PREFIX, write_bytes_atomic, write_text_atomic
 from sweep.io.code_digest import code_digest
 from sweep.io.parquet import read_provenance, write_parquet_atomic
+from sweep.io.run_files import PARTS, RUN_FILE, SUSPENDED, missing_tables  # noqa: F401 - re-exported
 from sweep.run.lock import LOCK_FILE, RunLock
 
 if TYPE_CHECKING:  # annotations only: the report imports this module's names without the solver
@@ -55,10 +56,8 @@ if TYPE_CHECKING:  # annotations only: the report imports this module's names wi
     from sweep.run.monitor import BatchSuspension
     from sweep.run.worker import CaseOutcome
 
-RUN_FILE = "run.json"
-PARTS = "parts"
+# The run directory's names (`sweep.io.run_files`: the report and the analyses read them too).
 DAMAGED = "damaged"  # parts/damaged/: parts that could not be used, kept for inspection
-SUSPENDED = "suspended"  # parts/suspended/: batches stopped between two chunks (`sweep.run.monitor`)
 TIMESERIES = "timeseries"
 TABLES = ("cases.parquet", "psd.parquet", "comparison.parquet")
 UNKNOWN_CODE = "unknown"  # the code digest of what was written before digests were recorded

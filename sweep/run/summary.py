@@ -37,6 +37,7 @@ import pandas as pd
 from sweep.defects.model import NO_DEFECTS
 from sweep.errors import InputError
 from sweep.io.parquet import read_provenance
+from sweep.io.run_files import missing_tables
 from sweep.run.comparison import COMPARISONS
 from sweep.stats.acceptance import EN50367_AC, FAIL, PASS, AcceptanceLimits, check_acceptance
 
@@ -166,7 +167,7 @@ def summary_from_dir(run_dir: str | Path, limits: AcceptanceLimits = EN50367_AC)
     comparison.parquet; the comparison computed from the cases when that file is absent)."""
     d = Path(run_dir)
     if not (d / "cases.parquet").is_file():
-        raise InputError(f"{d}: no cases.parquet; expected the output directory of `pantosweep run`")
+        raise InputError(missing_tables(d))
     cases = pd.read_parquet(d / "cases.parquet")
     if (d / "comparison.parquet").is_file():
         comparison = pd.read_parquet(d / "comparison.parquet")

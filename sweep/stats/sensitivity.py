@@ -64,6 +64,7 @@ from scipy import stats as sps
 
 from sweep.errors import InputError
 from sweep.io.parquet import read_provenance
+from sweep.io.run_files import missing_tables
 
 # The group columns of the cases table (then the grid keys, in the study's order).
 GROUP_COLUMNS = ("speed_kmh", "method", "defect_set", "pantograph_positions_m", "pantograph")
@@ -127,7 +128,7 @@ def load_study_run(run_dir: str | Path) -> tuple[pd.DataFrame, dict[str, Any], P
     if not run_dir.is_dir():
         raise InputError(f"{run_dir}: not a directory; expected the output directory of `pantosweep run`")
     if not path.is_file():
-        raise InputError(f"{run_dir}: no cases.parquet; expected the output directory of `pantosweep run`")
+        raise InputError(missing_tables(run_dir))
     try:
         meta = read_provenance(path) or {}
         cases = pd.read_parquet(path)
