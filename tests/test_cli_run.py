@@ -322,9 +322,10 @@ def test_directory_of_another_scenario_or_bad_options_exit_2(full_run, tmp_path,
     _, full_out = full_run
     other = write(tmp_path / "other.toml", scenario((250,)))
     before = sorted(p.name for p in (full_out / "parts").iterdir())
-    for extra in ([], ["--resume"]):
+    for extra, says in (([], "holds a run of another scenario"),
+                        (["--resume"], "continues a run only when it adds to it")):  # its cases differ
         assert run(["run", str(other), "--out", str(full_out), *extra]) == 2
-        assert "holds a run of another scenario" in capsys.readouterr().err
+        assert says in capsys.readouterr().err
     assert sorted(p.name for p in (full_out / "parts").iterdir()) == before
     assert (full_out / "cases.parquet").exists()
     stranger = tmp_path / "stranger"

@@ -106,3 +106,29 @@ def test_the_report_of_a_stopped_run_says_resume_it(tmp_path, capsys):
     assert run(["report", str(empty)]) == 2
     assert "no cases.parquet; expected the output directory" in capsys.readouterr().err
     shutil.rmtree(empty)
+
+
+def test_the_bar_says_what_it_prepares_and_its_eta_is_the_runs_pace():
+    """Before the first chunk the bar says it is preparing (no ETA); the ETA is the steps
+    left at the pace since the first chunk, the time between chunks included (a rate
+    measured within chunks was about 2x short); a resume with nothing left is a full bar."""
+    from sweep.cli.run import _RichProgress
+
+    now = [0.0]
+    bar = _RichProgress(clock=lambda: now[0])
+    bar.start(total=4, completed=0, steps_total=1000, steps_done=0)
+    bar.static_states(2)
+    task = bar.bar.tasks[0]
+    assert "preparing" in task.fields["states"] and task.fields["eta"] == "-:--:--"
+    now[0] = 8.0  # the compile and the first static state
+    bar.steps(100)  # the first chunk: the pace starts here
+    assert "preparing" not in task.fields["states"] and task.fields["eta"] == "-:--:--"
+    now[0] = 18.0
+    bar.steps(100)  # 100 steps in 10 s, a TCUD included: 800 left take 80 s
+    assert bar.eta_s() == 80.0 and task.fields["eta"] == "0:01:20"
+    bar.stop()
+    done = _RichProgress()
+    done.start(total=9, completed=9, steps_total=0, steps_done=0)
+    t = done.bar.tasks[0]
+    assert t.completed == t.total and t.fields["eta"] == "0:00:00" and "preparing" not in t.fields["states"]
+    done.stop()

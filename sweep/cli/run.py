@@ -12,24 +12,30 @@ from sweep.run.executor import DEFAULT_SCHEDULER_TIMEOUT_S
 
 class _RichProgress:
     """Cases done out of all, failures, elapsed time and an ETA on stderr. The bar moves by
-    time steps at every chunk of a running batch, so the ETA is the steps left over the
-    measured step rate (rich's estimate over the last 30 s); a case counts as done when its
-    batch ends."""
+    time steps at every chunk of a running batch; a case counts as done when its batch ends.
+    Until the first chunk it says what is being prepared (static states, the kernels'
+    compile on a first run). The ETA is the steps left at the run's own pace since its
+    first chunk (`eta_s`: wall time over steps, so the static states and statistics between
+    the kernels' chunks count, which a rate measured within chunks leaves out)."""
 
-    def __init__(self) -> None:
+    def __init__(self, clock=None) -> None:
+        import time
+
         from rich.console import Console
-        from rich.progress import (BarColumn, Progress, TaskProgressColumn, TextColumn, TimeElapsedColumn,
-                                   TimeRemainingColumn)
+        from rich.progress import BarColumn, Progress, TaskProgressColumn, TextColumn, TimeElapsedColumn
 
+        self.clock = clock or time.monotonic
         self.bar = Progress(TextColumn("cases {task.fields[cases]}/{task.fields[total_cases]}"),
                             TextColumn("{task.fields[states]}"), BarColumn(),
                             TaskProgressColumn(), TextColumn("{task.fields[failed]} failed"), TimeElapsedColumn(),
-                            TextColumn("ETA"), TimeRemainingColumn(), console=Console(stderr=True),
-                            speed_estimate_period=60.0)
+                            TextColumn("ETA {task.fields[eta]}"), console=Console(stderr=True))
         self.task = None
         self.failed = 0
         self.cases = 0
         self.started = False
+        self.total_steps = self.done_steps = 0
+        self.first: tuple[float, int] | None = None  # (time, steps done) at the first chunk
+        self.states = ""
 
     def start(self, total: int, completed: int, steps_total: int = 0, steps_done: int = 0) -> None:
         if self.task is not None:  # a precision-targeted run's next round: a bar of its own
@@ -37,15 +43,42 @@ class _RichProgress:
         self.bar.start()
         self.started = True
         self.cases = completed
-        self.task = self.bar.add_task("steps", total=max(steps_total, 1), completed=steps_done, failed=0,
-                                      cases=completed, total_cases=total, states="")
+        self.first = None
+        # Nothing left to compute (a resume of a finished run): a full bar, not an empty one.
+        self.total_steps = steps_total if steps_total > 0 else 1
+        self.done_steps = steps_done if steps_total > 0 else 1
+        left = steps_total > 0 and steps_done < steps_total
+        self.states = ""
+        self.task = self.bar.add_task("steps", total=self.total_steps, completed=self.done_steps, failed=0,
+                                      cases=completed, total_cases=total, states=self._states(left),
+                                      eta="-:--:--" if left else "0:00:00")
+
+    def _states(self, preparing: bool) -> str:
+        prep = "preparing: static states, kernels" if preparing and self.first is None else ""
+        return " ".join(x for x in (self.states, prep) if x)
 
     def static_states(self, n: int) -> None:
         """The static states (TCUD solves) the computations need, shown with the cases."""
-        self.bar.update(self.task, states=f"({n} static state{'s' if n != 1 else ''})")
+        self.states = f"({n} static state{'s' if n != 1 else ''})"
+        self.bar.update(self.task, states=self._states(self.done_steps < self.total_steps))
+
+    def eta_s(self) -> float | None:
+        """Seconds left at the pace since the first chunk (None before a second report)."""
+        if self.first is None:
+            return None
+        t0, s0 = self.first
+        done, dt = self.done_steps - s0, self.clock() - t0
+        if done <= 0 or dt <= 0:
+            return None
+        return max(self.total_steps - self.done_steps, 0) * dt / done
 
     def steps(self, n: int) -> None:
-        self.bar.update(self.task, advance=n)
+        self.done_steps += n
+        if self.first is None:  # the first chunk: what came before it (compile, TCUD) is not the pace
+            self.first = (self.clock(), self.done_steps)
+        eta = self.eta_s()
+        self.bar.update(self.task, advance=n, states=self._states(False),
+                        eta="-:--:--" if eta is None else _clock(eta))
 
     def advance(self, n: int, n_failed: int) -> None:
         self.failed += n_failed
@@ -63,6 +96,11 @@ class _RichProgress:
         if self.started:
             self.bar.stop()
             self.started = False
+
+
+def _clock(seconds: float) -> str:
+    s = int(round(seconds))
+    return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}"
 
 
 def _print_summary(out_dir: Path) -> None:
