@@ -11,7 +11,13 @@ def pytest_addoption(parser):
                           "(not every 16th and 4th): sets PANTOSWEEP_FULL_PROBES for this run and its subprocesses")
 
 
+pytest_plugins = ["suite_signals"]  # a SIGINT or SIGTERM to the suite stops it (tests/suite_signals.py)
+
+
 def pytest_configure(config):
+    import suite_signals
+
+    suite_signals.install()
     if config.getoption("--full-probes"):
         from sweep.dynamics.linear_model import FULL_PROBES_ENV
 
