@@ -30,13 +30,19 @@ SIGNALS = (signal.SIGINT, signal.SIGTERM)
 received: list[int] = []  # every SIGINT/SIGTERM a Python handler of this process got
 sent_to_self: list[int] = []  # those this process sent itself
 children: weakref.WeakSet = weakref.WeakSet()  # children started in a session of their own (Popen)
-_real_signal, _real_kill, _real_killpg = signal.signal, os.kill, os.killpg
+_real_signal, _real_getsignal, _real_kill, _real_killpg = signal.signal, signal.getsignal, os.kill, os.killpg
 _lock = threading.Lock()
+
+
+_taps: dict[int, tuple] = {}  # id(handler) -> (handler, its tap): one tap per handler
 
 
 def _tap(handler):
     if not callable(handler) or getattr(handler, "_suite_tap", False):
         return handler
+    held = _taps.get(id(handler))
+    if held is not None and held[0] is handler:
+        return held[1]
 
     def tapped(signum, frame):  # noqa: ANN001 - signal handler signature
         received.append(signum)
@@ -46,7 +52,13 @@ def _tap(handler):
 
     tapped._suite_tap = True  # type: ignore[attr-defined]
     tapped.__wrapped__ = handler  # type: ignore[attr-defined]
+    _taps[id(handler)] = (handler, tapped)
     return tapped
+
+
+def _getsignal(signum):  # noqa: ANN001 - what the code installed, not the tap around it
+    h = _real_getsignal(signum)
+    return getattr(h, "__wrapped__", h)
 
 
 def _signal_children(signum: int) -> None:
@@ -87,10 +99,10 @@ def _popen_init(self, *args, **kwargs):  # noqa: ANN001
 
 
 def install() -> None:
-    signal.signal, os.kill, os.killpg = _signal, _kill, _killpg
+    signal.signal, signal.getsignal, os.kill, os.killpg = _signal, _getsignal, _kill, _killpg
     subprocess.Popen.__init__ = _popen_init
     for s in SIGNALS:  # pytest's own (its KeyboardInterrupt) and the default
-        current = signal.getsignal(s)
+        current = _real_getsignal(s)
         if current not in (signal.SIG_IGN, None):
             _real_signal(s, _tap(current if callable(current) else signal.default_int_handler
                                  if s == signal.SIGINT else _terminate))
