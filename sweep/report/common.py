@@ -118,3 +118,13 @@ def single_speed_axis(ax, speeds, spacing: float) -> None:
     if v.size == 1:
         ax.set_xlim(v[0] - spacing / 2, v[0] + spacing / 2)
         ax.set_xticks(v)
+
+
+def shared_y(axes) -> None:
+    """The same y limits on every axes of ``axes`` that holds data (the union of theirs), so
+    that panels of several points compare at a glance."""
+    lims = [ax.get_ylim() for ax in axes if ax.has_data()]
+    if lims:
+        lo, hi = min(lo for lo, _ in lims), max(hi for _, hi in lims)
+        for ax in axes:
+            ax.set_ylim(lo, hi)

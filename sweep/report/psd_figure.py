@@ -6,10 +6,12 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import matplotlib.pyplot as plt
 import numpy as np
 
 from sweep.report.common import FigureOutcome, method_color, panel_grid, save, skipped, speed_label
 from sweep.report.loading import RunOutput, mean_of
+from sweep.report.points import at_point, study_view
 from sweep.report.selection import representative_cases
 
 
@@ -45,6 +47,35 @@ def psd_y_limits(values: np.ndarray) -> tuple[float, float] | None:
     return lo / 2.0, hi * 2.0
 
 
+def _psd_panel(ax, at, by_case: dict, speed: float, marks: list, cutoff: float | None, f_data: float,
+               methods: list[str]) -> None:
+    """The PSDs of the cases ``at`` (one speed; their spectra in ``by_case``) into ``ax``, the
+    marked frequencies and the filter's cut-off at the speed."""
+    band = cutoff / (speed / 3.6) if cutoff else None  # the filter's cut-off at this speed (1/m)
+    f_hi = psd_upper_frequency(band, [f for _, f, _ in marks], f_data)
+    shown = []
+    for _, case in at.iterrows():
+        c = by_case.get(case["case_id"])
+        if c is not None:
+            c = c.sort_values("frequency_per_m")
+            ax.semilogy(c["frequency_per_m"], c["psd"], lw=0.9, color=method_color(case["method"], methods),
+                        label=case["method"])
+            shown.append(c.loc[c["frequency_per_m"] <= f_hi, "psd"].to_numpy(float))
+    for label, f, color in marks:
+        ax.axvline(f, ls="--", lw=0.8, color=color, label=label)
+    if band is not None and band < f_hi:
+        ax.axvline(band, ls=":", lw=1.0, color="C1", label=f"{cutoff:g} Hz at {speed_label(speed)} km/h "
+                                                             f"= {band:.3g} 1/m")
+    ax.set_xlim(0, f_hi)
+    lims = psd_y_limits(np.concatenate(shown) if shown else np.array([]))
+    if lims is not None:
+        ax.set_ylim(*lims)
+    ax.set_xlabel("spatial frequency (1/m)")
+    ax.set_ylabel("PSD (N² m)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+
+
 def psd_figure(run: RunOutput, out_dir: Path) -> FigureOutcome:
     """Contact-force PSD against spatial frequency per speed, with 1/span and 1/dropper
     spacing marked when the metadata give the catenary."""
@@ -64,34 +95,32 @@ def psd_figure(run: RunOutput, out_dir: Path) -> FigureOutcome:
     cutoff = float(cutoff) if isinstance(cutoff, (int, float)) and not isinstance(cutoff, bool) and cutoff > 0 else None
     f_data = float(psd["frequency_per_m"].max())
     methods = run.methods()
-    by_case = dict(tuple(psd.groupby("case_id", sort=False)))
-    speeds = sorted(sel.loc[sel["case_id"].isin(set(by_case)), "speed_kmh"].unique())
-    fig, axes = panel_grid(len(speeds))
-    for ax, speed in zip(axes, speeds):
-        band = cutoff / (speed / 3.6) if cutoff else None  # the filter's cut-off at this speed (1/m)
-        f_hi = psd_upper_frequency(band, [f for _, f, _ in marks], f_data)
-        shown = []
-        for _, case in sel[sel["speed_kmh"] == speed].iterrows():
-            c = by_case.get(case["case_id"])
-            if c is not None:
-                c = c.sort_values("frequency_per_m")
-                ax.semilogy(c["frequency_per_m"], c["psd"], lw=0.9, color=method_color(case["method"], methods),
-                            label=case["method"])
-                shown.append(c.loc[c["frequency_per_m"] <= f_hi, "psd"].to_numpy(float))
-        for label, f, color in marks:
-            ax.axvline(f, ls="--", lw=0.8, color=color, label=label)
-        if band is not None and band < f_hi:
-            ax.axvline(band, ls=":", lw=1.0, color="C1", label=f"{cutoff:g} Hz at {speed_label(speed)} km/h "
-                                                                 f"= {band:.3g} 1/m")
-        ax.set_xlim(0, f_hi)
-        lims = psd_y_limits(np.concatenate(shown) if shown else np.array([]))
-        if lims is not None:
-            ax.set_ylim(*lims)
-        ax.set_title(f"{speed_label(speed)} km/h")
-        ax.set_xlabel("spatial frequency (1/m)")
-        ax.set_ylabel("PSD (N² m)")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
+    study = study_view(run)
+    if study is None:
+        by_case = dict(tuple(psd.groupby("case_id", sort=False)))
+        speeds = sorted(sel.loc[sel["case_id"].isin(set(by_case)), "speed_kmh"].unique())
+        fig, axes = panel_grid(len(speeds))
+        for ax, speed in zip(axes, speeds):
+            _psd_panel(ax, sel[sel["speed_kmh"] == speed], by_case, speed, marks, cutoff, f_data, methods)
+            ax.set_title(f"{speed_label(speed)} km/h")
+    else:
+        title = f"{title}, {study.title_note()}"
+        points = study.shown()
+        rows = []
+        for p in points:
+            sub = at_point(run, p)
+            at = representative_cases(sub.ok)
+            spectra = sub.psd[sub.psd["case_id"].isin(set(at["case_id"]))] if sub.psd is not None else psd.iloc[0:0]
+            spectra = spectra[np.isfinite(spectra["psd"]) & (spectra["psd"] > 0) & (spectra["frequency_per_m"] > 0)]
+            rows.append((p, at, dict(tuple(spectra.groupby("case_id", sort=False)))))
+        speeds = sorted({v for _, at, by_case in rows for v in at.loc[at["case_id"].isin(set(by_case)), "speed_kmh"]})
+        fig, grid = plt.subplots(len(points), len(speeds), figsize=(4.2 * len(speeds), 3.0 * len(points) + 0.6),
+                                 constrained_layout=True, squeeze=False)
+        for row, (p, at, by_case) in zip(grid, rows):
+            for ax, speed in zip(row, speeds):
+                _psd_panel(ax, at[at["speed_kmh"] == speed], by_case, speed, marks, cutoff, f_data, methods)
+                ax.set_title(f"{study.panel_title(p, 48)}\n{speed_label(speed)} km/h", fontsize=8)
+        fig.suptitle(title)
     name = save(fig, out_dir, "psd.png")
     if span_m and dropper_m:
         note = f"Dashed: 1/mean span ({span_m:.4g} m) and 1/mean dropper spacing ({dropper_m:.4g} m)."
@@ -107,4 +136,6 @@ def psd_figure(run: RunOutput, out_dir: Path) -> FigureOutcome:
     note += (f" The y axis spans the shown band's values (at most {PSD_DECADES:g} decades below the peak), not "
              "the tail of near-zero values up to the sampling's Nyquist frequency.")
     caption = f"PSD of the contact force (psd.parquet), one realisation per method. {note}"
+    if study is not None:
+        caption += " " + study.caption()
     return FigureOutcome(title, caption, file=name)
