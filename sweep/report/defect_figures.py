@@ -42,10 +42,11 @@ def restricted(run: RunOutput, defect_set: str) -> RunOutput:
     return replace(run, cases=run.cases[run.cases["defect_set"] == defect_set], comparison=c)
 
 
-def defects_vs_speed(run: RunOutput, out_dir: Path) -> FigureOutcome | None:
+def defects_vs_speed(run: RunOutput, out_dir: Path, point: str = "") -> FigureOutcome | None:
     """One row of panels per defect set: max, min, σ and contact loss against speed, each
-    method with the set (solid) and on the intact catenary (dashed). None without sets."""
-    title = "Defect sets against the intact catenary"
+    method with the set (solid) and on the intact catenary (dashed). None without sets.
+    ``point``: the study point ``run`` holds, said in the title (`sweep.report.points`)."""
+    title = "Defect sets against the intact catenary" + (f", {point}" if point else "")
     sets = [s for s in defect_sets(run) if s != NO_DEFECTS]
     if not sets:
         return None
@@ -74,6 +75,8 @@ def defects_vs_speed(run: RunOutput, out_dir: Path) -> FigureOutcome | None:
             ax.set_xlabel("speed (km/h)")
             ax.grid(alpha=0.3)
         row[0].legend(fontsize=7)
+    if point:
+        fig.suptitle(title, fontsize=10)
     name = save(fig, out_dir, "defects_vs_speed.png")
     return FigureOutcome(title, f"Solid: with the defect set; dashed: the same method on the intact catenary "
                                 f"(means over realisations; {filter_band(run)} filtered force over the analysis "
@@ -87,9 +90,9 @@ def _locations_m(run: RunOutput, ds: str) -> list[float]:
     return [float(d["at_m"]) for d in items if isinstance(d, dict) and "at_m" in d]
 
 
-def defect_force(run: RunOutput, out_dir: Path) -> list[FigureOutcome]:
+def defect_force(run: RunOutput, out_dir: Path, point: str = "") -> list[FigureOutcome]:
     """Per defect set, at the highest speed: the filtered force around the set's defects,
-    with and without them (realisation 0, every method)."""
+    with and without them (realisation 0, every method); ``point`` as `defects_vs_speed`."""
     title = "Contact force around the defects"
     sets = [s for s in defect_sets(run) if s != NO_DEFECTS]
     if not sets:
@@ -105,7 +108,7 @@ def defect_force(run: RunOutput, out_dir: Path) -> list[FigureOutcome]:
     for ds in sets:
         where = _locations_m(run, ds)
         at = ok[(ok["speed_kmh"] == v) & ok["defect_set"].isin([ds, NO_DEFECTS])]
-        t = f"{title} of {ds!r} at {speed_label(v)} km/h"
+        t = f"{title} of {ds!r} at {speed_label(v)} km/h" + (f", {point}" if point else "")
         if not where or at.empty:
             out.append(skipped(t, "no defect chainages in the run's metadata" if not where else "no ok case"))
             continue
@@ -134,14 +137,16 @@ def defect_force(run: RunOutput, out_dir: Path) -> list[FigureOutcome]:
     return out
 
 
-def defect_summary(run: RunOutput):
-    """Speed rows of defect_vs_none (mean over realisations): the table of report.html."""
+def defect_summary(run: RunOutput, study_columns: tuple[str, ...] = ()):
+    """Speed rows of defect_vs_none (mean over realisations): the table of report.html
+    (with the ``study_columns`` it has, a study's point and keys, before ``speed_kmh``)."""
     c = run.comparison
     if "defect_set" not in c.columns:
         return None
     rows = c[(c["comparison"] == DEFECT_VS_NONE) & (c["level"] == "speed")]
     if rows.empty:
         return None
-    return rows[["defect_set", "method", "quantity", "speed_kmh", "n", "value", "ci95_low", "ci95_high"]] \
-        .sort_values(["defect_set", "method", "quantity", "speed_kmh"]).reset_index(drop=True)
+    extra = [k for k in study_columns if k in rows.columns]
+    return rows[["defect_set", "method", "quantity", *extra, "speed_kmh", "n", "value", "ci95_low", "ci95_high"]] \
+        .sort_values(["defect_set", "method", "quantity", *extra[:1], "speed_kmh"]).reset_index(drop=True)
 

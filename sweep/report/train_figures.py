@@ -52,13 +52,14 @@ def head_label(train: str, h: int) -> str:
     return "leading" if h == 0 else f"pantograph {h} ({offset} m behind)"
 
 
-def trains_vs_speed(run: RunOutput, out_dir: Path, defect_set: str) -> FigureOutcome | None:
+def trains_vs_speed(run: RunOutput, out_dir: Path, defect_set: str, point: str = "") -> FigureOutcome | None:
     """One row of panels per train of several pantographs: max, min, σ and contact loss
-    against speed, each method (colour) and pantograph (line style). None without such trains."""
+    against speed, each method (colour) and pantograph (line style). None without such trains.
+    ``point``: the study point ``run`` holds, said in the title (`sweep.report.points`)."""
     multi = several(run)
     if not multi:
         return None
-    title = "Pantographs of a train against speed"
+    title = "Pantographs of a train against speed" + (f", {point}" if point else "")
     ok = run.ok[run.ok["defect_set"] == defect_set]
     methods = run.methods()
     fig, axes = plt.subplots(len(multi), len(_PANELS), figsize=(3.6 * len(_PANELS), 2.8 * len(multi)),
@@ -79,6 +80,8 @@ def trains_vs_speed(run: RunOutput, out_dir: Path, defect_set: str) -> FigureOut
             ax.set_xlabel("speed (km/h)")
             ax.grid(alpha=0.3)
         row[-1].legend(fontsize=6, loc="best")
+    if point:
+        fig.suptitle(title, fontsize=10)
     name = save(fig, out_dir, "trains_vs_speed.png")
     return FigureOutcome(title, f"Each pantograph's statistics over the same chainage window (means over "
                                 f"realisations; {filter_band(run)} filtered force; defect set {defect_set!r}). Solid: the "
@@ -86,9 +89,10 @@ def trains_vs_speed(run: RunOutput, out_dir: Path, defect_set: str) -> FigureOut
                                 f"{MAX_FORCE_LIMIT_N:g} N limit.", file=name)
 
 
-def train_force(run: RunOutput, out_dir: Path, defect_set: str) -> list[FigureOutcome]:
+def train_force(run: RunOutput, out_dir: Path, defect_set: str, point: str = "") -> list[FigureOutcome]:
     """Per train of several pantographs, at the highest speed: the filtered force along the
-    track of every pantograph together (realisation 0, one panel per method)."""
+    track of every pantograph together (realisation 0, one panel per method); ``point`` as
+    `trains_vs_speed`."""
     title = "Contact force of the train's pantographs along the track"
     multi = several(run)
     if not multi:
@@ -122,7 +126,8 @@ def train_force(run: RunOutput, out_dir: Path, defect_set: str) -> list[FigureOu
                            label=f"analysis window {window[0]:g}-{window[1]:g} m")
                 for x in window:
                     ax.axvline(x, color="k", ls="--", lw=0.8, zorder=1)
-            ax.set_title(f"{method_label(m)}, train {train} m, {speed_label(v)} km/h", fontsize=9)
+            ax.set_title(f"{method_label(m)}, train {train} m, {speed_label(v)} km/h" + (f", {point}" if point else ""),
+                         fontsize=9)
             ax.set_ylabel(f"force, {filter_band(run)} (N)")
             ax.grid(alpha=0.3)
             ax.legend(fontsize=7, loc="upper right")
@@ -131,20 +136,23 @@ def train_force(run: RunOutput, out_dir: Path, defect_set: str) -> list[FigureOu
         where = (f" Shaded between the dashed lines: the analysis window {window[0]:g}-{window[1]:g} m, the "
                  "stretch every pantograph's statistics are taken over." if window is not None else
                  " The run's metadata give no analysis window (settings.analysis.window_m), so none is marked.")
-        out.append(FigureOutcome(f"{title}: train {train} m", "Each pantograph's filtered force at its own chainage; "
+        out.append(FigureOutcome(f"{title}: train {train} m" + (f", {point}" if point else ""), "Each pantograph's filtered force at its own chainage; "
                                  f"realisation {int(ok['realisation'].min())}, defect set {defect_set!r}.{where}",
                                  file=name))
     return out
 
 
-def trailing_summary(run: RunOutput):
-    """Speed rows of trailing_vs_leading (mean over realisations): the table of report.html."""
+def trailing_summary(run: RunOutput, study_columns: tuple[str, ...] = ()):
+    """Speed rows of trailing_vs_leading (mean over realisations): the table of report.html
+    (with the ``study_columns`` it has, a study's point and keys, before ``speed_kmh``)."""
     c = run.comparison
     if "comparison" not in c.columns:
         return None
     rows = c[(c["comparison"] == TRAILING_VS_LEADING) & (c["level"] == "speed")]
     if rows.empty:
         return None
-    return rows[["pantograph_positions_m", "pantograph", "defect_set", "method", "quantity", "speed_kmh", "n", "value",
-                 "ci95_low", "ci95_high"]].sort_values(
-        ["pantograph_positions_m", "pantograph", "defect_set", "method", "quantity", "speed_kmh"]).reset_index(drop=True)
+    extra = [k for k in study_columns if k in rows.columns]
+    return rows[["pantograph_positions_m", "pantograph", "defect_set", "method", "quantity", *extra, "speed_kmh", "n",
+                 "value", "ci95_low", "ci95_high"]].sort_values(
+        ["pantograph_positions_m", "pantograph", "defect_set", "method", "quantity", *extra[:1], "speed_kmh"]) \
+        .reset_index(drop=True)
