@@ -106,8 +106,9 @@ def _per_point(run: RunOutput, out_dir: Path, pairs: pd.DataFrame, study, title:
     caption = _CAPTION.replace("per speed;", f"per speed and {study.noun} (its realisations only: the points of "
                                              "the study are never pooled);")
     if n > len(drawn):
-        caption += f" The first {len(drawn)} of the {n} points with {MIN_REALISATIONS} or more realisations are drawn."
+        caption += (f" The first {len(drawn)} of the {n} {study.noun}s with {MIN_REALISATIONS} or more realisations "
+                    "are drawn.")
     if n < len(study.points):
-        caption += (f" {len(study.points) - n} of the {len(study.points)} points have fewer than {MIN_REALISATIONS} "
-                    "paired realisations and are not drawn.")
+        caption += (f" {len(study.points) - n} of the {len(study.points)} {study.noun}s have fewer than "
+                    f"{MIN_REALISATIONS} paired realisations and are not drawn.")
     return FigureOutcome(title, caption, file=save(fig, out_dir, "delta_convergence.png"))

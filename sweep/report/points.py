@@ -67,8 +67,8 @@ class StudyView:
         return textwrap.fill(self.label(point), width)
 
     def title_note(self) -> str:
-        """What a per-point figure's title adds: ``"per grid point"``, or ``"the first 8 of
-        20 points"``."""
+        """What a per-point figure's title adds: ``"per grid point"``, or ``"per grid point,
+        the first 8 of 20"``."""
         n = len(self.table)
         if n <= MAX_POINTS:
             return f"per {self.noun}"
@@ -80,7 +80,7 @@ class StudyView:
         text = (f"Drawn per {self.noun} (its values in the panel titles): the points of the study are never pooled "
                 "as realisations.")
         if n > MAX_POINTS:
-            text += f" The first {MAX_POINTS} of the {n} points are drawn; cases.parquet has every one."
+            text += f" The first {MAX_POINTS} of the {n} {self.noun}s are drawn; cases.parquet has every one."
         if self.sampled:
             text += (" The quantities against each sampled parameter over all samples: the scatter figures of "
                      "the section Sensitivity.")
