@@ -243,24 +243,43 @@ def test_a_one_key_grid_draws_its_key_against_the_quantities(one_key_grid, monke
     assert all("per grid point" in t or HEAD_MASS in t for t in _figure_titles(page))
 
 
-def test_figures_of_one_point_say_which(one_key_grid, tmp_path):
+def test_figures_of_one_point_say_which(one_key_grid, tmp_path, monkeypatch):
     """The defect figures of a study show its first point, and their titles say so (the
-    figure and report.html); the defect table carries the point's keys."""
+    figure and report.html), drawn from that point's cases only; with the comparison
+    computed from the cases (which gives the point only) the defect and comparison tables
+    still carry the point's key."""
     from dataclasses import replace
 
+    from sweep.report import defect_figures
     from sweep.report.build import _build
+    from sweep.report.common import method_label
     from sweep.report.loading import load_run
+    from sweep.run.comparison import comparison_table
 
+    seen = {}
+    orig = defect_figures.save
+    monkeypatch.setattr(defect_figures, "save",
+                        lambda fig, out_dir, name: (seen.setdefault(Path(name).stem, fig), orig(fig, out_dir, name))[1])
     full = load_run(one_key_grid)
     dip = full.cases.assign(defect_set="dip", case_id=full.cases["case_id"] + "-dip", std_N=full.cases["std_N"] * 1.1)
-    withdip = replace(full, cases=pd.concat([full.cases, dip], ignore_index=True))
-    report = _build(withdip, tmp_path)
+    cases = pd.concat([full.cases, dip], ignore_index=True)
+    report = _build(replace(full, cases=cases, comparison=comparison_table(cases)), tmp_path)
     first = full.cases.sort_values("point").iloc[0]
     label = f"point {int(first['point'])}: {HEAD_MASS}={first[HEAD_MASS]:g}"
     dv = next(f for f in report.figures if f.title.startswith("Defect sets against the intact catenary"))
     assert dv.file == "defects_vs_speed.png" and dv.title.endswith(f", at {label}")
+    fig = seen["defects_vs_speed"]
+    assert fig._suptitle.get_text() == dv.title
+    sigma = next(ax for ax in fig.axes if ax.get_title() == "dip: σ (N)")
+    ok = dip[(dip["status"] == "ok") & (dip["point"] == first["point"])]
+    lines = {ln.get_label(): ln for ln in sigma.get_lines()}
+    for method in ("ideal", "tcud", "rigid"):  # solid: with the set, that point's cases only
+        want = ok[ok["method"] == method].groupby("speed_kmh")["std_N"].mean().to_numpy()
+        np.testing.assert_allclose(_y(lines[method_label(method)]), want, rtol=1e-12)
     page = (tmp_path / "report.html").read_text()
     assert html.escape(dv.title) in page
+    assert HEAD_MASS in _table(page, "Defect sets against the intact catenary").columns
+    assert HEAD_MASS in _table(page, "Method comparison").columns
 
 
 def test_a_run_without_a_study_writes_the_files_it_wrote(tmp_path, monkeypatch):

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import html
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import pandas as pd
@@ -86,11 +86,13 @@ def build_report(run_dir: str | Path, out_dir: str | Path | None = None, fmt: st
 
 
 def _build(full: RunOutput, out: Path) -> Report:
+    study = study_view(full)  # a grid or a sample: the figures are per point, or say which one they show
+    if study is not None:
+        full = replace(full, comparison=study.with_columns(full.comparison))
     lead = leading(full)  # the method and defect figures: the leading pantograph of the first train
     base = base_set(full)
     run = restricted(lead, base)  # the method figures: one defect set ("none" when swept)
     comp = comparison_summary(run)
-    study = study_view(full)  # a grid or a sample: the figures are per point, or say which one they show
     figures = [*force_along_track(run, out), boxplots(run, out),
                *(stat_vs_speed(run, out, c) for c in ("std_N", "mean_N", "max_N")),
                psd_figure(run, out), method_comparison(run, out, comp)]
@@ -171,8 +173,8 @@ def _sensitivity(full: RunOutput, out: Path) -> tuple[str | None, list[FigureOut
 
 
 def _scatter_only(full: RunOutput, out: Path) -> list[FigureOutcome]:
-    """The scatter figures (`scatter_figure`) of a sampled run whose analysis failed; none
-    where the samples cannot be told apart either."""
+    """The scatter figures (`scatter_figure`) of a sampled run whose analysis failed (none
+    where its cases cannot be read per sample either: `InputError`)."""
     figures = []
     for q in DEFAULT_QUANTITIES:
         try:

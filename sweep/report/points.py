@@ -86,6 +86,14 @@ class StudyView:
                      "the section Sensitivity.")
         return text
 
+    def with_columns(self, df: pd.DataFrame) -> pd.DataFrame:
+        """``df`` (rows with ``point``) with the study's `columns` it lacks, from the point's
+        row: a comparison computed from the cases carries the point only."""
+        missing = [k for k in self.columns if k not in df.columns]
+        if not missing or "point" not in df.columns:
+            return df
+        return df.merge(self.table[["point", *missing]], on="point", how="left")
+
     def one_point_note(self, point: int) -> str:
         """The title suffix of a figure that shows one point."""
         return f"at {self.label(point)}"
@@ -130,14 +138,3 @@ def at_point(run: RunOutput, point: int) -> RunOutput:
     if psd is not None:
         psd = psd[psd["point"] == point] if "point" in psd.columns else psd[psd["case_id"].isin(set(cases["case_id"]))]
     return replace(run, cases=cases, comparison=c, psd=psd)
-
-
-def study_columns(df: pd.DataFrame, study: StudyView | None, after: str) -> pd.DataFrame:
-    """``df`` with the study's columns (`StudyView.columns` it holds) moved after ``after``;
-    ``df`` itself without a study."""
-    if study is None:
-        return df
-    extra = [c for c in study.columns if c in df.columns]
-    base = [c for c in df.columns if c not in extra]
-    i = base.index(after) + 1 if after in base else 0
-    return df[base[:i] + extra + base[i:]]

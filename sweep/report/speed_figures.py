@@ -125,9 +125,6 @@ def comparison_summary(run: RunOutput) -> pd.DataFrame:
     order = {name: k for k, (name, _, _) in enumerate(COMPARISONS)}
     c = c.assign(_rank=c["comparison"].map(order).fillna(len(order)))
     study = study_view(run)
-    if study is not None and "point" in c.columns:  # (a comparison computed from the cases has the point only)
-        missing = [k for k in study.columns if k not in c.columns]
-        c = c.merge(study.table[["point", *missing]], on="point", how="left") if missing else c
     extra = [k for k in study.columns if k in c.columns] if study is not None else []
     by = ["_rank", "quantity", *(["point"] if "point" in extra else []), "speed_kmh"]
     columns = list(SUMMARY_COMPARISON_COLUMNS)

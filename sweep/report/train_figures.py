@@ -136,7 +136,8 @@ def train_force(run: RunOutput, out_dir: Path, defect_set: str, point: str = "")
         where = (f" Shaded between the dashed lines: the analysis window {window[0]:g}-{window[1]:g} m, the "
                  "stretch every pantograph's statistics are taken over." if window is not None else
                  " The run's metadata give no analysis window (settings.analysis.window_m), so none is marked.")
-        out.append(FigureOutcome(f"{title}: train {train} m" + (f", {point}" if point else ""), "Each pantograph's filtered force at its own chainage; "
+        out.append(FigureOutcome(f"{title}: train {train} m" + (f", {point}" if point else ""),
+                                 "Each pantograph's filtered force at its own chainage; "
                                  f"realisation {int(ok['realisation'].min())}, defect set {defect_set!r}.{where}",
                                  file=name))
     return out
