@@ -103,7 +103,9 @@ def _value_text(v: Any, sampled: bool) -> str:
     if isinstance(v, (bool, np.bool_)):
         return str(bool(v)).lower()
     if isinstance(v, (float, np.floating)):
-        return np.format_float_positional(v, precision=4, fractional=False, trim="-") if sampled else f"{v:g}"
+        if sampled:  # a draw: 4 significant digits; a grid value as written
+            return np.format_float_positional(v, precision=4, fractional=False, trim="-")
+        return np.format_float_positional(v, trim="-")
     return str(v)
 
 
