@@ -68,7 +68,7 @@ def test_sensitivity_command(tmp_path, capsys):
     t = pd.read_parquet(d / "sensitivity.parquet")
     assert list(t.columns) == ["quantity", "speed_kmh", "method", "defect_set", "pantograph_positions_m",
                                "pantograph", "parameter", "measure", "value", "ci_low", "ci_high", "n_samples",
-                               "design"]
+                               "design", "q2", "degree"]
     assert set(t["quantity"]) == {"std_N", "max_N"}
     assert set(t[t["speed_kmh"] == 300.0]["measure"]) == {"S1", "ST", "spearman", "src"}
     assert set(t[t["speed_kmh"] == 340.0]["measure"]) == {"spearman", "src"}  # sample 3 failed there

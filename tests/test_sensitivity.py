@@ -131,8 +131,9 @@ def test_ishigami_sobol(tmp_path):
     t = analyse_run(d, ("std_N", "max_N"), n_resamples=RESAMPLES)
     assert list(t.columns) == output_columns(study) == [
         "quantity", "speed_kmh", "method", "defect_set", "pantograph_positions_m", "pantograph", "parameter",
-        "measure", "value", "ci_low", "ci_high", "n_samples", "design"]
+        "measure", "value", "ci_low", "ci_high", "n_samples", "design", "q2", "degree"]
     assert set(t["measure"]) == {"S1", "ST", "spearman", "src"} and set(t["quantity"]) == {"std_N", "max_N"}
+    assert t["q2"].isna().all() and t["degree"].isna().all()  # the PCE's columns
     assert (t["n_samples"] == x.shape[0]).all() and (t["design"] == "saltelli").all() and not t.attrs["notes"]
     s1_exact, st_exact = ishigami_indices()
     np.testing.assert_allclose(s1_exact, [0.3139, 0.4424, 0.0], atol=1e-4)
@@ -207,14 +208,15 @@ def spearman_exact(beta: tuple[float, float], s: float) -> np.ndarray:
 def test_linear_model_spearman_and_src(tmp_path):
     """y = 2 x1 + x2 + 0.2 ε, x ~ U(0, 1)³ (x3 no effect), a random design: SRC_i = β_i sd(x_i) /
     sd(y) = (2, 1, 0) / √12 / √(5/12 + 0.04) within 3 sd of its percentile bootstrap; Spearman's
-    ρ within 3 sd in Fisher z of its interval."""
+    ρ within 3 sd in Fisher z of its interval. (Method correlation: a random design's default, pce,
+    adds S1 and ST, tested in tests/test_pce.py.)"""
     n, s = 2000, 0.2
     rng = np.random.default_rng(11)
     x = rng.random((n, 3))
     y = 2 * x[:, 0] + x[:, 1] + s * rng.standard_normal(n)
     study = study_block("random", n, n, 0.0, 1.0)
     d = write_run(tmp_path / "run", make_cases(x, {"std_N": y, "max_N": np.exp(y)}), study)
-    t = analyse_run(d, ("std_N", "max_N"), n_resamples=RESAMPLES)
+    t = analyse_run(d, ("std_N", "max_N"), n_resamples=RESAMPLES, method="correlation")
     assert set(t["measure"]) == {"spearman", "src"}
     src = measure(t, "src")
     exact = np.array([2.0, 1.0, 0.0]) / np.sqrt(12) / np.sqrt(5 / 12 + s * s)

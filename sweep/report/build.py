@@ -24,7 +24,7 @@ from sweep.report.train_figures import (TRAIN_FILES_GLOB, leading, several, trai
                                         trailing_summary, trains_vs_speed)
 from sweep.run.summary import html_table
 from sweep.run.summary import grid_keys_of, summary_table
-from sweep.stats.sensitivity import DEFAULT_QUANTITIES, sampled_design
+from sweep.stats.sensitivity import DEFAULT_QUANTITIES, PCE_MIN_Q2, sampled_design
 
 # Files a report writes, in any of the FIGURE_FORMATS (removed first, so none is left over
 # from an earlier report)
@@ -147,6 +147,9 @@ def _sensitivity(full: RunOutput, out: Path) -> tuple[str | None, list[FigureOut
              "defect set, train, pantograph and grid point where the run has several); per sample the mean over "
              "its ok realisations. All indices are in sensitivity.parquet (run directory); `pantosweep sensitivity "
              "DIR --quantity COLUMN` analyses other columns.")
+    if res.result.method == "pce":
+        intro += (" S1 and ST are those of a polynomial chaos expansion fitted per group (OpenTURNS), left out where "
+                  f"its leave-one-out Q² is below {PCE_MIN_Q2:g}.")
     top = summary_rows(res)
     table = top if not top.empty else "No group could be analysed (see the notes)."
     return sensitivity_html(intro, res.figures, table, res.result.note_lines(), out_dir=out), res.figures

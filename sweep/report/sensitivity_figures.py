@@ -17,10 +17,10 @@ import pandas as pd
 
 from sweep.io.parquet import provenance, write_parquet_atomic
 from sweep.report.common import FigureOutcome, method_color, panel_grid, save, skipped
-from sweep.stats.sensitivity import (CORRELATION_MEASURES, DEFAULT_QUANTITIES, DEFAULT_RESAMPLES, PRIMARY_MEASURES,
-                                     RESULT_COLUMNS, SensitivityResult, check_quantities, grid_keys, group_label,
-                                     load_study_run, per_sample, sampled_design, sensitivity_analysis,
-                                     top_parameters)
+from sweep.stats.sensitivity import (CORRELATION_MEASURES, DEFAULT_QUANTITIES, DEFAULT_RESAMPLES, PCE_MIN_Q2,
+                                     PRIMARY_MEASURES, RESULT_COLUMNS, SensitivityResult, analysis_method,
+                                     check_quantities, grid_keys, group_label, load_study_run, per_sample,
+                                     sampled_design, sensitivity_analysis, top_parameters)
 
 SENSITIVITY_TABLE = "sensitivity.parquet"
 # The figure files (any figure format), for a report to remove those of an earlier one
@@ -41,11 +41,11 @@ class SensitivityOutput:
     figures: list[FigureOutcome] = field(default_factory=list)
 
 
-def _salib_version() -> str | None:
+def _version(package: str) -> str | None:
     from importlib import metadata
 
     try:
-        return metadata.version("SALib")
+        return metadata.version(package)
     except metadata.PackageNotFoundError:  # pragma: no cover
         return None
 
@@ -53,26 +53,27 @@ def _salib_version() -> str | None:
 def write_sensitivity(run_dir: str | Path, fig_dir: str | Path | None = None,
                       quantities: Iterable[str] = DEFAULT_QUANTITIES, seed: int = 0,
                       n_resamples: int = DEFAULT_RESAMPLES, conf_level: float = 0.95,
-                      option: str = "quantity") -> SensitivityOutput:
-    """Analyse ``run_dir`` (`sweep.stats.sensitivity.sensitivity_analysis`), write
-    ``run_dir/sensitivity.parquet`` atomically with its provenance (the study, the
-    settings and the notes) and the figures into ``fig_dir`` (default ``run_dir``) in the
-    current `sweep.report.common.figure_format`. `InputError` as the analysis (a bad
-    quantity named as ``option``, e.g. ``--quantity``)."""
+                      option: str = "quantity", method: str | None = None) -> SensitivityOutput:
+    """Analyse ``run_dir`` (`sweep.stats.sensitivity.sensitivity_analysis`) by ``method``
+    (None: the design's default), write ``run_dir/sensitivity.parquet`` atomically with its
+    provenance (the study, the method, the settings and the notes) and the figures into
+    ``fig_dir`` (default ``run_dir``) in the current `sweep.report.common.figure_format`.
+    `InputError` as the analysis (a bad quantity named as ``option``, e.g. ``--quantity``)."""
     run_dir = Path(run_dir)
     cases, study, path = load_study_run(run_dir)
     qs = check_quantities(cases, study, quantities, str(path), option)
     result = sensitivity_analysis(cases, study, qs, seed=seed, n_resamples=n_resamples, conf_level=conf_level,
-                                  source=str(path))
-    meta = provenance(command="sensitivity", source=str(path), quantities=qs, seed=int(seed),
-                      n_resamples=int(n_resamples), conf_level=float(conf_level), salib=_salib_version(),
+                                  source=str(path), method=method)
+    extra = {"openturns": _version("openturns"), "pce_min_q2": PCE_MIN_Q2} if result.method == "pce" else {}
+    meta = provenance(command="sensitivity", source=str(path), quantities=qs, method=result.method, seed=int(seed),
+                      n_resamples=int(n_resamples), conf_level=float(conf_level), salib=_version("SALib"), **extra,
                       study=study, notes=result.notes)
     table_path = write_parquet_atomic(result.table, run_dir / SENSITIVITY_TABLE, meta)
     out = Path(fig_dir) if fig_dir is not None else run_dir
     out.mkdir(parents=True, exist_ok=True)
     figures = []
     for q in qs:
-        figures += [index_figure(result.table, q, out), scatter_figure(cases, study, q, out)]
+        figures += [index_figure(result.table, q, out, result.method), scatter_figure(cases, study, q, out)]
     return SensitivityOutput(result, table_path, sampled_design(study), qs, figures)
 
 
@@ -93,22 +94,24 @@ def _select(table: pd.DataFrame, key: dict[str, Any]) -> pd.DataFrame:
     return table[m]
 
 
-def _panel_measures(design: str, g: pd.DataFrame) -> tuple[str, ...]:
-    """The design's own measures where the group has them, else the correlation measures."""
-    own = PRIMARY_MEASURES.get(design)
+def _panel_measures(method: str, g: pd.DataFrame) -> tuple[str, ...]:
+    """The method's own measures where the group has them, else the correlation measures."""
+    own = PRIMARY_MEASURES.get(method)
     return own if own and g["measure"].isin(own).any() else CORRELATION_MEASURES
 
 
-def index_figure(table: pd.DataFrame, quantity: str, out_dir: Path) -> FigureOutcome:
+def index_figure(table: pd.DataFrame, quantity: str, out_dir: Path, method: str | None = None) -> FigureOutcome:
     """The indices of ``quantity`` as horizontal grouped bars per parameter with their
     interval as error bars, one panel per speed and method (and other group column that
-    varies): the design's own measures (S1 and ST, μ* and σ), else (other designs, or a
-    group where a sample failed) Spearman ρ and SRC."""
+    varies): the analysis ``method``'s own measures (S1 and ST, μ* and σ; None: the
+    design's default method), else (the correlation method, or a group where a sample
+    failed or the PCE's Q² was too low) Spearman ρ and SRC."""
     title = f"Sensitivity of {quantity}"
     t = table[table["quantity"] == quantity].drop(columns="quantity")
     if t.empty:
         return skipped(title, f"no group of {quantity} could be analysed (see the notes)")
     design = str(t["design"].iloc[0])
+    method = method or analysis_method(design)
     keys, shown = _groups(t)
     drawn = keys[:MAX_PANELS]
     names = list(dict.fromkeys(t["parameter"]))
@@ -116,7 +119,7 @@ def index_figure(table: pd.DataFrame, quantity: str, out_dir: Path) -> FigureOut
     used: set[tuple[str, ...]] = set()
     for ax, key in zip(axes, drawn):
         g = _select(t, key)
-        measures = _panel_measures(design, g)
+        measures = _panel_measures(method, g)
         used.add(measures)
         height = 0.8 / len(measures)
         for k, m in enumerate(measures):
@@ -124,7 +127,7 @@ def index_figure(table: pd.DataFrame, quantity: str, out_dir: Path) -> FigureOut
             v = r["value"].to_numpy(float)
             err = np.vstack([v - r["ci_low"].to_numpy(float), r["ci_high"].to_numpy(float) - v])
             pos = np.arange(len(names)) + (k - (len(measures) - 1) / 2) * height
-            color = f"C{k}" if measures != CORRELATION_MEASURES or design not in PRIMARY_MEASURES else f"C{k + 2}"
+            color = f"C{k}" if measures != CORRELATION_MEASURES or method not in PRIMARY_MEASURES else f"C{k + 2}"
             ax.barh(pos, np.nan_to_num(v), height, xerr=None if np.isnan(err).all() else np.nan_to_num(err),
                     capsize=2, color=color, label=_MEASURE_LABELS.get(m, m))
         ax.axvline(0, color="k", lw=0.7)
@@ -134,14 +137,19 @@ def index_figure(table: pd.DataFrame, quantity: str, out_dir: Path) -> FigureOut
         ax.grid(alpha=0.3, axis="x")
         ax.legend(fontsize=7)
     fig.suptitle(title)
-    what = {("S1", "ST"): "S1 and ST with SALib's bootstrap interval",
+    what = {("S1", "ST"): "S1 and ST with SALib's bootstrap interval" if method == "saltelli" else
+            "S1 and ST of a polynomial chaos expansion (PCE) with their percentile bootstrap interval",
             ("mu_star", "sigma"): "μ* with SALib's bootstrap interval and σ of the elementary effects (no interval)",
             CORRELATION_MEASURES: "Spearman ρ (Fisher-z interval) and the SRC (percentile bootstrap interval)"}
     parts = [what[m] for m in sorted(used, key=lambda m: m == CORRELATION_MEASURES)]
-    caption = (f"{design} design; bars: {'; or '.join(parts)} of {quantity} (per sample the mean over its ok "
-               "realisations) for each sampled parameter.")
-    if design in PRIMARY_MEASURES and CORRELATION_MEASURES in used:
-        caption += " Panels with Spearman ρ and SRC: a sample failed there, the design's own indices need all."
+    caption = (f"{design} design{'' if method == design else f', {method}'}; bars: {'; or '.join(parts)} of "
+               f"{quantity} (per sample the mean over its ok realisations) for each sampled parameter.")
+    if method == "pce" and ("S1", "ST") in used:
+        caption += f" The PCE's leave-one-out Q² is in sensitivity.parquet (column q2, at least {PCE_MIN_Q2:g})."
+    if method in PRIMARY_MEASURES and CORRELATION_MEASURES in used:
+        caption += (" Panels with Spearman ρ and SRC: the PCE's Q² was below "
+                    f"{PCE_MIN_Q2:g} there (or too few samples)." if method == "pce" else
+                    " Panels with Spearman ρ and SRC: a sample failed there, the design's own indices need all.")
     if len(keys) > MAX_PANELS:
         caption += f" The first {MAX_PANELS} of {len(keys)} groups are shown; sensitivity.parquet has all."
     return FigureOutcome(title, caption, file=save(fig, out_dir, f"sensitivity_{quantity}.png"))
@@ -193,8 +201,9 @@ def summary_rows(output: SensitivityOutput, k: int = 3) -> pd.DataFrame:
     top = top_parameters(output.result.table, k)
     if top.empty:
         return top
-    keep = ["quantity", *[c for c in top.columns if c not in ("quantity", "parameter", "measure", "value", "ci_low",
-                                                               "ci_high", "n_samples", "design", "rank")
+    keep = ["quantity", *[c for c in top.columns if c not in ("quantity", *RESULT_COLUMNS, "rank")
                           and (c in ("speed_kmh", "method") or top[c].nunique(dropna=False) > 1)],
             "rank", "parameter", "measure", "value", "ci_low", "ci_high", "n_samples"]
+    if top["q2"].notna().any():
+        keep.append("q2")
     return top[keep]

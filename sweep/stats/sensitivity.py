@@ -1,6 +1,7 @@
 """Global sensitivity of a run with a sampled design (``[sweep.sample]``): Sobol indices
-(Saltelli design), Morris elementary effects (Morris design), and for every design
-Spearman rank correlations and standardised regression coefficients.
+(Saltelli's estimator on a Saltelli design, or those of a polynomial chaos expansion fitted to
+any design, `sweep.stats.pce`), Morris elementary effects (Morris design), and for every
+design Spearman rank correlations and standardised regression coefficients.
 
 Input: the cases table of `pantosweep run` (``DIR/cases.parquet``) and the ``study`` block
 of its provenance::
@@ -27,11 +28,27 @@ group where a sample has no Y gets no S1/ST (mu_star/sigma) rows but a note
 (`SensitivityResult.notes`); its correlation measures are computed on the samples that
 have one.
 
+Method (``method``): ``saltelli``, ``morris``, ``pce`` or ``correlation`` (`METHODS`); the
+default follows the design (`DEFAULT_METHOD`): saltelli and morris for theirs, pce for random,
+lhs and sobol. ``saltelli`` and ``morris`` need their own design (`InputError` else); pce and
+correlation take any. Every method adds the correlation measures (correlation has only them).
+
 Measures (column ``measure``) and their intervals (``ci_low``, ``ci_high`` at ``conf_level``):
 
 * ``S1``, ``ST`` (saltelli): `SALib.analyze.sobol.analyze`; SALib's ``S1_conf``/``ST_conf``
   is the half-width z·sd of ``num_resamples`` bootstrap replicates (resampling the N base
   rows), so the interval is value ± conf (a normal-approximation bootstrap interval).
+* ``S1``, ``ST`` (pce): the indices of a sparse PCE of Y on the ok samples' parameters
+  (`sweep.stats.pce.pce_sobol`: LARS, degree and terms by corrected leave-one-out error), its
+  leave-one-out ``q2`` and total ``degree`` in their columns (NaN on the other rows); interval:
+  percentile bootstrap, each of ``n_resamples`` resamples of the samples refitted. A group whose
+  Q² is below `PCE_MIN_Q2` gets no S1/ST rows but a note (``low_q2``). The PCE's inputs are
+  distributed as their marginals in the provenance (``study.sample.parameters``); a relative
+  marginal is one of factors on the key's own value, which the run does not record: its column
+  is divided by the group's own value, estimated as the column's mean over the factor
+  distribution's (over the mean of the level quantiles on a Morris design), and a note
+  (``relative_scale``) says so. The estimate is exact up to the sample's mean: O(1/n) for lhs
+  and sobol, O(sd/√n) for random.
 * ``mu_star`` (morris): `SALib.analyze.morris.analyze`; the interval is mu_star ±
   ``mu_star_conf`` (z · sd of bootstrap replicates of the elementary effects).
   ``sigma``: the standard deviation of the elementary effects, no interval (NaN).
@@ -44,10 +61,13 @@ Measures (column ``measure``) and their intervals (``ci_low``, ``ci_high`` at ``
   z-scored anew), seeded.
 
 Correlation measures assume independent samples; on a Saltelli or Morris design (whose
-points share coordinates by construction) they are descriptive, their intervals approximate.
+points share coordinates by construction) they are descriptive, their intervals approximate;
+so are a PCE's Q² and bootstrap there.
 
 Everything is deterministic given ``seed``: each group draws from its own stream,
-``SeedSequence([seed, crc32(group)])``, so a group's numbers do not depend on the others.
+``SeedSequence([seed, crc32(group)])``, so a group's numbers do not depend on the others
+(the PCE's bootstrap draws from its first spawned child, so the SRC's intervals are those
+without it).
 """
 
 from __future__ import annotations
@@ -64,23 +84,30 @@ from scipy import stats as sps
 
 from sweep.errors import InputError
 from sweep.io.parquet import read_provenance
+from sweep.stats import pce
 
 # The group columns of the cases table (then the grid keys, in the study's order).
 GROUP_COLUMNS = ("speed_kmh", "method", "defect_set", "pantograph_positions_m", "pantograph")
 # The output table: quantity, GROUP_COLUMNS, <grid keys...>, then RESULT_COLUMNS.
-RESULT_COLUMNS = ("parameter", "measure", "value", "ci_low", "ci_high", "n_samples", "design")
+RESULT_COLUMNS = ("parameter", "measure", "value", "ci_low", "ci_high", "n_samples", "design", "q2", "degree")
 DEFAULT_QUANTITIES = ("std_N", "max_N")
 DEFAULT_RESAMPLES = 500
 DESIGNS = ("random", "lhs", "sobol", "saltelli", "morris")
-# Measures per design (the design's own first), and the one each design ranks parameters by.
-PRIMARY_MEASURES = {"saltelli": ("S1", "ST"), "morris": ("mu_star", "sigma")}
+METHODS = ("saltelli", "morris", "pce", "correlation")
+DEFAULT_METHOD = {"saltelli": "saltelli", "morris": "morris", "random": "pce", "lhs": "pce", "sobol": "pce"}
+PCE_MIN_Q2 = pce.PCE_MIN_Q2
+# Measures per method (its own, before the correlation measures every method adds), and the
+# measures parameters are ranked by, the first a group has (`rank_measure`).
+PRIMARY_MEASURES = {"saltelli": ("S1", "ST"), "morris": ("mu_star", "sigma"), "pce": ("S1", "ST")}
 CORRELATION_MEASURES = ("spearman", "src")
-RANK_MEASURE = {"saltelli": "ST", "morris": "mu_star"}  # other designs: |spearman|
+RANK_MEASURES = ("ST", "mu_star", "spearman")  # spearman by its absolute value
 # Numeric columns of cases.parquet that are bookkeeping, not a quantity to analyse.
 NOT_QUANTITIES = ("point", "sample", "realisation", "seed", "pantograph", "pantograph_offset_m", "speed_kmh")
 _NEEDS_EVERY_SAMPLE = {"saltelli": "Sobol indices need every sample",
                        "morris": "Morris elementary effects need every sample"}
 _NO_DESIGN = "the run has no [sweep.sample] design; pantosweep sensitivity needs one"
+_OWN_DESIGN = {"saltelli": "Saltelli's estimator reads the rows A, B and AB_i of its base samples",
+               "morris": "the elementary effects are the steps of its trajectories"}
 
 
 @dataclass
@@ -92,6 +119,7 @@ class SensitivityResult:
 
     table: pd.DataFrame
     notes: list[dict[str, Any]] = field(default_factory=list)
+    method: str = ""  # the method used (`METHODS`)
 
     def note_lines(self) -> list[str]:
         """The notes' texts, each once, with the quantities it applies to when not all."""
@@ -140,13 +168,27 @@ def load_study_run(run_dir: str | Path) -> tuple[pd.DataFrame, dict[str, Any], P
 
 
 def analyse_run(run_dir: str | Path, quantities: Iterable[str] = DEFAULT_QUANTITIES, seed: int = 0,
-                n_resamples: int = DEFAULT_RESAMPLES, conf_level: float = 0.95) -> pd.DataFrame:
+                n_resamples: int = DEFAULT_RESAMPLES, conf_level: float = 0.95,
+                method: str | None = None) -> pd.DataFrame:
     """`sensitivity_table` of ``run_dir/cases.parquet`` and its provenance's study (the
     notes in ``.attrs["notes"]``). `InputError` when the file is missing or the run has no
     sampled design."""
     cases, study, path = load_study_run(run_dir)
     return sensitivity_table(cases, study, quantities, seed=seed, n_resamples=n_resamples,
-                             conf_level=conf_level, source=str(path))
+                             conf_level=conf_level, source=str(path), method=method)
+
+
+def analysis_method(design: str, method: str | None = None) -> str:
+    """The method for a design: ``method``, or the design's default (`DEFAULT_METHOD`);
+    `InputError` for an unknown one, or saltelli (morris) on another design."""
+    if method is None:
+        return DEFAULT_METHOD[design]
+    if method not in METHODS:
+        raise InputError(f"method {method!r}: expected one of {', '.join(METHODS)}")
+    if method in _OWN_DESIGN and design != method:
+        raise InputError(f"method {method!r} needs a {method} design ({_OWN_DESIGN[method]}); the run's design is "
+                         f"{design!r}: use pce or correlation")
+    return method
 
 
 # -- the analysis -----------------------------------------------------------------------------------------
@@ -343,8 +385,9 @@ def src_ci(x: np.ndarray, y: np.ndarray, conf_level: float, n_resamples: int,
 
 def sensitivity_analysis(cases: pd.DataFrame, study: dict[str, Any], quantities: Iterable[str] = DEFAULT_QUANTITIES,
                          seed: int = 0, n_resamples: int = DEFAULT_RESAMPLES, conf_level: float = 0.95,
-                         source: str = "cases.parquet") -> SensitivityResult:
-    """The index table (columns `output_columns`) and notes; see the module docstring."""
+                         source: str = "cases.parquet", method: str | None = None) -> SensitivityResult:
+    """The index table (columns `output_columns`) and notes; see the module docstring.
+    ``method``: one of `METHODS` (None: the design's default)."""
     if not 0 < conf_level < 1:
         raise InputError(f"conf_level {conf_level!r}: expected a number between 0 and 1")
     if int(n_resamples) < 1:
@@ -354,8 +397,10 @@ def sensitivity_analysis(cases: pd.DataFrame, study: dict[str, Any], quantities:
     qs = check_quantities(cases, study, quantities, source)
     design = sampled_design(study)
     kind = design["design"]
+    analysis = analysis_method(kind, method)
     names = list(design["names"])
     d = len(names)
+    marginals = _pce_marginals(design, names, source) if analysis == "pce" else []
     n_points = int(design.get("n_points") or study.get("n_points") or cases["sample"].max() + 1)
     shown = _varying(cases, group_cols)
     rows: list[dict[str, Any]] = []
@@ -369,6 +414,7 @@ def sensitivity_analysis(cases: pd.DataFrame, study: dict[str, Any], quantities:
             ss = _group_seed(seed, key)
             salib_seed = int(ss.generate_state(1)[0])
             rng = np.random.default_rng(ss)
+            pce_rng = np.random.default_rng(ss.spawn(1)[0])
             g = g.set_index("sample").reindex(range(n_points))
             ok = g["y"].notna().to_numpy()
             n_ok = int(ok.sum())
@@ -390,13 +436,13 @@ def sensitivity_analysis(cases: pd.DataFrame, study: dict[str, Any], quantities:
                 note("constant", f"{q} is the same ({y_ok[0]:g}) in every ok sample; no sensitivity to measure",
                      n_points - n_ok)
                 continue
-            if kind in PRIMARY_MEASURES:
+            if analysis in _NEEDS_EVERY_SAMPLE:
                 if n_ok < n_points:
                     k = n_points - n_ok
-                    note("failed_samples", f"{k} of {n_points} samples failed; {_NEEDS_EVERY_SAMPLE[kind]}", k)
+                    note("failed_samples", f"{k} of {n_points} samples failed; {_NEEDS_EVERY_SAMPLE[analysis]}", k)
                 else:
                     y = g["y"].to_numpy(float)
-                    if kind == "saltelli":
+                    if analysis == "saltelli":
                         si = _sobol(y, names, design, n_resamples, conf_level, salib_seed)
                         for m in ("S1", "ST"):
                             v, c = si[m], si[f"{m}_conf"]
@@ -407,15 +453,26 @@ def sensitivity_analysis(cases: pd.DataFrame, study: dict[str, Any], quantities:
                         v, c = mi["mu_star"], mi["mu_star_conf"]
                         rows += _rows(meta, names, "mu_star", v, v - c, v + c, n_points)
                         rows += _rows(meta, names, "sigma", mi["sigma"], np.nan, np.nan, n_points)
+            measures = "the PCE and the correlation measures" if analysis == "pce" else "the correlation measures"
             if n_ok < max(4, d + 2):
-                note("too_few", f"{n_ok} of {n_points} samples ok; the correlation measures need at least "
+                note("too_few", f"{n_ok} of {n_points} samples ok; {measures} need at least "
                      f"{max(4, d + 2)}", n_points - n_ok)
                 continue
-            if kind not in PRIMARY_MEASURES and n_ok < n_points:
+            if analysis not in _NEEDS_EVERY_SAMPLE and n_ok < n_points:
                 k = n_points - n_ok
-                note("failed_samples", f"{k} of {n_points} samples failed; the correlation measures use the "
+                note("failed_samples", f"{k} of {n_points} samples failed; {measures} use the "
                      f"{n_ok} ok samples", k)
             x = g[names].to_numpy(float)[ok]
+            if analysis == "pce":
+                pce_rows, pce_notes = _pce_rows(x, y_ok, names, marginals, kind, design, meta, n_resamples,
+                                                conf_level, pce_rng)
+                rows += pce_rows
+                for reason, text, labelled in pce_notes:
+                    if labelled:
+                        note(reason, text)
+                    else:  # the same line for every group
+                        notes.append({"quantity": q, **key, "n_failed": 0, "n_samples": n_points, "reason": reason,
+                                      "text": text})
             sp = np.array([spearman_ci(x[:, j], y_ok, conf_level) for j in range(d)]).reshape(d, 3)
             rows += _rows(meta, names, "spearman", sp[:, 0], sp[:, 1], sp[:, 2], n_ok)
             rows += _rows(meta, names, "src", *src_ci(x, y_ok, conf_level, n_resamples, rng), n_ok)
@@ -423,7 +480,56 @@ def sensitivity_analysis(cases: pd.DataFrame, study: dict[str, Any], quantities:
     table = pd.DataFrame(rows, columns=columns)
     if not rows:
         table = table.astype({"value": float, "ci_low": float, "ci_high": float, "n_samples": "int64"})
-    return SensitivityResult(table, notes)
+    table = table.astype({"q2": float, "degree": "Int64"})
+    return SensitivityResult(table, notes, analysis)
+
+
+def _pce_marginals(design: dict[str, Any], names: list[str], source: str) -> list[tuple[str, dict[str, Any], bool]]:
+    """(distribution, params, relative) of each sampled key, from the provenance."""
+    params = design.get("parameters") or {}
+    out = []
+    for k in names:
+        m = params.get(k)
+        if not isinstance(m, dict) or m.get("distribution") not in pce.DISTRIBUTIONS:
+            raise InputError(f"{source}: study.sample.parameters has no distribution for {k!r}; the PCE needs "
+                             "each input's marginal")
+        dist = m["distribution"]
+        out.append((dist, {p: m[p] for p in pce.DISTRIBUTIONS[dist]}, bool(m.get("relative"))))
+    return out
+
+
+def _pce_rows(x: np.ndarray, y: np.ndarray, names: list[str], marginals: list[tuple[str, dict[str, Any], bool]],
+              kind: str, design: dict[str, Any], meta: dict[str, Any], n_resamples: int, conf_level: float,
+              rng: np.random.Generator) -> tuple[list[dict[str, Any]], list[tuple[str, str, bool]]]:
+    """The S1 and ST rows of a group's PCE (none below `PCE_MIN_Q2`) and its notes
+    ``(reason, text, labelled)`` (labelled: to be prefixed with the group's label)."""
+    notes: list[tuple[str, str, bool]] = []
+    x = x.copy()
+    relative = [j for j, m in enumerate(marginals) if m[2]]
+    levels = int(design.get("levels", 4)) if kind == "morris" else None
+    for j in relative:  # the factors: the column over the group's own value (see the module docstring)
+        x[:, j] /= pce.own_value(x[:, j], *marginals[j][:2], levels=levels)
+    if relative:
+        notes.append(("relative_scale", f"{', '.join(names[j] for j in relative)}: relative marginals; the PCE "
+                      "divides each column by the key's own value, which the run does not record, estimated as the "
+                      "column's mean over the factor distribution's", False))
+    try:
+        fit = pce.pce_sobol(x, y, [m[:2] for m in marginals], n_resamples, conf_level, rng)
+    except RuntimeError as err:  # OpenTURNS' errors
+        notes.append(("pce_failed", f"the PCE could not be fitted (OpenTURNS: {str(err).splitlines()[0][:200]})",
+                      True))
+        return [], notes
+    if fit is None:
+        notes.append(("pce_unsupported", "the samples support no PCE (a parameter takes a single value, or there are "
+                      f"no more samples than the {len(names) + 1} terms of degree 1)", True))
+        return [], notes
+    if not fit.q2 >= PCE_MIN_Q2:
+        notes.append(("low_q2", f"the surrogate does not represent the model: Q² = {fit.q2:.3g} < {PCE_MIN_Q2:g} "
+                      f"(PCE of degree {fit.degree}, {y.size} samples); no PCE indices", True))
+        return [], notes
+    meta = meta | {"q2": fit.q2, "degree": fit.degree}
+    return (_rows(meta, names, "S1", fit.s1, fit.s1_low, fit.s1_high, y.size)
+            + _rows(meta, names, "ST", fit.st, fit.st_low, fit.st_high, y.size)), notes
 
 
 def output_columns(study: dict[str, Any]) -> list[str]:
@@ -434,19 +540,20 @@ def output_columns(study: dict[str, Any]) -> list[str]:
 
 def sensitivity_table(cases: pd.DataFrame, study: dict[str, Any], quantities: Iterable[str] = DEFAULT_QUANTITIES,
                       seed: int = 0, n_resamples: int = DEFAULT_RESAMPLES, conf_level: float = 0.95,
-                      source: str = "cases.parquet") -> pd.DataFrame:
+                      source: str = "cases.parquet", method: str | None = None) -> pd.DataFrame:
     """`sensitivity_analysis`'s table, its notes (list of dicts) in ``.attrs["notes"]``."""
     res = sensitivity_analysis(cases, study, quantities, seed=seed, n_resamples=n_resamples,
-                               conf_level=conf_level, source=source)
+                               conf_level=conf_level, source=source, method=method)
     res.table.attrs["notes"] = res.notes
     return res.table
 
 
 def rank_measure(design: str, table: pd.DataFrame) -> str:
-    """The measure parameters are ranked by: ST (saltelli), mu_star (morris), else
-    spearman (by its absolute value); spearman also where the design's own is absent."""
-    m = RANK_MEASURE.get(design, "spearman")
-    return m if (table["measure"] == m).any() else "spearman"
+    """The measure parameters are ranked by: ST (saltelli or pce), mu_star (morris), else
+    spearman (by its absolute value), the first of these that ``table`` (one group) has;
+    ``design`` is not needed (kept for the callers)."""
+    present = set(table["measure"])
+    return next((m for m in RANK_MEASURES if m in present), "spearman")
 
 
 def top_parameters(table: pd.DataFrame, k: int = 3) -> pd.DataFrame:
