@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 from SALib.sample import sobol as sobol_sample
+from scipy.stats import qmc
 
 from sweep.cli.app import run
 from sweep.io.parquet import provenance, read_provenance, write_parquet_atomic
@@ -17,14 +18,17 @@ NAMES = ["pantograph.mass_kg[0]", "catenary.contact_wire.tension_N", "pantograph
 
 
 def make_sampled_run(root: Path, n: int = 32, speeds=(300.0, 340.0), methods=("tcud",), failed=(),
-                     with_study: bool = True) -> Path:
-    """A run directory with a saltelli design of ``n`` base samples over 3 parameters (the
-    Ishigami function on U(-π, π) as std_N) and the columns the report needs; ``failed``:
-    (speed, method, sample) cases that failed; ``with_study`` False: the same cases without
-    the study in the provenance (and sample -1)."""
+                     with_study: bool = True, design: str = "saltelli") -> Path:
+    """A run directory with a saltelli design of ``n`` base samples (or a sobol design of n
+    samples) over 3 parameters (the Ishigami function on U(-π, π) as std_N) and the columns
+    the report needs; ``failed``: (speed, method, sample) cases that failed; ``with_study``
+    False: the same cases without the study in the provenance (and sample -1)."""
     d = len(NAMES)
-    u = sobol_sample.sample({"num_vars": d, "names": NAMES, "bounds": [[0.0, 1.0]] * d}, n,
-                            calc_second_order=True, scramble=True, seed=1)
+    if design == "saltelli":
+        u = sobol_sample.sample({"num_vars": d, "names": NAMES, "bounds": [[0.0, 1.0]] * d}, n,
+                                calc_second_order=True, scramble=True, seed=1)
+    else:
+        u = qmc.Sobol(d, scramble=True, seed=1).random(n)
     x = -np.pi + 2 * np.pi * u
     y = np.sin(x[:, 0]) + 7 * np.sin(x[:, 1]) ** 2 + 0.1 * x[:, 2] ** 4 * np.sin(x[:, 0])
     rows = []
@@ -44,10 +48,10 @@ def make_sampled_run(root: Path, n: int = 32, speeds=(300.0, 340.0), methods=("t
                             "mean_N": np.nan}
                 rows.append(row)
     study = {"keys": list(NAMES), "grid": {}, "n_points": x.shape[0],
-             "sample": {"design": "saltelli", "n": n, "seed": 1, "n_points": x.shape[0],
-                        "pair_with_realisations": False, "names": list(NAMES), "second_order": True,
+             "sample": {"design": design, "n": n, "seed": 1, "n_points": x.shape[0],
+                        "pair_with_realisations": False, "names": list(NAMES),
                         "parameters": {k: {"distribution": "uniform", "low": -np.pi, "high": np.pi, "relative": False}
-                                       for k in NAMES}}}
+                                       for k in NAMES}, **({"second_order": True} if design == "saltelli" else {})}}
     cases = pd.DataFrame(rows)
     if not with_study:
         cases["sample"] = -1
@@ -130,3 +134,39 @@ def test_report_sensitivity_section(tmp_path, capsys):
     page = (plain / "report" / "report.html").read_text()
     assert "Sensitivity" not in page and not (plain / "sensitivity.parquet").exists()
     assert not [p for p in (plain / "report").iterdir() if p.name.startswith(("sensitivity_", "scatter_"))]
+
+
+def test_sensitivity_method(tmp_path, capsys):
+    """A sobol design's default method is pce: S1 and ST of its PCE (with q2 and degree) and the
+    correlation measures, the leading parameters printed by ST with the PCE's degree and Q²;
+    --method saltelli (or morris) on it exits 2 with one line; --method pce on a saltelli
+    design fits the PCE to its points; --method correlation gives Spearman and SRC only."""
+    d = make_sampled_run(tmp_path / "run", n=128, speeds=(300.0,), design="sobol")
+    assert run(["sensitivity", str(d), "--quantity", "std_N", "--resamples", "30"]) == 0
+    out = capsys.readouterr().out
+    t = pd.read_parquet(d / "sensitivity.parquet")
+    assert set(t["measure"]) == {"S1", "ST", "spearman", "src"} and (t["design"] == "sobol").all()
+    assert (t[t["measure"] == "ST"]["q2"] > 0.9).all() and t[t["measure"] == "src"]["q2"].isna().all()
+    meta = read_provenance(d / "sensitivity.parquet")
+    assert meta["method"] == "pce" and meta["openturns"] == "1.28" and meta["pce_min_q2"] == 0.9
+    assert "std_N (sobol design, 128 samples; pce): the top 3 parameters [95 % interval]" in out
+    line = next(ln for ln in out.splitlines() if ln.startswith("  speed 300, tcud, by ST (PCE of degree "))
+    assert re.search(r"by ST \(PCE of degree \d+, Q² 0\.9\d*\): pantograph\.mass_kg\[0\] 0\.\d+ \[", line), line
+    assert line.index("pantograph.mass_kg[0]") < line.index("catenary.contact_wire.tension_N")  # Ishigami: x1, x2
+    for method in ("saltelli", "morris"):
+        assert run(["sensitivity", str(d), "--method", method]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and err.startswith(f"error: method '{method}' needs a {method} design")
+        assert err.endswith("the run's design is 'sobol': use pce or correlation")
+    assert run(["sensitivity", str(d), "--method", "sobol"]) == 2
+    assert "method 'sobol': expected one of saltelli, morris, pce, correlation" in capsys.readouterr().err
+    assert run(["sensitivity", str(d), "--method", "correlation", "--quantity", "std_N"]) == 0
+    assert "by |spearman|" in capsys.readouterr().out
+    assert set(pd.read_parquet(d / "sensitivity.parquet")["measure"]) == {"spearman", "src"}
+    s = make_sampled_run(tmp_path / "saltelli", n=16, speeds=(300.0,))
+    assert run(["sensitivity", str(s), "--method", "pce", "--quantity", "max_N", "--resamples", "20"]) == 0
+    out = capsys.readouterr().out
+    assert "max_N (saltelli design, 128 samples; pce): the top 3 parameters" in out and "by ST (PCE of degree" in out
+    plain = make_sampled_run(tmp_path / "plain", n=8, speeds=(300.0,), with_study=False)
+    assert run(["sensitivity", str(plain), "--method", "pce"]) == 2
+    assert "the run has no [sweep.sample] design; pantosweep sensitivity needs one" in capsys.readouterr().err

@@ -1,13 +1,15 @@
 """Global sensitivity of a sampled run (`sweep.stats.sensitivity`), through the code path that
 reads a run directory (`analyse_run`): Sobol indices and Morris elementary effects of the
-Ishigami function, Spearman and SRC of a linear model, against their exact values, within
-tolerances derived from the intervals the analysis reports; a run without a design; a group
-with failed samples.
+Ishigami function, Spearman and SRC of a linear model, the Sobol indices of a polynomial chaos
+expansion (PCE) of the Ishigami function and of additive functions of non-uniform inputs,
+against their exact values, within tolerances derived from the intervals the analysis
+reports; a PCE whose Q² is too low; a run without a design; a group with failed samples.
 
 Tolerances. Every interval here is (close to) a normal one: value ± z·sd, z = Φ⁻¹(0.975) =
 1.96 at the 95 % level (SALib's S1_conf, ST_conf and mu_star_conf are z times the standard
-deviation of the bootstrap replicates; the SRC percentile interval of a near-normal bootstrap
-distribution spans ≈ 2 z sd; the Spearman interval is symmetric in Fisher z). So sd ≈
+deviation of the bootstrap replicates; the SRC's and the PCE's percentile intervals of a
+near-normal bootstrap distribution span ≈ 2 z sd; the Spearman interval is symmetric in
+Fisher z). So sd ≈
 half-width / z, and a correct estimator lies within 3 sd of the exact value with probability
 99.7 %: the checks are |estimate - exact| <= 3 sd = (3 / 1.96) · half-width (plus 1e-9 of
 the value for floating-point rounding where the interval is ~0, as for a parameter whose
@@ -27,7 +29,7 @@ from scipy.stats import norm
 
 from sweep.errors import InputError
 from sweep.io.parquet import provenance, write_parquet_atomic
-from sweep.stats.sensitivity import (analyse_run, output_columns, per_sample, sensitivity_analysis,
+from sweep.stats.sensitivity import (PCE_MIN_Q2, analyse_run, output_columns, per_sample, sensitivity_analysis,
                                      sensitivity_table, top_parameters)
 
 Z = norm.ppf(0.975)
@@ -333,3 +335,180 @@ def test_a_sample_with_failed_realisations_is_left_out_with_a_note(tmp_path, des
     if design == "saltelli":
         assert not t["measure"].isin(["S1", "ST"]).any() and "failed_samples" in reasons
     assert (t[t["measure"] == "spearman"]["n_samples"] == npts - 1).all()
+
+
+# -- PCE (sweep.stats.pce) ---------------------------------------------------------------------------------
+
+
+def sampled_study(design: str, n: int, n_points: int, parameters: dict[str, dict], **extra) -> dict:
+    """The provenance's study block of a design over NAMES with the given marginals."""
+    return {"keys": list(NAMES), "grid": {}, "n_points": n_points,
+            "sample": {"design": design, "n": n, "seed": 7, "n_points": n_points, "pair_with_realisations": False,
+                       "names": list(NAMES), "parameters": parameters, **extra}}
+
+
+def draw(design: str, n: int, parameters: dict[str, dict], base: dict[str, float] | None = None) -> np.ndarray:
+    """The run's own draw (`sweep.study.design.sample_values`) of the marginals, a relative one
+    scaled by ``base[key]``."""
+    from sweep.study.design import Marginal, sample_values
+
+    marginals = [Marginal(m["distribution"], {k: v for k, v in m.items() if k not in ("distribution", "relative")},
+                          m["relative"]) for m in parameters.values()]
+    return sample_values(design, n, 7, marginals, [(base or {}).get(k) for k in parameters], names=list(parameters))
+
+
+def test_ishigami_pce(tmp_path):
+    """Sobol design of 128 points on U(-π, π)³ (the default method of a sobol design, pce):
+    S1 and ST of a sparse PCE within 3 sd of their bootstrap of the exact (0.3139, 0.4424, 0)
+    and (0.5576, 0.4424, 0.2437); Q² and the degree on those rows only; ranked by ST. The
+    Saltelli test above needs 8192 runs for intervals of ±0.01-0.03."""
+    n = 128
+    params = {k: {"distribution": "uniform", "low": -PI, "high": PI, "relative": False} for k in NAMES}
+    x = draw("sobol", n, params)
+    y = ishigami(x)
+    d = write_run(tmp_path / "run", make_cases(x, {"std_N": y, "max_N": y}), sampled_study("sobol", n, n, params))
+    t = analyse_run(d, ("std_N",), n_resamples=RESAMPLES)
+    assert list(t.columns)[-3:] == ["design", "q2", "degree"] and not t.attrs["notes"]
+    assert set(t["measure"]) == {"S1", "ST", "spearman", "src"} and (t["n_samples"] == n).all()
+    pce_rows = t["measure"].isin(["S1", "ST"])
+    assert (t.loc[pce_rows, "q2"] >= 0.98).all() and t.loc[~pce_rows, ["q2", "degree"]].isna().all().all()
+    assert t.loc[pce_rows, "q2"].nunique() == 1 and 5 <= t.loc[pce_rows, "degree"].iloc[0] <= 10
+    s1_exact, st_exact = ishigami_indices()
+    s1, st = measure(t, "S1"), measure(t, "ST")
+    within(s1, s1_exact)
+    within(st, st_exact)
+    for r in (s1, st):  # not vacuous: every interval narrower than 0.1, x1's S1 told from x3's
+        assert ((r["ci_high"] - r["ci_low"]) < 0.1).all() and (r["ci_low"] <= r["value"] + 1e-12).all()
+    assert 3 * sd_from_ci(s1)[[0, 2]].sum() < s1_exact[0] and s1["value"].iloc[2] < 0.01
+    top = top_parameters(t, 2)
+    assert list(top["measure"]) == ["ST", "ST"] and list(top["parameter"]) == NAMES[:2]
+
+
+def triangular_moment(k: int, a: float, c: float, b: float) -> float:
+    """E[X^k] of the triangular distribution (low a, mode c, high b; a < c < b)."""
+    return 2 / ((b - a) * (k + 1) * (k + 2)) * ((b ** (k + 2) - c ** (k + 2)) / (b - c)
+                                               - (c ** (k + 2) - a ** (k + 2)) / (c - a))
+
+
+def truncnormal_mgf(t: float, mu: float, s: float, low: float, high: float) -> float:
+    """E[exp(t X)] of the normal N(mu, s) truncated to [low, high]."""
+    al, be = (low - mu) / s, (high - mu) / s
+    return float(np.exp(mu * t + s * s * t * t / 2) * (norm.cdf(be - s * t) - norm.cdf(al - s * t))
+                 / (norm.cdf(be) - norm.cdf(al)))
+
+
+def test_pce_additive_non_uniform_marginals(tmp_path):
+    """y = x1 + 2 x2² + exp(x3), x1 ~ N(1, 0.5) (Hermite), x2 triangular(0, 0.3, 1) and x3
+    normal(0, 1) truncated to [-1, 2] (OpenTURNS' adapted families), on an lhs design of 128:
+    additive, so S1 = ST = V_i / ΣV with V1 = 0.25, V2 = 4 (E x2⁴ - (E x2²)²), V3 = E e^(2 x3) -
+    (E e^x3)² in closed form; within 3 sd. With Legendre polynomials (a uniform on each range)
+    the variances would be another distribution's."""
+    n = 128
+    params = {NAMES[0]: {"distribution": "normal", "mean": 1.0, "std": 0.5, "relative": False},
+              NAMES[1]: {"distribution": "triangular", "low": 0.0, "mode": 0.3, "high": 1.0, "relative": False},
+              NAMES[2]: {"distribution": "truncnormal", "mean": 0.0, "std": 1.0, "low": -1.0, "high": 2.0,
+                         "relative": False}}
+    x = draw("lhs", n, params)
+    y = x[:, 0] + 2 * x[:, 1] ** 2 + np.exp(x[:, 2])
+    study = sampled_study("lhs", n, n, params)
+    d = write_run(tmp_path / "run", make_cases(x, {"std_N": y, "max_N": y}), study)
+    t = analyse_run(d, ("std_N",), n_resamples=RESAMPLES)
+    v = np.array([0.25, 4 * (triangular_moment(4, 0, 0.3, 1) - triangular_moment(2, 0, 0.3, 1) ** 2),
+                  truncnormal_mgf(2, 0, 1, -1, 2) - truncnormal_mgf(1, 0, 1, -1, 2) ** 2])
+    exact = v / v.sum()
+    np.testing.assert_allclose(exact, [0.1137, 0.0752, 0.8110], atol=1e-4)
+    s1, st = measure(t, "S1"), measure(t, "ST")
+    within(s1, exact)
+    within(st, exact)
+    assert (st["value"] - s1["value"] <= 3 * sd_from_ci(st) + 1e-9).all()  # no interaction
+    assert ((st["ci_high"] - st["ci_low"]) < 0.05).all() and (t["q2"].dropna() > 0.999).all()
+
+
+def test_pce_relative_marginals(tmp_path):
+    """Relative marginals (factors on the key's own value, which the run does not record): a
+    uniform(0.9, 1.1) on 27 kN and a lognormal(median 1, σ_log 0.1) on 7.2, with a normal(0, 1)
+    key, on a sobol design of 64: y = 3 f1 + log f2 + 0.5 x3 has V = (0.03, 0.01, 0.25). The
+    PCE divides each column by its own value estimated from the sample's mean (a note says
+    so): within 3 sd + 1e-3 (that estimate's error bound) of the exact indices."""
+    n = 64
+    params = {NAMES[0]: {"distribution": "uniform", "low": 0.9, "high": 1.1, "relative": True},
+              NAMES[1]: {"distribution": "lognormal", "median": 1.0, "sigma_log": 0.1, "relative": True},
+              NAMES[2]: {"distribution": "normal", "mean": 0.0, "std": 1.0, "relative": False}}
+    base = {NAMES[0]: 27000.0, NAMES[1]: 7.2}
+    x = draw("sobol", n, params, base)
+    y = 3 * x[:, 0] / 27000.0 + np.log(x[:, 1] / 7.2) + 0.5 * x[:, 2]
+    d = write_run(tmp_path / "run", make_cases(x, {"std_N": y, "max_N": y}), sampled_study("sobol", n, n, params))
+    t = analyse_run(d, ("std_N",), n_resamples=50)
+    v = np.array([9 * 0.2 ** 2 / 12, 0.1 ** 2, 0.25])
+    for m in ("S1", "ST"):
+        r = measure(t, m)
+        assert (np.abs(r["value"].to_numpy() - v / v.sum()) <= 3 * sd_from_ci(r) + 1e-3).all(), (r, v / v.sum())
+    (text,) = {n["text"] for n in t.attrs["notes"]}
+    assert text.startswith(f"{NAMES[0]}, {NAMES[1]}: relative marginals; the PCE divides each column by the key's "
+                           "own value")
+    again = analyse_run(d, ("std_N",), n_resamples=50)
+    pd.testing.assert_frame_equal(t, again)  # seeded
+    other = analyse_run(d, ("std_N",), n_resamples=50, seed=3)  # another seed: the same fit and Q²
+    pd.testing.assert_frame_equal(t[["value", "q2", "degree"]], other[["value", "q2", "degree"]])
+
+
+def test_pce_below_q2_threshold(tmp_path):
+    """Noise (no parameter has an effect): the PCE's leave-one-out Q² is far below PCE_MIN_Q2,
+    so the group gets no S1/ST rows but a note; Spearman and SRC rows stay and rank the
+    parameters (by |spearman|)."""
+    n = 96
+    params = {k: {"distribution": "uniform", "low": 0.0, "high": 1.0, "relative": False} for k in NAMES}
+    x = draw("random", n, params)
+    y = np.random.default_rng(3).standard_normal(n)
+    d = write_run(tmp_path / "run", make_cases(x, {"std_N": y, "max_N": y}), sampled_study("random", n, n, params))
+    t = analyse_run(d, ("std_N",), n_resamples=50)
+    assert set(t["measure"]) == {"spearman", "src"} and t["q2"].isna().all()
+    (note,) = t.attrs["notes"]
+    assert note["reason"] == "low_q2"
+    q2 = float(note["text"].split("Q² = ")[1].split(" ")[0])
+    assert q2 < 0.5 and note["text"] == (f"speed 300, tcud: the surrogate does not represent the model: Q² = {q2:.3g} "
+                                         f"< {PCE_MIN_Q2:g} (PCE of degree {note['text'].split('degree ')[1].split(',')[0]}"
+                                         f", {n} samples); no PCE indices")
+    assert set(top_parameters(t)["measure"]) == {"spearman"}
+
+
+def test_pce_on_a_morris_design(tmp_path):
+    """--method pce on a Morris design (4 levels per input: degree 3 at most): y = x1 + x2² +
+    0.1 x3 on U(-π, π)³ is a PCE of degree 2, so S1 = ST = (π²/3, 4π⁴/45, 0.01 π²/3) / ΣV to
+    rounding; method saltelli there is refused."""
+    u = morris_sample.sample(unit_problem(3), 30, num_levels=4, seed=7)
+    x = -PI + 2 * PI * (np.rint(u * 3) + 0.5) / 4  # the level centres, as sweep.study.design
+    y = x[:, 0] + x[:, 1] ** 2 + 0.1 * x[:, 2]
+    study = study_block("morris", 30, x.shape[0], -PI, PI, levels=4)
+    cases = make_cases(x, {"std_N": y, "max_N": y})
+    t = sensitivity_analysis(cases, study, ("std_N",), n_resamples=20, method="pce").table
+    assert set(t["measure"]) == {"S1", "ST", "spearman", "src"} and (t["degree"].dropna() <= 3).all()
+    v = np.array([PI ** 2 / 3, 4 * PI ** 4 / 45, 0.01 * PI ** 2 / 3])
+    r = t[t["measure"] == "ST"].set_index("parameter").reindex(NAMES)
+    np.testing.assert_allclose(r["value"], v / v.sum(), rtol=1e-6)
+    with pytest.raises(InputError, match=r"method 'saltelli' needs a saltelli design .*; the run's design is 'morris': "
+                                         r"use pce or correlation"):
+        sensitivity_analysis(cases, study, ("std_N",), method="saltelli")
+    with pytest.raises(InputError, match=r"method 'sobol': expected one of saltelli, morris, pce, correlation"):
+        sensitivity_analysis(cases, study, ("std_N",), method="sobol")
+
+
+def test_pce_marginals_are_the_designs():
+    """The OpenTURNS marginal of each distribution is `sweep.study.design.Marginal`'s (scipy):
+    the same parameters, mean, standard deviation and quantiles."""
+    from sweep.stats import pce
+    from sweep.study.design import DISTRIBUTIONS, Marginal
+
+    assert pce.DISTRIBUTIONS == DISTRIBUTIONS
+    cases = {"uniform": {"low": 0.9, "high": 1.1}, "normal": {"mean": 5.0, "std": 2.0},
+             "lognormal": {"median": 3.0, "sigma_log": 0.4},
+             "truncnormal": {"mean": 50000.0, "std": 10000.0, "low": 30000.0, "high": 80000.0},
+             "triangular": {"low": 0.8, "mode": 1.0, "high": 1.3}}
+    assert set(cases) == set(DISTRIBUTIONS)
+    for dist, params in cases.items():
+        ref = Marginal(dist, params).frozen()
+        m = pce.ot_marginal(dist, params | {"relative": False})
+        np.testing.assert_allclose([m.getMean()[0], m.getStandardDeviation()[0]], [ref.mean(), ref.std()], rtol=1e-9,
+                                   err_msg=dist)
+        q = np.array([0.01, 0.3, 0.5, 0.9])
+        np.testing.assert_allclose([m.computeQuantile(p)[0] for p in q], ref.ppf(q), rtol=1e-7, err_msg=dist)
