@@ -19,7 +19,9 @@ degree <= p (`ot.LinearEnumerateFunction`) and a sparse least-squares projection
 is searched from 1 up: p stays below `PCE_MAX_DEGREE`, its number of terms below the number of
 samples, and below the number of distinct values of any column (a Morris design has 4 levels
 per input: degree 3 at most); the search stops after `PCE_PATIENCE` degrees without a lower
-error. The degree with the lowest corrected leave-one-out error wins, and
+error, or at a degree whose Q² reaches `PCE_Q2_ENOUGH` (the variance left, 1e-4, bounds what
+higher degrees could change in an index; they would cost more in the bootstrap). The degree
+with the lowest corrected leave-one-out error wins, and
 
     Q² = 1 - (corrected leave-one-out error of that expansion) / var(y),
 
@@ -50,6 +52,7 @@ import numpy as np
 PCE_MIN_Q2 = 0.9  # the smallest leave-one-out Q² whose indices are reported
 PCE_MAX_DEGREE = 10  # the largest total degree searched
 PCE_PATIENCE = 2  # degrees without a lower LOO error before the search stops
+PCE_Q2_ENOUGH = 0.9999  # a Q² at which the search stops (the rest moves an index by ~1e-4 at most)
 # The marginals' parameters, as `sweep.study.design.DISTRIBUTIONS` (which sweep.stats does not
 # import: sweep.study imports sweep.stats; tests/test_pce.py checks they agree).
 DISTRIBUTIONS = {
@@ -187,6 +190,8 @@ def pce_sobol(x: np.ndarray, y: np.ndarray, marginals: Sequence[tuple[str, dict[
         s1, st, q2, kept = exp.fit(x, y, p)
         if best is None or q2 > best[0]:
             best, worse = (q2, p, (s1, st, kept)), 0
+            if q2 >= PCE_Q2_ENOUGH:
+                break
         else:
             worse += 1
             if worse >= PCE_PATIENCE:
