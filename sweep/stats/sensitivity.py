@@ -534,7 +534,7 @@ def _pce_rows(x: np.ndarray, y: np.ndarray, names: list[str], marginals: list[tu
 
 def output_columns(study: dict[str, Any]) -> list[str]:
     """``quantity, speed_kmh, method, defect_set, pantograph_positions_m, pantograph,
-    <grid keys...>, parameter, measure, value, ci_low, ci_high, n_samples, design``."""
+    <grid keys...>, parameter, measure, value, ci_low, ci_high, n_samples, design, q2, degree``."""
     return ["quantity", *GROUP_COLUMNS, *grid_keys(study), *RESULT_COLUMNS]
 
 
