@@ -16,7 +16,7 @@ polynomials do not form a basis (its moments do not determine it).
 Fit. `ot.FunctionalChaosAlgorithm` with a `ot.FixedStrategy` over the terms of total
 degree <= p (`ot.LinearEnumerateFunction`) and a sparse least-squares projection:
 `ot.LARS` orders the terms and `ot.CorrectedLeaveOneOut` picks the number kept. The degree p
-is searched from 1 up: p stays below `PCE_MAX_DEGREE`, its number of terms below the number of
+is searched from 1 up: p is at most `PCE_MAX_DEGREE`, its number of terms below the number of
 samples, and below the number of distinct values of any column (a Morris design has 4 levels
 per input: degree 3 at most); the search stops after `PCE_PATIENCE` degrees without a lower
 error, or at a degree whose Q² reaches `PCE_Q2_ENOUGH` (the variance left, 1e-4, bounds what
@@ -35,7 +35,10 @@ Indices. `ot.FunctionalChaosSobolIndices`: S1 and ST of input i from the squared
 ``n_resamples`` resamples of the n samples (with replacement, drawn from ``rng``) refits the
 expansion (LARS and the corrected-LOO selection of its terms) on the candidate terms of the
 degree chosen on all samples (the degree is not searched again: that would cost p fits per
-resample); the interval is the ``(1 ± conf_level)/2`` quantiles of the replicates.
+resample); the interval is the ``(1 ± conf_level)/2`` quantiles of the replicates. A
+resample repeats points, which the leave-one-out error does not see through, so its fit keeps
+more terms than the full sample's: the replicates spread more, and lean away from the
+estimate (the interval is then one-sided about it, and wider rather than narrower).
 
 `PCE_MIN_Q2`: below it the surrogate does not represent the model and its indices are not
 reported (`sensitivity.py` writes a note instead; `pce_sobol` skips the bootstrap).
@@ -54,7 +57,7 @@ PCE_MAX_DEGREE = 10  # the largest total degree searched
 PCE_PATIENCE = 2  # degrees without a lower LOO error before the search stops
 PCE_Q2_ENOUGH = 0.9999  # a Q² at which the search stops (the rest moves an index by ~1e-4 at most)
 # The marginals' parameters, as `sweep.study.design.DISTRIBUTIONS` (which sweep.stats does not
-# import: sweep.study imports sweep.stats; tests/test_pce.py checks they agree).
+# import: sweep.study imports sweep.stats; tests/test_sensitivity.py checks they agree).
 DISTRIBUTIONS = {
     "uniform": ("low", "high"),
     "normal": ("mean", "std"),
