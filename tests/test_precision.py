@@ -83,13 +83,24 @@ def test_a_sample_stops_at_max_n(tmp_path, monkeypatch):
     assert summary.n_cases == 6
 
 
-def test_the_real_sample_rule_needs_total_indices(tmp_path):
-    """Without total indices (the correlation measures only) no group is precise: the
-    rounds go on to max_n, each line says why."""
+def test_the_real_sample_rule_reads_the_runs_total_indices(tmp_path):
+    """The rule on the run's own analysis (the design's default method, a PCE): round 1
+    (2 samples) has no total indices, so it goes on and says why; round 2 decides on the
+    widest ST interval above min_index, the one `sensitivity_analysis` gives the finished
+    run (same seed and resamples)."""
+    from sweep.stats.sensitivity import load_study_run, sensitivity_analysis
+
     scn = sampled(tmp_path, "r", precision="precision = { half_width = 0.5, max_n = 4 }")
     target = prec.precision_target(load_scenario(scn))
     _, rounds = prec.run_precise(scn, tmp_path / "out", target)
-    assert rounds[-1]["n"] == 4 and rounds[-1]["decision"] == "stopped at the maximum"
+    assert rounds[0]["widest_half_width"] is None and rounds[0]["decision"] == "continue"
+    assert "need at least" in rounds[0]["where"]
+    cases, study, _ = load_study_run(tmp_path / "out")
+    t = sensitivity_analysis(cases, study, ["std_N"], seed=0, n_resamples=200).table
+    st = t[(t["measure"] == "ST") & (t["value"] > target.min_index)]
+    widest = float(((st["ci_high"] - st["ci_low"]) / 2).max())
+    assert rounds[1]["n"] == 4 and rounds[1]["widest_half_width"] == pytest.approx(widest, rel=1e-12)
+    assert rounds[1]["decision"] == ("precise" if widest <= 0.5 else "stopped at the maximum")
 
 
 STOCHASTIC = 'source = "stochastic"\nn_realisations = {n}\nseed = 4\n{precision}\n'

@@ -53,6 +53,9 @@ from typing import Any, Sequence
 import numpy as np
 
 PCE_MIN_Q2 = 0.9  # the smallest leave-one-out Q² whose indices are reported
+# What OpenTURNS raises on a degenerate fit (its InvalidArgumentException arrives as a
+# TypeError through SWIG, e.g. "null eigenvalue in svd decomposition" on two samples).
+OT_ERRORS = (RuntimeError, TypeError, ValueError)
 PCE_MAX_DEGREE = 10  # the largest total degree searched
 PCE_PATIENCE = 2  # degrees without a lower LOO error before the search stops
 PCE_Q2_ENOUGH = 0.9999  # a Q² at which the search stops (the rest moves an index by ~1e-4 at most)
@@ -210,7 +213,7 @@ def pce_sobol(x: np.ndarray, y: np.ndarray, marginals: Sequence[tuple[str, dict[
         idx = rng.integers(0, n, n)
         try:
             bs1, bst, _, _ = exp.fit(x[idx], y[idx], degree)
-        except RuntimeError:  # a degenerate resample (OpenTURNS raises): left out of the quantiles
+        except OT_ERRORS:  # a degenerate resample (OpenTURNS raises): left out of the quantiles
             continue
         boot[b] = bs1, bst
     alpha = 1 - conf_level

@@ -517,7 +517,7 @@ def _pce_rows(x: np.ndarray, y: np.ndarray, names: list[str], marginals: list[tu
                       "column's mean over the factor distribution's", False))
     try:
         fit = pce.pce_sobol(x, y, [m[:2] for m in marginals], n_resamples, conf_level, rng)
-    except RuntimeError as err:  # OpenTURNS' errors
+    except pce.OT_ERRORS as err:  # OpenTURNS' errors (a degenerate design)
         notes.append(("pce_failed", f"the PCE could not be fitted (OpenTURNS: {str(err).splitlines()[0][:200]})",
                       True))
         return [], notes
