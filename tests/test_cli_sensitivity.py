@@ -83,10 +83,20 @@ def test_sensitivity_command(tmp_path, capsys):
     assert "  speed 300, tcud, by ST: pantograph.mass_kg[0] " in out  # Ishigami: x1 has the largest ST
     assert "  speed 340, tcud, by |spearman|: pantograph.mass_kg[0] " in out  # no ST there
     assert "note: speed 340, tcud: 1 of 256 samples failed; Sobol indices need every sample" in out
-    # one quantity, svg figures; the table is rewritten for it
-    assert run(["sensitivity", str(d), "--quantity", "mean_N", "--format", "svg", "--resamples", "20"]) == 0
+    # another analysis is refused while this one is there (issue 35: it was replaced without a word)
+    before = {p.name: p.stat().st_mtime_ns for p in d.iterdir()}
+    capsys.readouterr()
+    assert run(["sensitivity", str(d), "--quantity", "mean_N", "--resamples", "20"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "(an analysis of std_N, max_N, method saltelli, 50 resamples, seed 0) is " \
+        "there already: add --overwrite to replace it" in err
+    assert {p.name: p.stat().st_mtime_ns for p in d.iterdir()} == before
+    # one quantity, svg figures, --overwrite: the table is rewritten for it, the old figures go
+    assert run(["sensitivity", str(d), "--quantity", "mean_N", "--format", "svg", "--resamples", "20",
+                "--overwrite"]) == 0
     assert (d / "sensitivity_mean_N.svg").is_file() and (d / "scatter_mean_N.svg").is_file()
     assert set(pd.read_parquet(d / "sensitivity.parquet")["quantity"]) == {"mean_N"}
+    assert not list(d.glob("sensitivity_std_N.*")) and not list(d.glob("scatter_max_N.*"))
 
 
 def test_sensitivity_bad_input(tmp_path, capsys):
@@ -114,14 +124,20 @@ def test_sensitivity_bad_input(tmp_path, capsys):
 
 
 def test_report_sensitivity_section(tmp_path, capsys):
-    """`pantosweep report` of a sampled run: DIR/sensitivity.parquet, the figures in the report
-    directory, embedded in a section "Sensitivity" with the notes and the top parameters; the
-    same cases without a sampled design: no such section, no files."""
+    """`pantosweep report` of a sampled run: its analysis (sensitivity.parquet) and figures in the
+    report directory, embedded in a section "Sensitivity" with the notes and the top
+    parameters, never the run directory's own analysis (issue 35: the report replaced it);
+    the same cases without a sampled design: no such section, no files."""
     d = make_sampled_run(tmp_path / "run", n=8, failed={(340.0, "tcud", 3)})  # small: the report is slower
+    assert run(["sensitivity", str(d), "--quantity", "mean_N", "--resamples", "20"]) == 0  # the user's own
+    mine = (d / "sensitivity.parquet").stat().st_mtime_ns
     assert run(["report", str(d)]) == 0
     rep = d / "report"
     figs = {f"{kind}_{q}.png" for kind in ("sensitivity", "scatter") for q in ("std_N", "max_N")}
-    assert figs <= {p.name for p in rep.glob("*.png")} and (d / "sensitivity.parquet").is_file()
+    assert figs <= {p.name for p in rep.glob("*.png")} and (rep / "sensitivity.parquet").is_file()
+    assert (d / "sensitivity.parquet").stat().st_mtime_ns == mine
+    assert set(pd.read_parquet(d / "sensitivity.parquet")["quantity"]) == {"mean_N"}
+    assert run(["report", str(d)]) == 0  # again: the report replaces its own analysis
     page = (rep / "report.html").read_text()
     assert page.count("<h2>Sensitivity</h2>") == 1
     section = page[page.index("<h2>Sensitivity</h2>"):page.index("<h2>Tables</h2>")]
@@ -174,7 +190,7 @@ def test_sensitivity_method(tmp_path, capsys):
         assert err.endswith("the run's design is 'sobol': use pce or correlation")
     assert run(["sensitivity", str(d), "--method", "sobol"]) == 2
     assert "method 'sobol': expected one of saltelli, morris, pce, correlation" in capsys.readouterr().err
-    assert run(["sensitivity", str(d), "--method", "correlation", "--quantity", "std_N"]) == 0
+    assert run(["sensitivity", str(d), "--method", "correlation", "--quantity", "std_N", "--overwrite"]) == 0
     assert "by |spearman|" in capsys.readouterr().out
     assert set(pd.read_parquet(d / "sensitivity.parquet")["measure"]) == {"spearman", "src"}
     s = make_sampled_run(tmp_path / "saltelli", n=16, speeds=(300.0,))

@@ -26,6 +26,8 @@ def sensitivity(
     resamples: int = typer.Option(500, "--resamples", metavar="N", min=1,
                                   help="Bootstrap resamples of every interval."),
     seed: int = typer.Option(0, "--seed", help="Seed of the bootstrap resamples."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace the analysis in DIR (its table and figures); "
+                                   "without it an analysis already there is refused."),
 ) -> None:
     """Sensitivity of the run's statistics to its sampled parameters, per speed, method
     (and defect set, train, pantograph and grid point): Sobol S1 and ST (saltelli design),
@@ -34,7 +36,8 @@ def sensitivity(
     Q² < 0.9), and for every design Spearman rank correlations and standardised regression
     coefficients, each with its 95 % interval.
     Writes DIR/sensitivity.parquet, DIR/sensitivity_<quantity> (the indices) and
-    DIR/scatter_<quantity> (the quantity against each parameter)."""
+    DIR/scatter_<quantity> (the quantity against each parameter); an analysis already in
+    DIR is replaced only with --overwrite (exit 2 otherwise, saying what it holds)."""
     import pandas as pd
 
     from sweep.errors import InputError
@@ -46,7 +49,7 @@ def sensitivity(
         raise InputError(f"--format {fmt!r}: expected one of {', '.join(FIGURE_FORMATS)}")
     with figure_format(fmt):
         out = write_sensitivity(run_dir, quantities=quantity or DEFAULT_QUANTITIES, seed=seed,
-                                n_resamples=resamples, option="--quantity", method=method)
+                                n_resamples=resamples, option="--quantity", method=method, overwrite=overwrite)
     table = out.result.table
     files = [f.file for f in out.figures if f.file]
     typer.echo(f"sensitivity written to {out.table_path} ({len(table)} rows; figures: {', '.join(files) or 'none'})")

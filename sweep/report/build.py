@@ -157,7 +157,10 @@ def _sensitivity(full: RunOutput, out: Path) -> tuple[str | None, list[FigureOut
     if design is None:
         return None, []
     try:
-        res = write_sensitivity(full.run_dir, out, DEFAULT_QUANTITIES)
+        # The report's own analysis, in its own directory: never the one `pantosweep sensitivity`
+        # wrote into the run directory (replaced only where the report is written elsewhere).
+        res = write_sensitivity(full.run_dir, out, DEFAULT_QUANTITIES,
+                                overwrite=Path(out).resolve() != Path(full.run_dir).resolve())
     except InputError as err:  # the quantities against each sampled parameter are still drawn
         scatter = _scatter_only(full, out)
         return sensitivity_html(f"Not analysed: {err}", scatter, "No sensitivity table.", [], out_dir=out), scatter
@@ -165,8 +168,8 @@ def _sensitivity(full: RunOutput, out: Path) -> tuple[str | None, list[FigureOut
     intro = (f"Global sensitivity of {' and '.join(res.quantities)} to the {len(names)} sampled parameters of the "
              f"{design.get('design')} design ({design.get('n_points', '?')} samples), per speed and method (and "
              "defect set, train, pantograph and grid point where the run has several); per sample the mean over "
-             "its ok realisations. All indices are in sensitivity.parquet (run directory); `pantosweep sensitivity "
-             "DIR --quantity COLUMN` analyses other columns.")
+             "its ok realisations. All indices are in sensitivity.parquet beside this report; `pantosweep "
+             "sensitivity DIR --quantity COLUMN` analyses other columns into the run directory.")
     if res.result.method == "pce":
         intro += (" S1 and ST are those of a polynomial chaos expansion fitted per group (OpenTURNS), left out where "
                   f"its leave-one-out Q² is below {PCE_MIN_Q2:g}.")

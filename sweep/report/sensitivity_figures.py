@@ -15,7 +15,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from sweep.io.parquet import provenance, write_parquet_atomic
+from sweep.errors import InputError
+from sweep.stats.variance_share import MEASURES as VARIANCE_MEASURES
+from sweep.io.parquet import provenance, read_provenance, write_parquet_atomic
 from sweep.report.common import FigureOutcome, method_color, panel_grid, save, skipped
 from sweep.stats.sensitivity import (CORRELATION_MEASURES, DEFAULT_QUANTITIES, DEFAULT_RESAMPLES, PCE_MIN_Q2,
                                      PRIMARY_MEASURES, RESULT_COLUMNS, SensitivityResult, analysis_method,
@@ -50,27 +52,65 @@ def _version(package: str) -> str | None:
         return None
 
 
+def existing_analysis(out_dir: str | Path) -> str | None:
+    """What the sensitivity analysis in ``out_dir`` analysed, in words (None: none there)."""
+    path = Path(out_dir) / SENSITIVITY_TABLE
+    if not path.exists():
+        return None
+    try:
+        meta = read_provenance(path) or {}
+    except Exception:  # noqa: BLE001 - unreadable: still a file the user may want
+        return f"{path} (unreadable)"
+    return (f"{path} (an analysis of {', '.join(meta.get('quantities') or ['?'])}, method {meta.get('method', '?')}, "
+            f"{meta.get('n_resamples', '?')} resamples, seed {meta.get('seed', '?')})")
+
+
+def _remove_previous(out_dir: Path) -> None:
+    """The files of the analysis in ``out_dir`` (its table and its quantities' figures), before
+    another replaces it: no figure of an older analysis is left beside the new one."""
+    path = out_dir / SENSITIVITY_TABLE
+    try:
+        quantities = (read_provenance(path) or {}).get("quantities") or []
+    except Exception:  # noqa: BLE001
+        quantities = []
+    for q in quantities:
+        for stem in ("sensitivity", "scatter"):
+            for f in out_dir.glob(f"{stem}_{q}.*"):
+                f.unlink(missing_ok=True)
+    path.unlink(missing_ok=True)
+
+
 def write_sensitivity(run_dir: str | Path, fig_dir: str | Path | None = None,
                       quantities: Iterable[str] = DEFAULT_QUANTITIES, seed: int = 0,
                       n_resamples: int = DEFAULT_RESAMPLES, conf_level: float = 0.95,
-                      option: str = "quantity", method: str | None = None) -> SensitivityOutput:
+                      option: str = "quantity", method: str | None = None,
+                      overwrite: bool = False) -> SensitivityOutput:
     """Analyse ``run_dir`` (`sweep.stats.sensitivity.sensitivity_analysis`) by ``method``
-    (None: the design's default), write ``run_dir/sensitivity.parquet`` atomically with its
+    (None: the design's default), write ``sensitivity.parquet`` atomically with its
     provenance (the study, the method, the settings and the notes) and the figures into
     ``fig_dir`` (default ``run_dir``) in the current `sweep.report.common.figure_format`.
-    `InputError` as the analysis (a bad quantity named as ``option``, e.g. ``--quantity``)."""
+    An analysis already there is replaced only with ``overwrite`` (its files removed
+    first), else `InputError` saying what it holds; so is any error of the analysis (a
+    bad quantity named as ``option``, e.g. ``--quantity``)."""
     run_dir = Path(run_dir)
+    out = Path(fig_dir) if fig_dir is not None else run_dir
     cases, study, path = load_study_run(run_dir)
     qs = check_quantities(cases, study, quantities, str(path), option)
+    analysis_method(sampled_design(study)["design"], method)  # a bad method first: nothing is computed
+    held = existing_analysis(out)
+    if held is not None and not overwrite:
+        raise InputError(f"{held} is there already: add --overwrite to replace it (its figures too), or keep it "
+                         "and analyse into another directory")
     result = sensitivity_analysis(cases, study, qs, seed=seed, n_resamples=n_resamples, conf_level=conf_level,
                                   source=str(path), method=method)
     extra = {"openturns": _version("openturns"), "pce_min_q2": PCE_MIN_Q2} if result.method == "pce" else {}
     meta = provenance(command="sensitivity", source=str(path), quantities=qs, method=result.method, seed=int(seed),
                       n_resamples=int(n_resamples), conf_level=float(conf_level), salib=_version("SALib"), **extra,
                       study=study, notes=result.notes)
-    table_path = write_parquet_atomic(result.table, run_dir / SENSITIVITY_TABLE, meta)
-    out = Path(fig_dir) if fig_dir is not None else run_dir
     out.mkdir(parents=True, exist_ok=True)
+    if held is not None:
+        _remove_previous(out)
+    table_path = write_parquet_atomic(result.table, out / SENSITIVITY_TABLE, meta)
     figures = []
     for q in qs:
         figures += [index_figure(result.table, q, out, result.method), scatter_figure(cases, study, q, out)]
@@ -114,7 +154,7 @@ def index_figure(table: pd.DataFrame, quantity: str, out_dir: Path, method: str 
     method = method or analysis_method(design)
     keys, shown = _groups(t)
     drawn = keys[:MAX_PANELS]
-    names = list(dict.fromkeys(t["parameter"]))
+    names = list(dict.fromkeys(t.loc[~t["measure"].isin(VARIANCE_MEASURES), "parameter"]))  # not the shares
     fig, axes = panel_grid(len(drawn), width_in=4.8, height_in=max(2.6, 0.9 * len(names) + 1.2))
     used: set[tuple[str, ...]] = set()
     for ax, key in zip(axes, drawn):
@@ -125,7 +165,9 @@ def index_figure(table: pd.DataFrame, quantity: str, out_dir: Path, method: str 
         for k, m in enumerate(measures):
             r = g[g["measure"] == m].set_index("parameter").reindex(names)
             v = r["value"].to_numpy(float)
-            err = np.vstack([v - r["ci_low"].to_numpy(float), r["ci_high"].to_numpy(float) - v])
+            # an interval need not hold its estimate (a percentile bootstrap, SALib's on few
+            # samples): the bar's error bar then reaches the interval's far end only
+            err = np.clip(np.vstack([v - r["ci_low"].to_numpy(float), r["ci_high"].to_numpy(float) - v]), 0, None)
             pos = np.arange(len(names)) + (k - (len(measures) - 1) / 2) * height
             color = f"C{k}" if measures != CORRELATION_MEASURES or method not in PRIMARY_MEASURES else f"C{k + 2}"
             ax.barh(pos, np.nan_to_num(v), height, xerr=None if np.isnan(err).all() else np.nan_to_num(err),
