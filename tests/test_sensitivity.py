@@ -357,7 +357,9 @@ def test_the_irregularitys_share_of_the_variance(tmp_path):
     out = {"std_N": lambda k, r, v, g: 3 * x[k, 0] + b[r] + e[k, r]}
     cases = make_cases(x, out, n_real=r_n)
     study = study_block("random", k_n, k_n, 0.0, 1.0)
-    res = sensitivity_analysis(cases, study, ("std_N",), n_resamples=300)
+    # the shares do not depend on the indices' method: the cheap one (a PCE's bootstrap on 300
+    # samples would take a minute here)
+    res = sensitivity_analysis(cases, study, ("std_N",), n_resamples=300, method="correlation")
     t = res.table[res.table["measure"].isin(vs.MEASURES)].set_index(["parameter", "measure"])
     exact = {(vs.PARAMETERS, "variance"): 0.75, (vs.IRREGULARITY, "variance"): 0.5,
              (vs.PARAMETERS, "variance_share"): 0.6, (vs.IRREGULARITY, "variance_share"): 0.4}
@@ -377,8 +379,8 @@ def test_the_irregularitys_share_of_the_variance(tmp_path):
 
     paired = study_block("random", k_n, k_n, 0.0, 1.0)
     paired["sample"]["pair_with_realisations"] = True
-    assert not sensitivity_analysis(cases, paired, ("std_N",), n_resamples=20).table["measure"].isin(
-        vs.MEASURES).any()
+    assert not sensitivity_analysis(cases, paired, ("std_N",), n_resamples=20, method="correlation").table[
+        "measure"].isin(vs.MEASURES).any()
     few = cases[cases["sample"] < 2]
     notes = sensitivity_analysis(few, study_block("random", 2, 2, 0.0, 1.0), ("std_N",), n_resamples=20).notes
     assert any(n["reason"] == "too_few_for_shares" for n in notes)
