@@ -131,6 +131,11 @@ low = 40000
 high = 60000
 """
 
+
+def pantograph_sample(design: str = "sobol", n: int = 4, seed: int = 3, extra: str = "") -> str:
+    """`PANTOGRAPH_SAMPLE` with ``extra`` lines in its [sweep.sample] table (a precision target)."""
+    return PANTOGRAPH_SAMPLE.format(design=design, n=n, seed=seed).replace(f"seed = {seed}\n", f"seed = {seed}\n{extra}\n", 1)
+
 FIELDS = ("contact_force_N", "head_displacement_m", "contact_wire_uplift_m", "steady_arm_max_uplift_m")
 
 # Kernel vs twin on the mixed batch, about 10x what is observed here (2026-12-15): forces

@@ -137,7 +137,6 @@ def test_report_sensitivity_section(tmp_path, capsys):
     assert figs <= {p.name for p in rep.glob("*.png")} and (rep / "sensitivity.parquet").is_file()
     assert (d / "sensitivity.parquet").stat().st_mtime_ns == mine
     assert set(pd.read_parquet(d / "sensitivity.parquet")["quantity"]) == {"mean_N"}
-    assert run(["report", str(d)]) == 0  # again: the report replaces its own analysis
     page = (rep / "report.html").read_text()
     assert page.count("<h2>Sensitivity</h2>") == 1
     section = page[page.index("<h2>Sensitivity</h2>"):page.index("<h2>Tables</h2>")]

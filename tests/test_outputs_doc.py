@@ -9,27 +9,11 @@ import re
 from pathlib import Path
 
 import pytest
-from helpers import RECORD, tiny_scenario, write
+from helpers import RECORD, pantograph_sample, tiny_scenario, write
 
 from sweep.cli.app import run
 
 REPO = Path(__file__).resolve().parents[1]
-SAMPLE = """
-[sweep.sample]
-design = "sobol"
-n = 4
-seed = 3
-precision = { half_width = 0.5, max_n = 8 }
-[sweep.sample.parameters."pantograph.mass_kg[0]"]
-distribution = "uniform"
-low = 0.9
-high = 1.1
-relative = true
-[sweep.sample.parameters."dynamics.contact_stiffness_N_m"]
-distribution = "uniform"
-low = 40000
-high = 60000
-"""
 STOCHASTIC = 'source = "stochastic"\nstochastic_model = "span_locked"\nn_realisations = 3\nseed = 1'
 
 
@@ -54,7 +38,7 @@ def written(tmp_path_factory):
     mc = write(d / "mc.toml", tiny_scenario((250,), ("ideal", "tcud")).replace('source = "record"', STOCHASTIC))
     grid = write(d / "grid.toml", tiny_scenario((250,), ("ideal", "tcud"),
                                                 extra='[sweep.grid]\n"dynamics.contact_stiffness_N_m" = [45000, 55000]\n'))
-    sampled = write(d / "sampled.toml", tiny_scenario((250,), ("tcud",), extra=SAMPLE))
+    sampled = write(d / "sampled.toml", tiny_scenario((250,), ("tcud",), extra=pantograph_sample(n=4, extra="precision = { half_width = 0.5, max_n = 8 }")))
     commands = [
         ["run", str(plain), "--out", str(d / "plain")], ["report", str(d / "plain")],
         ["run", str(mc), "--out", str(d / "mc")], ["report", str(d / "mc")],

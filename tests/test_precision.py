@@ -8,7 +8,7 @@ import json
 
 import pandas as pd
 import pytest
-from helpers import assert_same_tables, run_tables, tiny_scenario, write
+from helpers import assert_same_tables, pantograph_sample, run_tables, tiny_scenario, write
 
 from sweep.cli.app import run
 from sweep.run import precision as prec
@@ -17,26 +17,8 @@ from sweep.run.driver import run_sweep
 from sweep.scenario import load_scenario
 from sweep.study.points import build_study
 
-SAMPLE = """
-[sweep.sample]
-design = "sobol"
-n = {n}
-seed = 3
-{precision}
-[sweep.sample.parameters."pantograph.mass_kg[0]"]
-distribution = "uniform"
-low = 0.9
-high = 1.1
-relative = true
-[sweep.sample.parameters."dynamics.contact_stiffness_N_m"]
-distribution = "uniform"
-low = 40000
-high = 60000
-"""
-
-
 def sampled(tmp_path, name, n=2, precision="precision = { half_width = 0.15, max_n = 16 }"):
-    return write(tmp_path / f"{name}.toml", tiny_scenario((250,), ("tcud",), extra=SAMPLE.format(n=n, precision=precision)))
+    return write(tmp_path / f"{name}.toml", tiny_scenario((250,), ("tcud",), extra=pantograph_sample(n=n, extra=precision)))
 
 
 def fake_widest(monkeypatch, c=0.4):
@@ -67,7 +49,7 @@ def test_a_sample_stops_at_the_round_the_rule_gives(tmp_path, monkeypatch, capsy
     inv = json.loads((tmp_path / "out" / "run.json").read_text())["invocations"]
     assert [(i["precision_round"], i["sweep.sample.n"], i["resume"]) for i in inv] == [
         (1, 2, False), (2, 4, True), (3, 8, True)]
-    plain = write(tmp_path / "plain.toml", tiny_scenario((250,), ("tcud",), extra=SAMPLE.format(n=8, precision="")))
+    plain = write(tmp_path / "plain.toml", tiny_scenario((250,), ("tcud",), extra=pantograph_sample(n=8)))
     run_sweep(plain, tmp_path / "plain")
     assert_same_tables(tmp_path / "out", tmp_path / "plain")
     # resumed: every round instant, the same decision
@@ -170,11 +152,11 @@ def test_a_resume_with_a_smaller_n_leaves_the_other_samples_parts_alone(tmp_path
     wrote the directory took the other samples' time series for damaged (their study
     columns were compared with none) and moved their parts aside; they stay, and a resume
     with the larger n again computes nothing."""
-    big = write(tmp_path / "big.toml", tiny_scenario((250,), ("tcud",), extra=SAMPLE.format(n=4, precision="")))
+    big = write(tmp_path / "big.toml", tiny_scenario((250,), ("tcud",), extra=pantograph_sample(n=4)))
     run_sweep(big, tmp_path / "out")
-    small = write(tmp_path / "big.toml", tiny_scenario((250,), ("tcud",), extra=SAMPLE.format(n=2, precision="")))
+    small = write(tmp_path / "big.toml", tiny_scenario((250,), ("tcud",), extra=pantograph_sample(n=2)))
     s = run_sweep(small, tmp_path / "out", resume=True)
     assert (s.n_cases, s.n_computed) == (2, 0)
     assert not (tmp_path / "out" / "parts" / "damaged").exists()
-    big = write(tmp_path / "big.toml", tiny_scenario((250,), ("tcud",), extra=SAMPLE.format(n=4, precision="")))
+    big = write(tmp_path / "big.toml", tiny_scenario((250,), ("tcud",), extra=pantograph_sample(n=4)))
     assert run_sweep(big, tmp_path / "out", resume=True).n_computed == 0
