@@ -548,7 +548,7 @@ def test_pce_marginals_are_the_designs():
     from sweep.stats import pce
     from sweep.study.design import DISTRIBUTIONS, Marginal
 
-    assert pce.DISTRIBUTIONS == DISTRIBUTIONS
+    assert pce.DISTRIBUTIONS is DISTRIBUTIONS  # one table (sweep.stats.distributions)
     cases = {"uniform": {"low": 0.9, "high": 1.1}, "normal": {"mean": 5.0, "std": 2.0},
              "lognormal": {"median": 3.0, "sigma_log": 0.4},
              "truncnormal": {"mean": 50000.0, "std": 10000.0, "low": 30000.0, "high": 80000.0},

@@ -52,6 +52,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from sweep.stats.distributions import DISTRIBUTIONS  # noqa: F401 - the marginals, re-exported
+
 PCE_MIN_Q2 = 0.9  # the smallest leave-one-out Q² whose indices are reported
 # What OpenTURNS raises on a degenerate fit (its InvalidArgumentException arrives as a
 # TypeError through SWIG, e.g. "null eigenvalue in svd decomposition" on two samples).
@@ -59,15 +61,6 @@ OT_ERRORS = (RuntimeError, TypeError, ValueError)
 PCE_MAX_DEGREE = 10  # the largest total degree searched
 PCE_PATIENCE = 2  # degrees without a lower LOO error before the search stops
 PCE_Q2_ENOUGH = 0.9999  # a Q² at which the search stops (the rest moves an index by ~1e-4 at most)
-# The marginals' parameters, as `sweep.study.design.DISTRIBUTIONS` (which sweep.stats does not
-# import: sweep.study imports sweep.stats; tests/test_sensitivity.py checks they agree).
-DISTRIBUTIONS = {
-    "uniform": ("low", "high"),
-    "normal": ("mean", "std"),
-    "lognormal": ("median", "sigma_log"),
-    "truncnormal": ("mean", "std", "low", "high"),
-    "triangular": ("low", "mode", "high"),
-}
 
 
 @dataclass

@@ -68,15 +68,10 @@ from SALib.sample import sobol as salib_saltelli
 from scipy import stats
 from scipy.stats import qmc
 
+from sweep.stats.distributions import DISTRIBUTIONS  # noqa: F401 - the marginals, re-exported
+
 DESIGNS = ("random", "lhs", "sobol", "saltelli", "morris")
 PREFIX_STABLE = frozenset({"random", "sobol"})  # sample k is the same for any n
-DISTRIBUTIONS = {
-    "uniform": ("low", "high"),
-    "normal": ("mean", "std"),
-    "lognormal": ("median", "sigma_log"),
-    "truncnormal": ("mean", "std", "low", "high"),
-    "triangular": ("low", "mode", "high"),
-}
 MORRIS_LEVELS = 4
 
 # The open cube's edges: 1 - 2**-53 is the largest double below 1; the low edge mirrors it.
