@@ -160,3 +160,10 @@ def test_a_resume_with_a_smaller_n_leaves_the_other_samples_parts_alone(tmp_path
     assert not (tmp_path / "out" / "parts" / "damaged").exists()
     big = write(tmp_path / "big.toml", tiny_scenario((250,), ("tcud",), extra=pantograph_sample(n=4)))
     assert run_sweep(big, tmp_path / "out", resume=True).n_computed == 0
+
+
+def test_the_plan_says_the_rounds(tmp_path, capsys):
+    scn = sampled(tmp_path, "plan", precision="precision = { half_width = 0.05, max_n = 20 }")
+    assert run(["plan", str(scn), "--no-calibrate"]) == 0
+    assert ("  precision     rounds of sweep.sample.n = 2, 4, 8, 16, 20 until every total index above 0.05 within "
+            "±0.05 (the design's default analysis); this plan is the first round's") in capsys.readouterr().out

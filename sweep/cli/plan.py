@@ -46,7 +46,9 @@ def plan(
     from kernels.runtime import set_verbose
     from sweep.errors import InputError
     from sweep.run.executor import check_executor_options
+    from sweep.run.precision import precision_target
     from sweep.run.preview import preview
+    from sweep.scenario import load_scenario
 
     set_verbose(verbose)
     check_executor_options("local", workers, None, arch)
@@ -64,6 +66,15 @@ def plan(
     width = max(13, *(len(name) for name, _, _ in p.dimensions))
     for name, n, values in p.dimensions:
         typer.echo(f"    {name:<{width}} {n:>4}  {values}")
+    target = precision_target(load_scenario(scenario))
+    if target is not None:
+        rounds = target.rounds()
+        what = (f"every total index above {target.min_index:g} within ±{target.half_width:g} (the design's "
+                "default analysis)" if target.kind == "sample" else
+                f"the 95 % interval of {target.quantity} ({target.comparison}) within ±{target.half_width:g} at every "
+                "speed")
+        typer.echo(f"  precision     rounds of {target.key} = {', '.join(map(str, rounds))} until {what}; this plan "
+                   f"is the first round's")
     if p.n_points > 1:
         typer.echo(f"  points        {p.n_points} parameter points (the grid's product times the samples); "
                    "cases.parquet has a row per point")
