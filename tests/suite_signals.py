@@ -108,8 +108,8 @@ def install() -> None:
                                  if s == signal.SIGINT else _terminate))
 
 
-def _terminate(signum, frame):  # noqa: ANN001 - SIGTERM's default, as a handler: end the session
-    raise SystemExit(128 + signum)
+def _terminate(signum, frame):  # noqa: ANN001 - SIGTERM's default made a handler, so that it is counted
+    raise SystemExit(128 + signum)  # (it then ends the session after the C call it arrives in)
 
 
 def outside_signal() -> int | None:
@@ -121,6 +121,11 @@ def outside_signal() -> int | None:
 
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_protocol(item, nextitem):  # noqa: ANN001
+    # Counted per test: a test's own signals that the kernel merged, or that arrived while
+    # ignored, must not hide a later Ctrl-C.
+    with _lock:
+        received.clear()
+        sent_to_self.clear()
     yield
     signum = outside_signal()
     if signum is not None:

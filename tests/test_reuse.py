@@ -97,7 +97,7 @@ def test_resume_refuses_a_change_that_alters_finished_cases(first, tmp_path, cap
     changed = scenario(tmp_path, "c", dt="0.001")
     assert run(["run", str(changed), "--out", str(d), "--resume"]) == 2
     err = capsys.readouterr().err
-    assert "continues a run only when it adds to it" in err and "2 of the 2 finished cases" in err
+    assert "continues a run only when it adds to it" in err and "2 of the 2 finished (or stopped) cases" in err
     assert "e.g. case " in err and "--reuse" in err and "\n" not in err.strip()
     assert sorted(p.name for p in (d / "parts").iterdir()) == before
 
@@ -126,3 +126,32 @@ def test_plan_says_how_many_cases_would_be_taken(first, tmp_path, capsys):
     out = capsys.readouterr().out
     assert f"  reused        2 finished cases taken from {first} (same id, schema and code), not computed" in out
     assert "  cases         4 (4 rows of cases.parquet), 2 computed, 2 taken from other runs\n" in out
+
+
+def test_growing_keeps_the_output_options_and_relabels_a_new_grid_key(first, tmp_path, capsys):
+    """A growing --resume with other output options (what the time series are) is refused;
+    --reuse of a run of other output options takes nothing; growing the plain run into a
+    grid that holds its own value keeps every finished case (their time series relabelled
+    with the new key, not taken for damaged)."""
+    import shutil
+
+    d = tmp_path / "grow"
+    shutil.copytree(first, d)
+    text = scenario(tmp_path, "a", speeds=(250, 300)).read_text()
+    other = write(tmp_path / "a.toml", text.replace("timeseries_decimation = 2", "timeseries_decimation = 4"))
+    assert run(["run", str(other), "--out", str(d), "--resume"]) == 2
+    assert "output options" in capsys.readouterr().err
+    assert run(["run", str(other), "--out", str(tmp_path / "o"), "--reuse", str(first)]) == 0
+    captured = capsys.readouterr()
+    assert "4 computed now, 0 from earlier parts, 0 taken from" in captured.out
+    assert "no finished case taken (its output options" in captured.err
+    plain = write(tmp_path / "p.toml", tiny_scenario((250,), ("ideal", "tcud")))
+    assert run(["run", str(plain), "--out", str(tmp_path / "plain")]) == 0
+    grid = write(tmp_path / "p.toml", tiny_scenario((250,), ("ideal", "tcud"),
+                                                   extra=GRID.format(values=[50000, 55000])))  # 50000: its own
+    capsys.readouterr()
+    assert run(["run", str(grid), "--out", str(tmp_path / "plain"), "--resume"]) == 0
+    captured = capsys.readouterr()
+    assert "(2 computed now, 2 from earlier parts" in captured.out and "damaged" not in captured.err
+    assert run(["run", str(grid), "--out", str(tmp_path / "fresh")]) == 0
+    assert_same_tables(tmp_path / "plain", tmp_path / "fresh")

@@ -38,7 +38,16 @@ def test_a_sigint_stops_the_suite(tmp_path, kind):
     assert proc.returncode == 130, out
     assert "stopped by SIGINT during" in out
     assert not (tmp_path / "second").exists()
-    if kind == "child":
+    if kind == "child":  # gone, or a zombie init has not reaped yet
         pid = int((tmp_path / "child").read_text())
-        with pytest.raises(ProcessLookupError):
-            os.kill(pid, 0)
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline:
+            try:
+                state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+            except (FileNotFoundError, ProcessLookupError):
+                break
+            if state == "Z":
+                break
+            time.sleep(0.05)
+        else:
+            pytest.fail(f"the probe's child {pid} is still running")

@@ -186,6 +186,11 @@ def _as_built_provenance(run: StudyRun) -> dict:
     return {"as_built_droppers_m_by_point": out} if run.study.is_study else {"as_built_droppers_m": out["0"]}
 
 
+def _output(plan) -> dict:
+    """The output options a run's time series depend on (run.json's ``output``)."""
+    return {"timeseries": bool(plan.timeseries), "timeseries_decimation": int(plan.timeseries_decimation)}
+
+
 def _warn(progress: Progress | None, message: str) -> None:
     if progress is not None and hasattr(progress, "warn"):
         progress.warn(message)
@@ -203,11 +208,11 @@ def _run(scn, run: StudyRun, out_dir, arch: str, resume: bool, overwrite: bool, 
                       {"started_utc": now_utc(), "arch": arch, "resume": resume, "overwrite": overwrite, **where,
                        **(invocation or {})},
                       timeseries=run.plan.timeseries, overwrite=overwrite, accept_code_change=accept_code_change,
-                      planned=set(run.by_id), scenario_text=scn.text)
+                      planned=set(run.by_id), scenario_text=scn.text, output=_output(run.plan))
     saved: list[str] = []
     try:
         if sources:
-            taken, lines = store.reuse(list(sources), run.cases, run.plan.timeseries)
+            taken, lines = store.reuse(list(sources), run.cases, run.plan.timeseries, output=_output(run.plan))
             store.record_invocation(reused=taken)
             for line in lines:
                 _warn(progress, line)

@@ -20,6 +20,8 @@ which the parent writes (`sweep.run.store.RunStore.write_suspension`).
 
 from __future__ import annotations
 
+import contextlib
+
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -65,6 +67,7 @@ class BatchMonitor:
     warnings: list[str] = field(default_factory=list)
     _parts: int = 0
     _steps: dict[int, int] = field(default_factory=dict)
+    _hold: contextlib.ExitStack | None = None  # `hold`'s deferral, open until `release`
 
     def next_part(self) -> int:
         self._parts += 1
@@ -99,6 +102,18 @@ class BatchMonitor:
         return self.steps_of_case[i] if i < len(self.steps_of_case) else 0
 
     def hold(self):
-        """While the kernels launch chunks, a signal in this process is only recorded: the
-        batch stops at the chunk's end and hands back its state."""
-        return deferred()
+        """From the kernels' first launch until `release` (the batch's outcomes made), a
+        signal in this process is only recorded: the batch stops at a chunk's end and hands
+        back its state, or, after its last chunk, finishes its outcomes, which are written
+        before the signal is raised. Before the first launch (preparing the cases) a signal
+        stops the batch where it lands."""
+        if self._hold is None:
+            self._hold = contextlib.ExitStack()
+            self._hold.enter_context(deferred())
+        return contextlib.nullcontext()
+
+    def release(self) -> None:
+        """The end of `hold`'s deferral (idempotent)."""
+        if self._hold is not None:
+            self._hold.close()
+            self._hold = None

@@ -94,6 +94,7 @@ class RunStore:
         self.lock = RunLock(self.dir)
         self.fingerprint: str | None = None
         self.fingerprints: set[str | None] = set()  # this run's and those it grew from (`open`)
+        self.planned: set[str] | None = None  # the case ids this invocation plans (`open`)
         self.code: str | None = None  # the code digest of this run (`open`)
         self._part_codes: dict[str, str] = {}  # case id -> its row part's code digest (`_part_problem`)
         self._restudy: dict[str, Path] = {}  # case id -> its time series whose study columns are not this study's
@@ -105,7 +106,7 @@ class RunStore:
     def open(self, fingerprint: str, scenario_file: str, scenario_name: str, resume: bool,
              invocation: dict[str, Any], timeseries: bool = False, overwrite: bool = False,
              accept_code_change: bool = False, code: str | None = None, planned: set[str] | None = None,
-             scenario_text: str | None = None) -> set[str]:
+             scenario_text: str | None = None, output: dict | None = None) -> set[str]:
         """Check that ``DIR`` is empty, or a run of the same scenario, and lock it. Finished
         cases are never deleted silently: a run of the same scenario that holds some is
         continued (``resume``), started over (``overwrite``, which removes them and says how
@@ -126,7 +127,8 @@ class RunStore:
         self.lock.acquire()  # before anything is changed; released by close() or by the OS
         try:
             return self._open_locked(fingerprint, scenario_file, scenario_name, resume, invocation, timeseries,
-                                     overwrite, accept_code_change, code or code_digest(), planned, scenario_text)
+                                     overwrite, accept_code_change, code or code_digest(), planned, scenario_text,
+                                     output)
         except BaseException:
             self.close()
             raise
@@ -139,8 +141,9 @@ class RunStore:
 
     def _open_locked(self, fingerprint: str, scenario_file: str, scenario_name: str, resume: bool,
                      invocation: dict[str, Any], timeseries: bool, overwrite: bool, accept_code_change: bool,
-                     code: str, planned: set[str] | None = None, scenario_text: str | None = None) -> set[str]:
-        self.fingerprint, self.code = fingerprint, code
+                     code: str, planned: set[str] | None = None, scenario_text: str | None = None,
+                     output: dict | None = None) -> set[str]:
+        self.fingerprint, self.code, self.output, self.planned = fingerprint, code, output, planned
         self.fingerprints = {fingerprint}
         info = self._read_run_info()
         if resume and overwrite:
@@ -161,7 +164,7 @@ class RunStore:
             self.warnings.append(f"--overwrite: removed {n} finished case{'s' if n != 1 else ''}{saved} of scenario "
                                  f"{old!r} from {self.dir}")
         elif info.get("fingerprint") != fingerprint and resume and planned is not None and \
-                self._grows(info, planned, scenario_file):
+                self._grows(info, planned, scenario_file, output):
             old = {k: info.get(k) for k in ("fingerprint", "scenario_file", "scenario_name")}
             old["scenario_text"] = self._tables_scenario_text()
             scenarios = list(info.get("scenarios") or [old])
@@ -197,6 +200,8 @@ class RunStore:
         for name in TABLES:  # rebuilt at the end; never leave tables of an older state
             (self.dir / name).unlink(missing_ok=True)
         info.update(scenario_file=scenario_file, scenario_name=scenario_name, code_digest=code)
+        if output is not None:  # what the time series are (a growing resume or --reuse compares it)
+            info["output"] = output
         info.pop("accepted_code_digests", None)
         older = sorted({self._part_codes[cid] for cid, p in problems.items() if p is None} - {code})
         if older:  # the codes of the finished cases kept (accepted now or before)
@@ -213,15 +218,29 @@ class RunStore:
         except Exception:  # noqa: BLE001 - absent or unreadable: not known
             return None
 
-    def _grows(self, info: dict, planned: set[str], scenario_file: str) -> bool:
+    def _grows(self, info: dict, planned: set[str], scenario_file: str, output: dict | None = None) -> bool:
         """Whether a resume of another scenario only adds to the run in DIR: every finished
-        case is one it plans. InputError, with the reason, when it drops or changes some."""
+        case and every stopped batch's case is one it plans, and its output options (what
+        the time series are) are the run's. InputError, with the reason, where not."""
+        if output is not None and info.get("output") != output:
+            had = info.get("output")
+            raise InputError(
+                f"{self.dir}: --resume with another scenario ({scenario_file!r}) continues a run only when it adds to "
+                "it, and its output options " + (f"{output} differ from the run's {had}" if had is not None else
+                                                 "cannot be compared with the run's (not recorded: written before "
+                                                 "they were)")
+                + ": its finished cases' time series would not be those of the new ones; choose another directory "
+                "(add --reuse of this one to take what the two share), or --overwrite to replace the run")
         done = self.done_ids()
+        for path in self._suspension_files():  # a stopped batch's cases are the run's too
+            meta = self._suspension_meta(path)
+            if meta is not None:
+                done |= set(meta.get("case_ids", ()))
         lost = sorted(done - planned)
         if not lost:
             return True
         example = ""
-        try:
+        try:  # (a stopped batch's case has no row part: no example then)
             r = pq.read_table(self._case_part(lost[0])).to_pandas().iloc[0]
             example = (f"; e.g. case {lost[0]}: speed {float(r['speed_kmh']):g} km/h, method {r['method']}, "
                        f"realisation {int(r['realisation'])}")
@@ -230,7 +249,7 @@ class RunStore:
         raise InputError(
             f"{self.dir}: --resume with another scenario ({scenario_file!r}) continues a run only when it adds to it "
             f"(more speeds, realisations, grid values or methods), and {len(lost)} of the {len(done)} finished "
-            f"cases of {info.get('scenario_file')!r} are not cases of it (a changed setting changes their ids; a "
+            f"(or stopped) cases of {info.get('scenario_file')!r} are not cases of it (a changed setting changes their ids; a "
             f"removed speed, method or realisation drops them){example}: choose another directory (add "
             "--reuse of this one to take the cases the two share), or --overwrite to replace the run")
 
@@ -268,6 +287,13 @@ class RunStore:
             "upgraded or its source changed): add --accept-code-change to --resume to keep its finished cases "
             "anyway (recorded in run.json; stopped batches then run from their start), or --overwrite to compute "
             "them again with this code")
+
+    @staticmethod
+    def _read_json(path: Path) -> dict | None:
+        try:
+            return json.loads(Path(path).read_text())
+        except (OSError, ValueError):
+            return None
 
     def _read_run_info(self) -> dict | None:
         path = self.dir / RUN_FILE
@@ -370,10 +396,18 @@ class RunStore:
                 t = pq.read_table(p).to_pandas()
             except Exception as err:  # noqa: BLE001
                 return f"{p} ({type(err).__name__}: {str(err).splitlines()[0] if str(err) else 'unreadable'})"
-            if list(t.columns) != list(columns) or not (t["case_id"] == cid).all() or len(t) == 0:
-                return f"{p} (not the {'PSD' if columns is PSD_COLUMNS else 'time series'} of case {cid})"
-            if columns is not PSD_COLUMNS and not self._study_values_match(t, cid):
-                self._restudy[cid] = p  # derived labels, not results: rewritten (`_keep_whole`)
+            if columns is PSD_COLUMNS:
+                if list(t.columns) != list(columns) or not (t["case_id"] == cid).all() or len(t) == 0:
+                    return f"{p} (not the PSD of case {cid})"
+                continue
+            base = list(TIMESERIES_COLUMNS)
+            if list(t.columns[:len(base)]) != base or not (t["case_id"] == cid).all() or len(t) == 0:
+                return f"{p} (not the time series of case {cid})"
+            # The study's columns are derived labels, not results: a time series written by a
+            # study of other keys or points (a grown study) is relabelled (`_keep_whole`).
+            mine = self.planned is None or cid in self.planned  # another invocation's case: left as it is
+            if mine and (list(t.columns) != list(columns) or not self._study_values_match(t, cid)):
+                self._restudy[cid] = p
         return None
 
     def _timeseries_of(self, cid: str) -> Path | None:
@@ -455,7 +489,7 @@ class RunStore:
 
     # --- finished cases of other run directories (``--reuse``) ------------------------------
     def reuse(self, sources: list[Path], cases: list[Case], timeseries: bool,
-              take: bool = True) -> tuple[dict[str, int], list[str]]:
+              take: bool = True, output: dict | None = None) -> tuple[dict[str, int], list[str]]:
         """Take each of ``cases`` that is not done here and is finished in one of the
         ``sources`` (run directories, `check_reuse_sources`), the first that has it whole:
         its row part (rewritten with this run's provenance), PSD and time series (with this
@@ -467,10 +501,18 @@ class RunStore:
         self.taken_ids: set[str] = set()
         counts = {str(src): 0 for src in sources}
         failed: dict[tuple[str, str], int] = {}
+        usable = []  # a source whose time series are other ones (another decimation) gives nothing
+        for src in sources:
+            theirs = (self._read_json(Path(src) / RUN_FILE) or {}).get("output")
+            if timeseries and output is not None and theirs != output:
+                failed[(str(src), f"its output options {theirs or 'not recorded'} are not this run's {output}: its "
+                                  "time series would not be this run's")] = 0
+            else:
+                usable.append(src)
         for c in cases:
             if c.case_id in done:
                 continue
-            for src in sources:
+            for src in usable:
                 other = RunStore(src)
                 if not other._case_part(c.case_id).exists():
                     continue
@@ -484,7 +526,8 @@ class RunStore:
                 self.taken_ids.add(c.case_id)
                 counts[str(src)] += 1
                 break
-        warnings = [f"--reuse {src}: {n} finished case{'s' if n != 1 else ''} not taken ({why}): computed"
+        warnings = [f"--reuse {src}: " + (f"{n} finished case{'s' if n != 1 else ''} not taken ({why}): computed" if n
+                                          else f"no finished case taken ({why})")
                     for (src, why), n in failed.items()]
         return counts, warnings
 
@@ -503,10 +546,22 @@ class RunStore:
             return f"code digest {meta.get('code_digest') or UNKNOWN_CODE}, this code is {self.code}"
         if row["status"].iloc[0] != "ok":
             return None
-        if not other._psd_part(cid).exists():
-            return "its PSD is missing"
-        if timeseries and other._timeseries_of(cid) is None:
-            return "its time series is missing"
+        try:
+            psd = pq.read_table(other._psd_part(cid)).to_pandas()
+        except Exception as err:  # noqa: BLE001 - missing or unreadable: not taken
+            return f"its PSD is missing or unreadable ({type(err).__name__})"
+        if list(psd.columns) != list(PSD_COLUMNS) or not (psd["case_id"] == cid).all():
+            return "its PSD is not the case's"
+        if timeseries:
+            path = other._timeseries_of(cid)
+            if path is None:
+                return "its time series is missing"
+            try:
+                ts = pq.read_table(path).to_pandas()
+            except Exception as err:  # noqa: BLE001
+                return f"its time series is unreadable ({type(err).__name__})"
+            if list(ts.columns[:len(TIMESERIES_COLUMNS)]) != list(TIMESERIES_COLUMNS) or not (ts["case_id"] == cid).all():
+                return "its time series is not the case's"
         return None
 
     def _take(self, other: RunStore, case: Case, timeseries: bool) -> None:
@@ -531,7 +586,9 @@ class RunStore:
             if psd.exists():
                 write_parquet_atomic(pd.read_parquet(psd).assign(case_id=dst.case_id), self._psd_part(dst.case_id))
         row = row.assign(case_id=dst.case_id, realisation=int(dst.realisation), seed=int(dst.seed))
-        write_parquet_atomic(_typed_cases(row), self._case_part(dst.case_id), self._part_meta())
+        # a copy is of the code that computed its source (kept with --accept-code-change maybe)
+        code = (read_provenance(self._case_part(src.case_id)) or {}).get("code_digest") or UNKNOWN_CODE
+        write_parquet_atomic(_typed_cases(row), self._case_part(dst.case_id), self._part_meta() | {"code_digest": code})
 
     # --- batches stopped in their middle ------------------------------------------------------
     def _suspension_files(self) -> list[Path]:

@@ -15,7 +15,6 @@ is already requested returns an empty suspension (nothing done).
 
 from __future__ import annotations
 
-import contextlib
 import time
 import traceback
 from collections import OrderedDict
@@ -120,25 +119,31 @@ def run_batch(batch: Batch) -> list[CaseOutcome] | BatchSuspension:
     monitor = BatchMonitor(batch.key, saved.parts if saved else None, tuple(t.n_steps for t in batch.tasks))
     before_s = saved.wall_s if saved else 0.0
     t_run = time.perf_counter()
-    # taichi: a signal in this process is recorded (`deferred`) from the first launch to the
-    # last result, and the kernels stop at the end of a chunk and hand back their state; a
-    # signal after the last chunk (outputs extracted, statistics computed) lets the batch's
-    # finished cases be written first (`sweep.run.driver` raises it then). The numpy and
-    # reference backends stop where the signal lands (their batch is abandoned), but for
-    # the statistics of cases already computed.
-    chunked = deferred() if ctx.backend == "taichi" else contextlib.nullcontext()
+    # taichi: from the first launch a signal in this process is only recorded
+    # (`BatchMonitor.hold`, until `release` below): the kernels stop at the end of a chunk and
+    # hand back their state, and a signal after the last chunk (outputs extracted, statistics
+    # computed) lets the batch's finished cases be written first (`sweep.run.driver` raises
+    # it then). Preparing the cases, and the numpy and reference backends' loops, stop where
+    # the signal lands (the batch is abandoned), but for the statistics of computed cases.
     try:
-        with chunked:
-            results = dyn_batch.run_cases(specs, backend=ctx.backend, arch=ctx.arch, max_batch=max(1, len(specs)),
-                                          monitor=monitor)
+        results = dyn_batch.run_cases(specs, backend=ctx.backend, arch=ctx.arch, max_batch=max(1, len(specs)),
+                                      monitor=monitor)
     except Suspended as stop:
+        monitor.release()
         return BatchSuspension(batch.key, batch.case_ids, stop.parts, before_s + time.perf_counter() - t_run,
                                monitor.steps_done())
     except Exception as err:  # noqa: BLE001 - a backend error fails this batch, the run goes on
+        monitor.release()
         msg = f"backend {ctx.backend}: {dyn_batch.error_text(err)}{_where(err)}"
         return [failed(t.case_id, msg, ctx.backend, n_pantographs=len(t.positions_m)) for t in batch.tasks]
-    with deferred():  # computed: a signal now waits until the outcomes are written
-        outcomes = [evaluate(ctx, task, r) for task, r in zip(batch.tasks, results)]
+    except BaseException:
+        monitor.release()
+        raise
+    try:
+        with deferred():  # computed: a signal now waits until the outcomes are written
+            outcomes = [evaluate(ctx, task, r) for task, r in zip(batch.tasks, results)]
+    finally:
+        monitor.release()
     for o in outcomes:  # the time the batch had taken before it was stopped, shared as run_cases shares it
         o.wall_s += before_s / len(outcomes)
     if monitor.warnings:

@@ -61,7 +61,7 @@ def table_of(group: pd.DataFrame, quantity: str) -> tuple[np.ndarray, int]:
     columns: realisation; a sample with a failed or non-finite realisation is left out)
     and the number of samples left out."""
     value = pd.to_numeric(group[quantity], errors="coerce").astype(float)
-    value = value.where(group["status"] == "ok")
+    value = value.where((group["status"] == "ok") & np.isfinite(value))
     wide = value.groupby([group["sample"], group["realisation"]]).mean().unstack("realisation")
     complete = wide.notna().all(axis=1)
     return wide[complete].to_numpy(float), int((~complete).sum())

@@ -134,7 +134,8 @@ def build_study(scn: Scenario) -> Study:
         for path in grid_keys:
             grid_data = _set(scn, grid_data, path, grid_values[path.text], own[path.text], grid_where[path.text])
         draws, own_g = (sample.values if sample else None), own
-        if sample is not None and grid_keys:
+        if sample is not None and grid_keys and (any(m.relative for m in sample.marginals)
+                                                 or any(isinstance(k.parts[-1], int) for k in sample.keys)):
             # The sample on this grid point: a relative marginal scales the point's own value
             # of its key, a list key keeps the point's own other entries (a grid over a preset
             # changes both).
