@@ -83,7 +83,7 @@ def test_sensitivity_command(tmp_path, capsys):
     assert "  speed 300, tcud, by ST: pantograph.mass_kg[0] " in out  # Ishigami: x1 has the largest ST
     assert "  speed 340, tcud, by |spearman|: pantograph.mass_kg[0] " in out  # no ST there
     assert "note: speed 340, tcud: 1 of 256 samples failed; Sobol indices need every sample" in out
-    # another analysis is refused while this one is there (issue 35: it was replaced without a word)
+    # another analysis is refused while this one is there (it used to be replaced without a word)
     before = {p.name: p.stat().st_mtime_ns for p in d.iterdir()}
     capsys.readouterr()
     assert run(["sensitivity", str(d), "--quantity", "mean_N", "--resamples", "20"]) == 2
@@ -126,7 +126,7 @@ def test_sensitivity_bad_input(tmp_path, capsys):
 def test_report_sensitivity_section(tmp_path, capsys):
     """`pantosweep report` of a sampled run: its analysis (sensitivity.parquet) and figures in the
     report directory, embedded in a section "Sensitivity" with the notes and the top
-    parameters, never the run directory's own analysis (issue 35: the report replaced it);
+    parameters, never the run directory's own analysis (the report used to replace it);
     the same cases without a sampled design: no such section, no files."""
     d = make_sampled_run(tmp_path / "run", n=8, failed={(340.0, "tcud", 3)})  # small: the report is slower
     assert run(["sensitivity", str(d), "--quantity", "mean_N", "--resamples", "20"]) == 0  # the user's own

@@ -1,4 +1,4 @@
-"""Smaller defects found by a trial run as a new user (issue 35), each with a test that
+"""Smaller defects found by a trial run as a new user, each with a test that
 failed before its fix: one line and exit 2 for bad input, counts that add up."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Inputs and sizes the kernels must not take silently (issue 33): a non-finite input is the
+"""Inputs and sizes the kernels must not take silently: a non-finite input is the
 case's failure where it is prepared (`sweep.dynamics.prepare`), a gap that is not finite
 fails its lane as NON_FINITE in the kernel and the twin (not as a contact loss), and
 `kernels.layout.pack` refuses a batch past the kernels' int32 indices and a lane group of

@@ -1,4 +1,4 @@
-"""docs/outputs.md lists every file the commands write (issue 35: it claimed to and did
+"""docs/outputs.md lists every file the commands write (it once claimed to and did
 not): each command runs on small inputs, and every file it writes must match a name that
 docs/outputs.md spells in backticks (``<...>``, ``NAME``-like capitals and ``*`` as
 wildcards; a name with a directory may match the file's path or its name alone)."""

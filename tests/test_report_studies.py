@@ -1,4 +1,4 @@
-"""``pantosweep report`` of parameter studies (issue 35): a grid's figures are drawn per
+"""``pantosweep report`` of parameter studies: a grid's figures are drawn per
 point and never pool the points as realisations, the tables carry the grid's keys, a
 one-key grid draws σ, the maximum and Δσ against its key, the figures that show one point
 say which, and a run without a study writes the files it wrote before. Small numpy-backend

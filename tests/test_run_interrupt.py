@@ -241,7 +241,7 @@ def test_the_bar_moves_within_a_batch_of_the_numpy_backend(tmp_path):
 
 @pytest.mark.parametrize("backend", ["numpy", "taichi"])
 def test_a_signal_after_the_last_chunk_keeps_the_batch(tmp_path, monkeypatch, backend):
-    """Issue 35: a Ctrl-C after a batch's kernels had finished (while its statistics were
+    """A Ctrl-C after a batch's kernels had finished (while its statistics were
     computed) lost the whole batch. Now the signal waits until the batch's outcomes are
     written: every case of it is kept, then the run stops; --resume computes nothing."""
     from helpers import tiny_scenario

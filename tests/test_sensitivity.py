@@ -309,7 +309,7 @@ def test_bad_quantity(tmp_path):
 
 @pytest.mark.parametrize("design", ["saltelli", "random"])
 def test_a_sample_with_failed_realisations_is_left_out_with_a_note(tmp_path, design):
-    """Issue 34, defect 2: sample 5 with 3 of its 4 realisations failed is not its one ok
+    """Sample 5 with 3 of its 4 realisations failed is not its one ok
     realisation's value: it has no Y, so Saltelli gives no S1/ST for the group (a note
     says why) and the correlation measures use the other samples; samples whose
     realisations are all ok are the mean over them."""

@@ -184,7 +184,7 @@ def test_paired_samples_take_their_realisation(tmp_path):
 
 @pytest.mark.parametrize("design", ["saltelli", "morris"])
 def test_saltelli_and_morris_samples_are_not_paired_with_realisations(tmp_path, design):
-    """Issue 34, defect 3: their estimators compare points that must see one irregularity;
+    """Saltelli and Morris: their estimators compare points that must see one irregularity;
     pairing is refused (exit 2 naming the key and why), crossing is the way."""
     text = tiny_scenario((250,), ("tcud",), extra=_sample_table(PANTOGRAPH_ONLY, design=design, n=2,
                                                                 extra="pair_with_realisations = true"))
@@ -293,7 +293,7 @@ def test_strings_and_booleans_are_grid_values_too(tmp_path):
 
 
 def test_a_relative_sample_scales_each_grid_points_own_value(tmp_path):
-    """Issue 34, defect 1: a relative marginal crossed with a grid over the preset multiplies
+    """A relative marginal crossed with a grid over the preset multiplies
     each grid point's own value (the en50318 preset's contact tension for its points, not the
     paper preset's), and a list key keeps each point's own other entries; the grid point
     whose own value is the scenario's gets the draws of a scenario without the grid."""

@@ -1,1 +1,1 @@
-"""Parameter studies: grid and sampled dimensions of a sweep (issue 23)."""
+"""Parameter studies: grid and sampled dimensions of a sweep."""

@@ -1,4 +1,4 @@
-"""Experimental designs of a sampled parameter study (issue 23).
+"""Experimental designs of a sampled parameter study.
 
 A sampled study draws the values of ``d`` scenario keys from independent marginal
 distributions. A draw is made in two steps:
