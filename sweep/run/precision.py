@@ -39,11 +39,13 @@ import pandas as pd
 
 from sweep.errors import ScenarioError
 from sweep.io.atomic import write_text_atomic
+from sweep.run.store import CASE_COLUMNS
 
 PRECISION_FILE = "precision.json"
-# The statistics of cases.parquet a sample's precision may target (`sweep.run.store.CASE_COLUMNS`).
-SAMPLE_QUANTITIES = ("mean_N", "std_N", "stat_max_N", "stat_min_N", "max_N", "min_N", "q1_N", "median_N", "q3_N",
-                     "contact_loss_pct", "max_uplift_mm")
+# The statistics of cases.parquet a sample's precision may target: its columns from the mean
+# to the steady-arm uplift (`sweep.run.store.CASE_COLUMNS`; the target force, the time and the
+# bookkeeping are not statistics).
+SAMPLE_QUANTITIES = CASE_COLUMNS[CASE_COLUMNS.index("mean_N"): CASE_COLUMNS.index("max_uplift_mm") + 1]
 _PAIRS = {"tcud_vs_ideal": ("tcud", "ideal"), "rigid_vs_tcud": ("rigid", "tcud")}
 
 

@@ -17,7 +17,7 @@ run opens the directory (readers ignore them: pyarrow skips names starting with 
 
 A run holds ``.pantosweep.lock`` (`sweep.run.lock`) from `RunStore.open` to
 `RunStore.close`: a second run of the directory is refused instead of deleting the first's
-parts. On ``--resume`` every part a done case relies on is read back (`check_parts`): one
+parts. On ``--resume`` every part a done case relies on is read back (`_read_parts`): one
 that cannot be read, or whose case id or scenario fingerprint does not match, is moved to
 ``parts/damaged/`` with its case's other files, and the case is computed again.
 
@@ -342,12 +342,6 @@ class RunStore:
         suffix = ".case.parquet"
         return {p.name[: -len(suffix)] for p in self.parts.glob(f"*{suffix}")} if self.parts.exists() else set()
 
-    def check_parts(self, timeseries: bool) -> set[str]:
-        """Read back every done case's row, PSD (ok cases) and, with ``timeseries``, its
-        time series; a case with a part that is unreadable, of another case or of another
-        scenario is moved to ``parts/damaged/`` (one warning line each) and is not done."""
-        return self._keep_whole(self._read_parts(timeseries))
-
     def _read_parts(self, timeseries: bool) -> dict[str, str | None]:
         """Every done case's problem (None: whole), changing nothing; the code digests of
         the row parts go to ``_part_codes``."""
@@ -405,7 +399,9 @@ class RunStore:
                 return f"{p} (not the time series of case {cid})"
             # The study's columns are derived labels, not results: a time series written by a
             # study of other keys or points (a grown study) is relabelled (`_keep_whole`).
-            mine = self.planned is None or cid in self.planned  # another invocation's case: left as it is
+            # another invocation's case (a larger study's, an earlier round's) is left as it is
+            mine = cid in self.planned if self.planned is not None else (not self._study_dtypes
+                                                                         or cid in self._study_ts)
             if mine and (list(t.columns) != list(columns) or not self._study_values_match(t, cid)):
                 self._restudy[cid] = p
         return None
@@ -444,10 +440,6 @@ class RunStore:
         return ts
 
     def _study_values_match(self, ts: pd.DataFrame, case_id: str) -> bool:
-        if self._study_dtypes and case_id not in self._study_ts:
-            # Not a case of this invocation's study (a smaller n than the one that wrote it, a
-            # precision run's earlier round): nothing to compare it with, and it is not damaged.
-            return True
         expected = self._with_study(ts.head(1), case_id)
         return expected.astype(object).equals(ts.head(1)[list(expected.columns)].astype(object))
 
@@ -478,7 +470,7 @@ class RunStore:
         write_parquet_atomic(_typed_cases(df), self._case_part(case.case_id), self._part_meta())
 
     def _part_meta(self) -> dict:
-        """What a row part records of its run (`check_parts` compares it, `_check_code` its
+        """What a row part records of its run (`_part_problem` compares it, `_check_code` its
         code digest)."""
         return {"fingerprint": self.fingerprint, "schema_version": SCHEMA_VERSION, "code_digest": self.code}
 
