@@ -215,6 +215,7 @@ class PackedBatch:
     d_dof: np.ndarray = _array(PATTERN, np.int32, 2)
     c_dof: np.ndarray = _array(PATTERN, np.int32, 2)
     c_drange: np.ndarray = _array(PATTERN, np.int32, 2)  # per cable element: `cable_dof_range`
+    c_wrange: np.ndarray = _array(PATTERN, np.int32, 2)  # and its local re-solve's: `correction_range`
     cw_dof: np.ndarray = _array(PATTERN, np.int32)
     cw_win: np.ndarray = _array(PATTERN, np.int32, 2)  # local-solve windows (lo, first, hi) of cw_dof's e_i
     d_win: np.ndarray = _array(PATTERN, np.int32, 2)  # and of the droppers' g
@@ -313,7 +314,7 @@ def pattern_key(cat) -> str:
     h = hashlib.sha1()
     for a in (np.int64(cat.n), f["perm"], f["L_ptr"], f["L_idx"], f["U_ptr"], f["U_idx"], cat.K_damp.indptr,
               cat.K_damp.indices, cat.dropper_dof, cat.cable_dof, cat.cw_dof, cat.sa_dof, np.int64(cat.bandwidth),
-              cat.cw_window, cat.dropper_window):
+              cat.cw_window, cat.dropper_window, cat.correction_range):
         h.update(np.ascontiguousarray(a).astype(np.int64).tobytes())
         h.update(b"|")
     return h.hexdigest()
@@ -331,6 +332,15 @@ def cable_dof_range(cat) -> np.ndarray:
     lo = np.minimum.accumulate(np.where(dof >= 0, dof, big).min(axis=1)[::-1])[::-1]
     hi = np.maximum.accumulate(dof.max(axis=1)) + 1
     return np.stack([np.minimum(lo, cat.n), np.maximum(hi, 0)], axis=1)
+
+
+def correction_range(cat) -> np.ndarray:
+    """(m_c, 2) the DOFs of the local re-solve of a remainder change on a window of cable
+    elements lo:hi, ``[r[lo, 0], r[hi - 1, 1])`` (`LinearCatenary.correction_range`). The
+    kernel's re-solve indexes the factors' rows by DOF: the factors must not permute."""
+    if not np.array_equal(cat.factor_arrays()["perm"], np.arange(cat.n)):
+        raise ValueError("the factors permute the DOFs: the kernels' local re-solve needs them in line order")
+    return np.asarray(cat.correction_range)
 
 
 def group_cases(prepared, lanes: int) -> list[list[int]]:
@@ -438,6 +448,7 @@ def _patterns(prepared, groups: list[list[int]]) -> tuple[list[int], dict[str, n
         d_dof=cat_(lambda c: c.dropper_dof).reshape(-1, 6) if pat_cats else np.zeros((1, 6), np.int32),
         c_dof=cat_(lambda c: c.cable_dof).reshape(-1, 6) if pat_cats else np.zeros((1, 6), np.int32),
         c_drange=cat_(cable_dof_range).reshape(-1, 2) if pat_cats else np.zeros((1, 2), np.int32),
+        c_wrange=cat_(correction_range).reshape(-1, 2) if pat_cats else np.zeros((1, 2), np.int32),
         cw_dof=cat_(lambda c: c.cw_dof), sa_dof=cat_(lambda c: c.sa_dof),
         cw_win=cat_(lambda c: c.cw_window).reshape(-1, 3) if pat_cats else np.zeros((1, 3), np.int32),
         d_win=cat_(lambda c: c.dropper_window).reshape(-1, 3) if pat_cats else np.zeros((1, 3), np.int32),
@@ -521,7 +532,7 @@ def index_extents(lanes: int, heads: int, n_groups: int, dof: int, droppers: int
         pat_i=max(p["n"], 1) * (P_BW + 1), grp_i=n_groups * (G_FD + 1), case_i=n_lanes * N_CASE_I,
         case_f=n_lanes * (F_ZP0_TRAILING + heads - 1), pant=n_lanes * (NP + 2 * NP * NP),
         perm=p["dof"], L_ptr=p["ptr"], L_idx=p["L"], U_ptr=p["ptr"], U_idx=p["U"], K_ptr=p["ptr"], K_idx=p["K"],
-        d_dof=6 * p["d"], c_dof=6 * p["c"], c_drange=2 * p["c"], cw_dof=p["cw"], cw_win=3 * p["cw"],
+        d_dof=6 * p["d"], c_dof=6 * p["c"], c_drange=2 * p["c"], c_wrange=2 * p["c"], cw_dof=p["cw"], cw_win=3 * p["cw"],
         d_win=3 * p["d"], sa_dof=p["sa"],
         mass=f["dof"], L_val=f["L"], U_val=f["U"], U_diag=f["dof"], S_diag=f["dof"], K_val=f["K"], d_g=6 * f["d"],
         d_f=3 * f["d"], c_d0=3 * f["c"], c_e0=3 * f["c"], c_par=3 * f["c"],

@@ -147,7 +147,8 @@ class Step(NamedTuple):
     """A group's step ``k`` as local matrices (row h, column b: head h of lane b), made in
     `_run` and filled by the stages: the contact-wire element e under the head, its nodes'
     z DOFs di, dj and their shape functions Ni, Nj, and per lane the window e_lo:e_hi of
-    cable elements and the DOFs d_lo:d_hi that hold theirs (`heads_at`); the gaps without
+    cable elements, the DOFs d_lo:d_hi that hold theirs and the DOFs g_lo:g_hi of the local
+    solve of a remainder change there (`heads_at`, `correction`); the gaps without
     contact z_free (`free_gaps`); the heads' compliance matrix cc[h NH + g] (`columns`);
     the contact forces fc, and per lane
     whether their active set failed to settle and whether a gap was not finite
@@ -159,6 +160,8 @@ class Step(NamedTuple):
     e_hi: Any
     d_lo: Any
     d_hi: Any
+    g_lo: Any
+    g_hi: Any
     di: Any
     dj: Any
     Ni: Any
@@ -323,6 +326,20 @@ def local_solve(B: ti.template(), lo: ti.template(), first: ti.template(), hi: t
     the sub-blocks of L and U on the factor rows lo[b]:hi[b], zero outside (the twin's
     `LinearCatenary.local_solve`). One walk over the union of the lanes' windows; a lane's
     rows outside its own window keep their zeros, so that its result is what it is alone."""
+    local_sweeps(B, lo, first, hi, mask, o, pattern, cases, state)
+    for i in range(o.n_dofs):
+        pi = pattern.perm[o.perm_start + i]
+        for b in ti.static(range(B)):
+            x = _work_index(B, o, dst[b], i, b)
+            v = ti.select((pi >= lo[b]) & (pi < hi[b]), state.work[_work_index(B, o, T, pi, b)], 0.0)
+            state.work[x] = ti.select(mask[b] != 0, v, state.work[x])
+
+
+@ti.func
+def local_sweeps(B: ti.template(), lo: ti.template(), first: ti.template(), hi: ti.template(), mask: ti.template(),
+                 o: ti.template(), pattern: ti.template(), cases: ti.template(), state: ti.template()):
+    """`local_solve`'s sweeps, in row T: forward with L on the rows first[b]:hi[b], backward
+    with U on lo[b]:hi[b], for the lanes in ``mask`` (over the union of their windows)."""
     a, z = _union(B, first, hi, mask)
     for i in range(a, z):
         s = _row_minus(B, o, state, i, pattern.L_ptr, pattern.L_idx, o.L_idx_start, cases.L_val, o.L_val_start)
@@ -337,12 +354,31 @@ def local_solve(B: ti.template(), lo: ti.template(), first: ti.template(), hi: t
         for b in ti.static(range(B)):
             x = _work_index(B, o, T, i, b)
             state.work[x] = ti.select((i >= lo[b]) & (i < hi[b]), s[b] / d, state.work[x])
-    for i in range(o.n_dofs):
-        pi = pattern.perm[o.perm_start + i]
+
+
+@ti.func
+def correction(B: ti.template(), again: ti.template(), step: ti.template(), o: ti.template(),
+               pattern: ti.template(), cases: ti.template(), state: ti.template()):
+    """ub += S^-1 (rn - rn_new) for the lanes in ``again`` (rows UB, RN, RN2): the
+    re-solve with the new remainder, local. The right-hand side lies on the window's DOFs
+    d_lo:d_hi, the solve on g_lo:g_hi (`kernels.layout`'s c_wrange: the twin's
+    `linear_model.correction_window`), and ub changes there only. The factors' rows are
+    the DOFs (perm is the identity: `kernels.layout.pack` checks it)."""
+    local_begin(B, step.g_lo, step.g_hi, again, o, state)
+    a, z = _union(B, step.d_lo, step.d_hi, again)
+    for i in range(a, z):
         for b in ti.static(range(B)):
-            x = _work_index(B, o, dst[b], i, b)
-            v = ti.select((pi >= lo[b]) & (pi < hi[b]), state.work[_work_index(B, o, T, pi, b)], 0.0)
-            state.work[x] = ti.select(mask[b] != 0, v, state.work[x])
+            x = _work_index(B, o, T, i, b)
+            inside = (again[b] != 0) & (i >= step.d_lo[b]) & (i < step.d_hi[b])
+            state.work[x] = ti.select(inside, state.work[_work_index(B, o, RN, i, b)]
+                                      - state.work[_work_index(B, o, RN2, i, b)], state.work[x])
+    local_sweeps(B, step.g_lo, step.d_lo, step.g_hi, again, o, pattern, cases, state)
+    a, z = _union(B, step.g_lo, step.g_hi, again)
+    for i in range(a, z):
+        for b in ti.static(range(B)):
+            x = _work_index(B, o, UB, i, b)
+            inside = (again[b] != 0) & (i >= step.g_lo[b]) & (i < step.g_hi[b])
+            state.work[x] = ti.select(inside, state.work[x] + state.work[_work_index(B, o, T, i, b)], state.work[x])
 
 
 @ti.func
@@ -773,7 +809,8 @@ def geometric(B: ti.template(), NH: ti.template(), chk: ti.template(), done: ti.
     """For the lanes in ``chk``: u = ub + sum_h fc_h S^-1 N_h (row UC), the remainder there (row
     RN2); done when a re-solve would move u by <= tol_g: estimated DOF by DOF as
     |rnew - rn|_i / S_ii where S is mass-dominated, else measured between two solves;
-    otherwise the new remainder becomes the current one (row RN)."""
+    otherwise ub is re-solved locally with the change of the remainder (`correction`) and the
+    new remainder becomes the current one (row RN)."""
     est = ti.Vector.zero(ti.f64, B)
     for _ in ti.static(range(runs)):
         est = _geometric_estimate(B, NH, chk, lanes, step, o, pattern, cases, state)
@@ -785,6 +822,7 @@ def geometric(B: ti.template(), NH: ti.template(), chk: ti.template(), done: ti.
             else:
                 again[b] = 1
     if _any(B, again) != 0:
+        correction(B, again, step, o, pattern, cases, state)
         a, z = _union(B, step.d_lo, step.d_hi, again)
         for i in range(a, z):  # RN and RN2 are 0 outside the window
             for b in ti.static(range(B)):
@@ -895,14 +933,17 @@ def heads_at(B: ti.template(), NH: ti.template(), step: ti.template(), o: ti.tem
     """Where the heads are at step k, per head h and lane b: the contact-wire z DOFs of the
     element under the head and their shape functions; the lane's window of cable elements
     (the twin's `Head.at` and `PreparedCase.c_lo`/``c_hi``) and the DOFs that hold the
-    window's (`kernels.layout`'s c_drange: the remainder is zero outside them)."""
+    window's (`kernels.layout`'s c_drange: the remainder is zero outside them) and those of
+    its local re-solve (c_wrange)."""
     for b in range(B):
         x = _lane(B, o.step_start + step.k, b)
         step.e_lo[b], step.e_hi[b] = cases.c_lo[x], cases.c_hi[x]
-        step.d_lo[b], step.d_hi[b] = 0, 0
+        step.d_lo[b], step.d_hi[b], step.g_lo[b], step.g_hi[b] = 0, 0, 0, 0
         if step.e_hi[b] > step.e_lo[b]:
             step.d_lo[b] = pattern.c_drange[o.cable_start + step.e_lo[b], 0]
             step.d_hi[b] = pattern.c_drange[o.cable_start + step.e_hi[b] - 1, 1]
+            step.g_lo[b] = pattern.c_wrange[o.cable_start + step.e_lo[b], 0]
+            step.g_hi[b] = pattern.c_wrange[o.cable_start + step.e_hi[b] - 1, 1]
         for h in ti.static(range(NH)):
             kh = _lane(B, (o.step_start + step.k) * NH + h, b)
             e = cases.elem[kh]
@@ -965,6 +1006,7 @@ def _run(variant: ti.template(), k_begin: ti.i32, k_end: ti.i32, pattern: Patter
                 break
             e_lo, e_hi = ti.Vector.zero(ti.i32, B), ti.Vector.zero(ti.i32, B)
             d_lo, d_hi = ti.Vector.zero(ti.i32, B), ti.Vector.zero(ti.i32, B)
+            g_lo, g_hi = ti.Vector.zero(ti.i32, B), ti.Vector.zero(ti.i32, B)
             e, di, dj = ti.Matrix.zero(ti.i32, NH, B), ti.Matrix.zero(ti.i32, NH, B), ti.Matrix.zero(ti.i32, NH, B)
             Ni, Nj, z_free = ti.Matrix.zero(ti.f64, NH, B), ti.Matrix.zero(ti.f64, NH, B), ti.Matrix.zero(ti.f64, NH, B)
             cc = ti.Matrix.zero(ti.f64, NH * NH, B)
@@ -972,7 +1014,7 @@ def _run(variant: ti.template(), k_begin: ti.i32, k_end: ti.i32, pattern: Patter
             unsettled = ti.Vector.zero(ti.i32, B)  # a lane whose heads' active set did not settle
             gap_non_finite = ti.Vector.zero(ti.i32, B)  # a lane with a gap that is NaN or infinite
             solves_b = ti.Vector.zero(ti.i32, B)
-            step = ti.static(Step(k, e, e_lo, e_hi, d_lo, d_hi, di, dj, Ni, Nj, z_free, cc, fc, unsettled,
+            step = ti.static(Step(k, e, e_lo, e_hi, d_lo, d_hi, g_lo, g_hi, di, dj, Ni, Nj, z_free, cc, fc, unsettled,
                                   gap_non_finite, solves_b))
             heads_at(B, NH, step, o, pattern, cases)
             columns(B, NH, act, step, o, pattern, cases, state, variant.columns_runs)
@@ -999,11 +1041,12 @@ def _run(variant: ti.template(), k_begin: ti.i32, k_end: ti.i32, pattern: Patter
                 if _any(B, og) == 0:
                     break
                 solves += 1
-                # ub = S^-1 (h + sum sigma_d g_d - remainder)
-                for _ in ti.static(range(variant.assemble_runs)):
-                    assemble(B, geo, step, o, pattern, cases, state)
-                for _ in ti.static(range(variant.solve_runs)):
-                    solve(B, R, _lanes(B, UB), og, o, pattern, cases, state)
+                if solves == 1:  # the step's one full solve: ub = S^-1 (h + sum sigma_d g_d - remainder)
+                    for _ in ti.static(range(variant.assemble_runs)):
+                        assemble(B, geo, step, o, pattern, cases, state)
+                    for _ in ti.static(range(variant.solve_runs)):
+                        solve(B, R, _lanes(B, UB), og, o, pattern, cases, state)
+                # (later: ub was re-solved locally by `geometric`'s correction)
                 for b in range(B):
                     if og[b] != 0:
                         solves_b[b] = solves

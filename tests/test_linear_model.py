@@ -12,8 +12,8 @@ from helpers import small_design
 
 from sweep.catenary.mesh import build_mesh
 from sweep.dynamics import DynamicsSettings, linear_model
-from sweep.dynamics.linear_model import (LOCAL_REL_ERROR, build_linear_catenary, cable_remainder, local_windows,
-                                         remainder_window, row_chainage_m)
+from sweep.dynamics.linear_model import (LOCAL_REL_ERROR, build_linear_catenary, cable_remainder, correction_window,
+                                         local_windows, remainder_window, row_chainage_m)
 from sweep.errors import ConvergenceError
 from sweep.statics.tcud import solve_tcud
 
@@ -171,3 +171,56 @@ def test_a_window_of_the_whole_line_is_the_full_solve(cat):
     _, b, _ = next(_loads(cat))
     np.testing.assert_allclose(cat.local_solve(b, (0, 0, cat.n)), cat.solve(b), rtol=0,
                                atol=1e-14 * np.max(np.abs(cat.solve(b))))
+
+
+@pytest.fixture(scope="module")
+def long_cat():
+    """Six spans at 0.5 m: the geometric corrections' windows are shorter than the line."""
+    return build_linear_catenary(solve_tcud(build_mesh(small_design(spans=(50.0,) * 6), 0.5)), DynamicsSettings())
+
+
+def test_geometric_corrections_meet_their_bound(long_cat):
+    """The local re-solve of a remainder change (`correction_window`) against the full solve:
+    for a head every 7 m along the line with a 15 m window and the change between two
+    uplifts there (5 and 6 cm: axial and vertical components), within `LOCAL_REL_ERROR` of
+    the full solve's largest entry, zero outside its window, and the windows shorter than the
+    line; their half-width is at least the loads' (axial loads reach further)."""
+    cat = long_cat
+    assert cat.correction_half_width_m >= cat.local_half_width_m
+    short = 0
+    for x in np.arange(10.0, 290.0, 7.0):
+        lo_c, hi_c = (int(v[0]) for v in remainder_window(cat, np.array([x]), 15.0))
+        drn = (cable_remainder(cat, _uplift(cat, x, 8.0, 0.05), lo_c, hi_c)
+               - cable_remainder(cat, _uplift(cat, x, 8.0, 0.06), lo_c, hi_c))
+        lo, first, hi = correction_window(cat, lo_c, hi_c)
+        assert lo <= first < hi and not np.any(drn[:first]) and not np.any(drn[hi:])
+        full, loc = cat.solve(drn), cat.local_solve(drn, (lo, first, hi))
+        assert np.max(np.abs(loc - full)) <= LOCAL_REL_ERROR * np.max(np.abs(full)), x
+        assert not np.any(loc[:lo]) and not np.any(loc[hi:])
+        short += hi - lo < cat.n
+    assert short > 0
+    assert correction_window(cat, 5, 5) == (0, 0, 0)
+
+
+def test_one_full_solve_per_step_gives_the_full_re_solves():
+    """The twin's geometric iteration with its local re-solves against the same iteration
+    re-solving on the whole line (what it did before): the same solve counts, forces within
+    the kernel-to-twin bound (observed 4.2e-7 N on a σ of 58 N), and a step of either makes
+    one full solve (`CaseOutput.full_solves`), the rest local."""
+    from helpers import TWIN_FORCE_BOUND_N, spec
+
+    from sweep.dynamics import twin
+
+    state = solve_tcud(build_mesh(small_design(spans=(50.0,) * 4), 0.25))
+    specs = [spec(state, 350.0, "a", geometric_window_m=30.0)]
+    local = twin.run_numpy(specs)[0].output
+    orig = twin.correction
+    twin.correction = lambda pc, k, drn: pc.cat.solve(drn)
+    try:
+        full = twin.run_numpy(specs)[0].output
+    finally:
+        twin.correction = orig
+    assert local.solves[1:].mean() > 1.3  # corrections happen
+    np.testing.assert_array_equal(local.solves, full.solves)
+    assert np.max(np.abs(local.contact_force_N - full.contact_force_N)) <= TWIN_FORCE_BOUND_N
+    np.testing.assert_array_equal(local.full_solves[1:], 1)

@@ -116,7 +116,9 @@ def test_bad_reuse_exits_2(first, tmp_path, capsys):
     for part in (old / "parts").glob("*.case.parquet"):
         edit_meta(part, schema_version=2)
     assert run(["run", str(scn), "--out", str(tmp_path / "y"), "--reuse", str(old)]) == 2
-    assert "a run of schema version 2; this pantosweep writes 3" in capsys.readouterr().err
+    from sweep.run.store import SCHEMA_VERSION
+
+    assert f"a run of schema version 2; this pantosweep writes {SCHEMA_VERSION}" in capsys.readouterr().err
     assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
 
 

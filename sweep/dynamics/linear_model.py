@@ -73,6 +73,10 @@ LOCAL_REL_ERROR = 1e-12
 # but "" or "0"; the tests' ``--full-probes`` sets it) every node and every dropper is
 # probed (`default_probe_stride`, which `local_windows` reads where its ``probe_stride`` is None).
 PROBE_STRIDE = (16, 4)
+# The geometric corrections' probes: the elements within this half-width of an element
+# (the default `geometric_window_m`'s order; a wider window's right-hand side is a sum of
+# such pieces, each with its own margin of the half-width).
+PROBE_WINDOW_M = 10.0
 FULL_PROBES_ENV = "PANTOSWEEP_FULL_PROBES"
 
 
@@ -116,6 +120,11 @@ class LinearCatenary:
     cw_window, dropper_window : (k, 3), (m, 3) the DOFs ``(lo, first, hi)`` of the local
     solve of each contact-wire node's e_i and each dropper's g (`local_windows`: it solves on
     lo:hi; ``first``: the load's first DOF); local_half_width_m : the windows' half-width
+    correction_range : (m_c, 2) per cable element e (`cable_x_m` order) the least ``lo`` of
+    the windows of the elements from e on and the greatest ``hi`` of those up to e, so that
+    the local solve of a remainder change on the elements lo_c:hi_c covers
+    ``[r[lo_c, 0], r[hi_c - 1, 1])`` (`correction_window`); correction_half_width_m : its
+    windows' half-width
     dropper_dof : (m, 6) free-DOF numbers (MW node xyz, CW node xyz), -1 held
     dropper_g : (m, 6) ``dL/dx`` at the static state; dropper_T0_N, dropper_k_N_m : static
     tension and axial stiffness; dropper_c_m_N : (m,) ``g^T S^-1 g``
@@ -163,7 +172,9 @@ class LinearCatenary:
     bandwidth: int
     cw_window: np.ndarray = None
     dropper_window: np.ndarray = None
+    correction_range: np.ndarray = None
     local_half_width_m: float = 0.0
+    correction_half_width_m: float = 0.0
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         """S^-1 b, (n,) or (n, k)."""
@@ -387,9 +398,39 @@ def local_windows(cat: LinearCatenary, half_width_m: float = LOCAL_HALF_WIDTH_M,
     for j in _every(len(cat.dropper_dof), d_stride):
         ok = cat.dropper_dof[j] >= 0
         probes.append((cat.dropper_dof[j][ok], cat.dropper_g[j][ok], "d", j))
-    w = half_width_m
-    while True:
+    # The geometric corrections' right-hand sides: a remainder change on the cable elements
+    # of a head's window, axial components included, which S^-1 carries further along the
+    # wires than a vertical load: their half-width is found on its own, from the other
+    # one's. Probed with a unit load on every DOF of the elements within `PROBE_WINDOW_M`
+    # of every 64th element (and the last).
+    c_rows = [dd[dd >= 0] for dd in cat.cable_dof]
+    c_probes = []
+    for j in _every(len(c_rows), 4 * cw_stride):
+        lo_c, hi_c = remainder_window(cat, cat.cable_x_m[j:j + 1], PROBE_WINDOW_M)
+        dofs = np.unique(cat.cable_dof[int(lo_c[0]):int(hi_c[0])])
+        dofs = dofs[dofs >= 0]
+        if len(dofs):
+            c_probes.append((dofs, np.ones(len(dofs)), "c", (int(lo_c[0]), int(hi_c[0]))))
+
+    def set_loads(w):
         cat.cw_window, cat.dropper_window = windows(cw_rows, w), windows(d_rows, w)
+
+    def set_corrections(w):
+        cat.correction_range = _correction_range(windows(c_rows, w), cat.n)
+
+    cat.local_half_width_m = _grow(cat, probes, set_loads, half_width_m, span_m)
+    cat.correction_half_width_m = _grow(cat, c_probes, set_corrections, cat.local_half_width_m, span_m)
+    cat._band_arrays = None  # 12 MB on a 1 km line: the kernels do not need them (the twin makes them again)
+    return cat
+
+
+def _grow(cat: LinearCatenary, probes: list, set_windows, w: float, span_m: float) -> float:
+    """The least half-width ``w * 1.5**j`` at which every probe's local solve (on the
+    windows ``set_windows(w)`` makes) is within `LOCAL_REL_ERROR` of the full solve's largest
+    entry (`local_windows`); the windows are left at it. Raises ConvergenceError beyond
+    the whole line."""
+    while True:
+        set_windows(w)
         worst, at = 0.0, ""
         for c0 in range(0, len(probes), 32):
             chunk = probes[c0:c0 + 32]
@@ -398,21 +439,50 @@ def local_windows(cat: LinearCatenary, half_width_m: float = LOCAL_HALF_WIDTH_M,
                 P[dofs, c] = vals
             full = cat.solve(P)
             for c, (_, _, kind, j) in enumerate(chunk):
-                win = cat.cw_window[j] if kind == "cw" else cat.dropper_window[j]
+                win = (cat.cw_window[j] if kind == "cw" else cat.dropper_window[j] if kind == "d"
+                       else correction_window(cat, *j))
                 err = np.max(np.abs(cat.local_solve(P[:, c], win) - full[:, c]))
                 rel = float(err / max(np.max(np.abs(full[:, c])), 1e-300))
                 if not np.isnan(worst) and not rel <= worst:  # a NaN stays the worst
-                    worst, at = rel, f"{'contact-wire node' if kind == 'cw' else 'dropper'} {j}"
-        if not worst <= LOCAL_REL_ERROR and w > span_m:
+                    worst, at = rel, f"{_PROBE_NAMES[kind]} {j}"
+        if worst <= LOCAL_REL_ERROR:
+            return w
+        if w > span_m:
             raise ConvergenceError(
                 f"local solves: the bound LOCAL_REL_ERROR = {LOCAL_REL_ERROR:.3g} does not hold at the largest window "
                 f"(half-width {w:.1f} m, beyond the whole {span_m:.1f} m line): relative error {worst:.3g} at {at} "
                 f"({len(probes)} probes)")
-        if worst <= LOCAL_REL_ERROR:
-            cat.local_half_width_m = w
-            cat._band_arrays = None  # 12 MB on a 1 km line: the kernels do not need them (the twin makes them again)
-            return cat
         w *= 1.5
+
+
+_PROBE_NAMES = {"cw": "contact-wire node", "d": "dropper", "c": "geometric correction on the cable elements"}
+
+
+def _correction_range(win: np.ndarray, n: int) -> np.ndarray:
+    """(m_c, 2) `LinearCatenary.correction_range` from the elements' own windows ``win``
+    ((m_c, 3): lo, first, hi; an element without free DOFs has 0, 0, 0)."""
+    if not len(win):
+        return np.zeros((0, 2), np.int64)
+    has = win[:, 2] > win[:, 0]
+    lo = np.minimum.accumulate(np.where(has, win[:, 0], n)[::-1])[::-1]
+    hi = np.maximum.accumulate(np.where(has, win[:, 2], 0))
+    return np.stack([lo, hi], axis=1).astype(np.int64)
+
+
+def correction_window(cat: LinearCatenary, lo_c: int, hi_c: int) -> tuple[int, int, int]:
+    """``(lo, first, hi)``: the DOFs of the local solve of a remainder change on the cable
+    elements ``lo_c:hi_c`` (`cable_x_m` order; `remainder_window`): every DOF within
+    the local half-width of theirs; ``first``: their least DOF (the right-hand side is zero
+    before it). (0, 0, 0) for no elements."""
+    lo_c, hi_c = int(lo_c), int(hi_c)
+    if hi_c <= lo_c:
+        return 0, 0, 0
+    dof = cat.cable_dof[lo_c:hi_c]
+    dof = dof[dof >= 0]
+    if not len(dof):
+        return 0, 0, 0
+    r = cat.correction_range
+    return int(r[lo_c, 0]), int(dof.min()), int(r[hi_c - 1, 1])
 
 
 def _every(k: int, step: int) -> np.ndarray:

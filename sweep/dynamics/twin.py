@@ -46,7 +46,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sweep.dynamics.common import one_at_a_time
-from sweep.dynamics.linear_model import LinearCatenary, cable_remainder
+from sweep.dynamics.linear_model import LinearCatenary, cable_remainder, correction_window
 from sweep.dynamics.prepare import (PreparedCase, Track, _dropper_tension, _dropper_vector, _node_vector,
                                     _scatter_droppers, _uz, prepare_all, sa_uplift)
 from sweep.dynamics.types import (CONTACT_NOT_SETTLED, NON_FINITE, NOT_CONVERGED, NOT_CONVERGED_GEOMETRIC,
@@ -162,14 +162,15 @@ def solve(cat: LinearCatenary, b: np.ndarray) -> np.ndarray:
 def slack(pc: PreparedCase, st: TwinState, k: int, at, ub: np.ndarray):
     """The slack-dropper iteration from ``ub``: ``at(ub)`` -> ``(forces, u)`` solves the
     heads' contacts (`contact_heads`) and gives u = ub + sum_h f_h S^-1 N_h; updates
-    ``st.sigma`` (and ``st.zd``), returns ``(forces, u)``. Raises ConvergenceError."""
+    ``st.sigma`` (and ``st.zd``), returns ``(forces, u, ub)`` (``ub`` with the slack
+    droppers' updates). Raises ConvergenceError."""
     cat, lin = pc.cat, pc.settings.linearised
     f, u = at(ub)
     for it in range(1, lin.max_slack_iterations + 1):
         T = _dropper_tension(cat, u)
         r = np.minimum(T, 0.0) - st.sigma
         if np.max(np.abs(r), initial=0.0) <= lin.slack_tolerance_N:
-            return f, u
+            return f, u, ub
         if it == lin.max_slack_iterations:
             break
         ub = _slack_update(pc, st, T, r, ub)
@@ -227,18 +228,23 @@ def _newmark(co, w, wd, wdd, w_new):
 
 
 def _solves(pc: PreparedCase, st: TwinState, k: int, h: np.ndarray, predictor: np.ndarray, contact_at):
-    """The step's solves: ub = S^-1 (h + sum sigma g - remainder), then ``contact_at(ub)``
-    -> ``(forces, u)`` (the slack-dropper iteration with the contact), repeated with the
-    remainder at u until `geometric` says a re-solve would not move u; returns
-    ``(forces, u, solves)``. Raises ConvergenceError."""
+    """The step's solves: one full solve ub = S^-1 (h + sum sigma g - remainder), then
+    ``contact_at(ub)`` -> ``(forces, u, ub)`` (the slack-dropper iteration with the
+    contact), repeated with the remainder at u until `geometric` says a re-solve would not
+    move u. A re-solve is local: its right-hand side differs from the last one's by the
+    remainder's change, which lies on the window's cable elements, so
+    ``ub += S^-1 (rn - rn_new)`` on the DOFs within the local half-width of theirs
+    (`correction`). Returns ``(forces, u, solves)`` (solves: 1 + the corrections). Raises
+    ConvergenceError."""
     cat, lin = pc.cat, pc.settings.linearised
     # Remainder at the Newmark predictor, not at u_n: the head moves a third of an element
     # per step and the remainder with it.
     rn = remainder(pc, predictor, k) if lin.geometric_nonlinearity else None
+    b = h + _scatter_droppers(cat, st.sigma)
+    ub = solve(cat, b - rn if rn is not None else b)
     u_last = None
     for solves in range(1, lin.max_solves + 1):
-        b = h + _scatter_droppers(cat, st.sigma)
-        fc, u = contact_at(solve(cat, b - rn if rn is not None else b))
+        fc, u, ub = contact_at(ub)
         if rn is None:
             break
         rn_new = remainder(pc, u, k)
@@ -246,8 +252,15 @@ def _solves(pc: PreparedCase, st: TwinState, k: int, h: np.ndarray, predictor: n
             break
         if solves == lin.max_solves:
             raise ConvergenceError(failure_message(NOT_CONVERGED_GEOMETRIC, k, pc.x_m[k]))
+        ub = ub + correction(pc, k, rn - rn_new)
         u_last, rn = u, rn_new
     return fc, u, solves
+
+
+def correction(pc: PreparedCase, k: int, drn: np.ndarray) -> np.ndarray:
+    """S^-1 drn for a remainder change ``drn`` of step k's window: a local solve on
+    `linear_model.correction_window` (the whole line where the window is)."""
+    return pc.cat.local_solve(drn, correction_window(pc.cat, pc.c_lo[k], pc.c_hi[k]))
 
 
 # --- the heads' contacts -------------------------------------------------------------------
@@ -390,6 +403,7 @@ def output_of(pc: PreparedCase, histories, sa_max, its, slack) -> CaseOutput:
         heads=tuple(HeadHistory(tr.offset_m, tr.x_m, *h) for tr, h in zip(pc.tracks, histories)),
         steady_arm_x_m=pc.cat.sa_x_m, steady_arm_max_uplift_m=sa_max, solves=its, slack_droppers=slack,
         static_contact_force_N=pc.f_static_N, speed_kmh=float(pc.spec.speed_kmh), time_step_s=dt,
+        full_solves=np.minimum(its, 1),  # one full solve per step; the others are local
     )
 
 

@@ -150,7 +150,9 @@ class CaseOutput:
     unfiltered penalty force, head_displacement_m from the head's static position at
     start-up, contact_wire_uplift_m the wire displacement under the head from the static
     state; steady_arm_max_uplift_m : (n_sa,) largest uplift of every registration point
-    over the run (at ``steady_arm_x_m``); solves : linear solves per step; slack_droppers :
+    over the run (at ``steady_arm_x_m``); solves : linear solves per step; full_solves :
+    those of them on the whole line (the linearised backends: the step's one, the rest are
+    local re-solves; None: all of them, as the reference's Newton iterations); slack_droppers :
     droppers slack at the converged step. ``x_m``, ``contact_force_N``,
     ``head_displacement_m`` and ``contact_wire_uplift_m`` read the leading head's; `head`
     gives any one as a one-pantograph output.
@@ -165,6 +167,7 @@ class CaseOutput:
     static_contact_force_N: float
     speed_kmh: float
     time_step_s: float
+    full_solves: np.ndarray | None = None
 
     @property
     def x_m(self) -> np.ndarray:

@@ -66,15 +66,17 @@ ACCEPT_WITHOUT_RESUME = ("--accept-code-change goes with --resume only (it keeps
 
 # The tables' layout version, in their provenance (``schema_version``): 2 added the
 # pantograph columns (a row per case and pantograph); 3 the parameter study's columns (point,
-# sample and one per key: `sweep.study.tables`).
-SCHEMA_VERSION = 3
+# sample and one per key: `sweep.study.tables`); 4 the solves' split (full_solves_per_step,
+# local_solves_per_step).
+SCHEMA_VERSION = 4
 # cases.parquet: the case and its statistics, the train and pantograph, then diagnostics.
 CASE_COLUMNS = (
     "case_id", "speed_kmh", "method", "defect_set", "pantograph_positions_m", "pantograph", "pantograph_offset_m",
     "realisation", "seed", "status", "error", "target_mean_N",
     "mean_N", "std_N", "stat_max_N", "stat_min_N", "max_N", "min_N", "q1_N", "median_N", "q3_N",
     "whisker_low_N", "whisker_high_N", "contact_loss_pct", "max_uplift_mm", "wall_s",
-    "n_samples", "mean_solves_per_step", "max_slack_droppers", "backend",
+    "n_samples", "mean_solves_per_step", "full_solves_per_step", "local_solves_per_step", "max_slack_droppers",
+    "backend",
 )
 PSD_COLUMNS = ("case_id", "defect_set", "pantograph", "frequency_per_m", "psd")
 TIMESERIES_COLUMNS = ("case_id", "defect_set", "pantograph", "x_m", "t_s", "force_N", "force_filtered_N", "head_z_m")

@@ -74,7 +74,8 @@ def failed(case_id: str, error: str, backend: str, wall_s: float = 0.0, n_pantog
 def empty_stats() -> dict:
     s = {k: float("nan") for k in STAT_COLUMNS}
     s["n_samples"] = 0
-    s.update(max_uplift_mm=float("nan"), mean_solves_per_step=float("nan"), max_slack_droppers=-1)
+    s.update(max_uplift_mm=float("nan"), mean_solves_per_step=float("nan"), full_solves_per_step=float("nan"),
+             local_solves_per_step=float("nan"), max_slack_droppers=-1)
     return s
 
 
