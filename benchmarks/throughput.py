@@ -35,7 +35,8 @@ simulated seconds (every case's run at its speed) per wall second at that width.
 With ``--json`` the last line is a JSON object with taichi_cases_per_s (best batch of
 identical cases), reference_cases_per_s, ratio (the reference's time per 300 km/h case over
 core_s_per_case), single_case_wall_s, threads, lane_width (best), factors, core_s_per_case,
-core_s_per_case_single, real_time_factor, per-width figures of both mixes (``lane_widths``:
+core_s_per_case_single, real_time_factor, solves_per_step, full_solves_per_step and
+local_solves_per_step (one 300 km/h case of the identical batches), per-width figures of both mixes (``lane_widths``:
 the study mix; ``realistic_mix``), per-batch figures and memory per case.
 """
 
@@ -220,11 +221,15 @@ def main() -> None:
     # What one step costs the kernels: its linear system and solves per step.
     cat = build_linear_catenary(state, DynamicsSettings())
     n_steps = len(first.output.t_s) - 1
+    o = first.output
+    full = o.solves if o.full_solves is None else o.full_solves
     step = dict(steps=n_steps, dofs=cat.n, factor_nnz=int(len(cat.factor_arrays()["L_val"])),
-                solves_per_step=float(first.output.solves[1:].mean()),
+                solves_per_step=float(o.solves[1:].mean()), full_solves_per_step=float(full[1:].mean()),
+                local_solves_per_step=float((o.solves[1:] - full[1:]).mean()),
                 ms_per_step=1e3 * first.wall_s / n_steps)
     print(f"one case (first batch): {n_steps} steps, {step['ms_per_step']:.2f} ms per step (packing and kernel), "
-          f"{step['solves_per_step']:.2f} solves per step; {cat.n} DOFs, {step['factor_nnz']} nonzeros per "
+          f"{step['solves_per_step']:.2f} solves per step ({step['full_solves_per_step']:.2f} full, "
+          f"{step['local_solves_per_step']:.2f} local); {cat.n} DOFs, {step['factor_nnz']} nonzeros per "
           "triangular factor", flush=True)
 
     best = max(rows, key=lambda x: x["cases_per_s"])

@@ -15,7 +15,7 @@ heights (the rigid method's z_r) and their own state. Every speed of the ideal a
 methods runs on the nominal factor, every speed of one TCUD realisation on that
 realisation's. Cases of different factors that share a sparsity *pattern* (the mesh of one
 catenary: the same free DOFs, LU ordering and factor structure, dropper and cable DOFs) go
-in different groups that share the pattern arrays (``perm``, the factors' ``*_ptr``/``*_idx``,
+in different groups that share the pattern arrays (the factors' ``*_ptr``/``*_idx``,
 the DOF tables), stored once per pattern. Every per-lane vector is stored case-innermost,
 entry ``j`` of lane ``b`` of group ``g`` at ``(offset_g + j) * B + b`` (a per-dropper row
 of q values: ``((offset_g + j) * q + column) * B + b``), so that the lanes' arithmetic on one
@@ -205,7 +205,6 @@ class PackedBatch:
     case_i: np.ndarray = _array(CASES, np.int32, 2)
     case_f: np.ndarray = _array(CASES, np.float64, 2)
     pant: np.ndarray = _array(CASES, np.float64, 2)
-    perm: np.ndarray = _array(PATTERN, np.int32)
     L_ptr: np.ndarray = _array(PATTERN, np.int32)
     L_idx: np.ndarray = _array(PATTERN, np.int32)
     U_ptr: np.ndarray = _array(PATTERN, np.int32)
@@ -312,7 +311,7 @@ def pattern_key(cat) -> str:
     """Digest of everything the lanes of one group must share (`LinearCatenary`)."""
     f = cat.factor_arrays()
     h = hashlib.sha1()
-    for a in (np.int64(cat.n), f["perm"], f["L_ptr"], f["L_idx"], f["U_ptr"], f["U_idx"], cat.K_damp.indptr,
+    for a in (np.int64(cat.n), f["L_ptr"], f["L_idx"], f["U_ptr"], f["U_idx"], cat.K_damp.indptr,
               cat.K_damp.indices, cat.dropper_dof, cat.cable_dof, cat.cw_dof, cat.sa_dof, np.int64(cat.bandwidth),
               cat.cw_window, cat.dropper_window, cat.correction_range):
         h.update(np.ascontiguousarray(a).astype(np.int64).tobytes())
@@ -337,9 +336,7 @@ def cable_dof_range(cat) -> np.ndarray:
 def correction_range(cat) -> np.ndarray:
     """(m_c, 2) the DOFs of the local re-solve of a remainder change on a window of cable
     elements lo:hi, ``[r[lo, 0], r[hi - 1, 1])`` (`LinearCatenary.correction_range`). The
-    kernel's re-solve indexes the factors' rows by DOF: the factors must not permute."""
-    if not np.array_equal(cat.factor_arrays()["perm"], np.arange(cat.n)):
-        raise ValueError("the factors permute the DOFs: the kernels' local re-solve needs them in line order")
+    factors' rows are the DOFs (`build_linear_catenary` refuses a factorisation that pivots)."""
     return np.asarray(cat.correction_range)
 
 
@@ -441,7 +438,6 @@ def _patterns(prepared, groups: list[list[int]]) -> tuple[list[int], dict[str, n
 
     return grp_pat, dict(
         pat_i=pat_i,
-        perm=cat_(lambda c: c.factor_arrays()["perm"]),
         L_ptr=cat_(lambda c: c.factor_arrays()["L_ptr"]), L_idx=cat_(lambda c: c.factor_arrays()["L_idx"]),
         U_ptr=cat_(lambda c: c.factor_arrays()["U_ptr"]), U_idx=cat_(lambda c: c.factor_arrays()["U_idx"]),
         K_ptr=cat_(lambda c: c.K_damp.indptr), K_idx=cat_(lambda c: c.K_damp.indices),
@@ -531,7 +527,7 @@ def index_extents(lanes: int, heads: int, n_groups: int, dof: int, droppers: int
     return dict(
         pat_i=max(p["n"], 1) * (P_BW + 1), grp_i=n_groups * (G_FD + 1), case_i=n_lanes * N_CASE_I,
         case_f=n_lanes * (F_ZP0_TRAILING + heads - 1), pant=n_lanes * (NP + 2 * NP * NP),
-        perm=p["dof"], L_ptr=p["ptr"], L_idx=p["L"], U_ptr=p["ptr"], U_idx=p["U"], K_ptr=p["ptr"], K_idx=p["K"],
+        L_ptr=p["ptr"], L_idx=p["L"], U_ptr=p["ptr"], U_idx=p["U"], K_ptr=p["ptr"], K_idx=p["K"],
         d_dof=6 * p["d"], c_dof=6 * p["c"], c_drange=2 * p["c"], c_wrange=2 * p["c"], cw_dof=p["cw"], cw_win=3 * p["cw"],
         d_win=3 * p["d"], sa_dof=p["sa"],
         mass=f["dof"], L_val=f["L"], U_val=f["U"], U_diag=f["dof"], S_diag=f["dof"], K_val=f["K"], d_g=6 * f["d"],

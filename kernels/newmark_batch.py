@@ -65,7 +65,7 @@ from kernels.suspend import Monitor, StopBetweenChunks, Suspended, restore, snap
 from kernels.layout import (A, C_GEOM, C_JAC, C_MAX_SLACK, C_MAX_SOLVES, C_STEPS, F_A0, F_A1, F_A2, F_A3, F_A4,
                             F_A5, F_ALPHA_1_S, F_BETA_S, F_DT_S, F_GAMMA, F_GEOM_TOL_M, F_KS_N_M, F_MAX_U_M, F_SLACK_TOL_N,
                             F_STATIC_FORCE_N, F_ZP0_M, F_ZP0_TRAILING, G_C, G_D, G_DOF, G_FD, G_FDOF, G_K, G_L, G_PAT, G_SA,
-                            G_STEP, G_STEPS, G_U, H, LS_CODE, LS_STEP, LS_ZA_COLS, NP, P_BW, P_C, P_CW, P_D, P_DOF, P_K,
+                            G_STEP, G_STEPS, G_U, H, LS_CODE, LS_STEP, LS_ZA_COLS, NP, P_BW, P_C, P_CW, P_D, P_K,
                             P_L, P_N, P_ND, P_NSA, P_PTR, P_SA, P_U, PACKS, N_CASE_F, N_CASE_I, PS_BLOCK, PS_W, PS_WB, PS_WD, PS_WDD, R,
                             RN, RN2, T, U, UB, UC, UL, UP, V, Y, ZA_ROWS, PackedBatch, lane_parts, n_rows,
                             n_slots, pack, slot_row0)
@@ -101,7 +101,6 @@ class Offsets:
 
     # The pattern: sizes, and the start of its entries in the pattern arrays named.
     n_dofs: ti.i32
-    perm_start: ti.i32
     row_ptr_start: ti.i32  # rows of L_ptr, U_ptr, K_ptr
     L_idx_start: ti.i32
     U_idx_start: ti.i32
@@ -254,45 +253,42 @@ def _of_head(NH: ti.template(), table: ti.template(), h: ti.i32) -> ti.i32:
 
 
 @ti.func
-def _row_minus(B: ti.template(), o: ti.template(), state: ti.template(), i: ti.i32, ptr: ti.template(),
-               idx: ti.template(), idx_start: ti.i32, val: ti.template(), val_start: ti.i32):
-    """Row i of a triangular sweep on the scratch row T, for all lanes:
-    ``t_i - sum_p val_p t_idx_p`` over the row's stored entries (the pattern and the
-    factor's values read once for the lanes)."""
-    s = ti.Vector([state.work[_work_index(B, o, T, i, b)] for b in ti.static(range(B))])
+def _row_minus(B: ti.template(), o: ti.template(), state: ti.template(), init: ti.template(), rows: ti.template(),
+               i: ti.i32, ptr: ti.template(), idx: ti.template(), idx_start: ti.i32, val: ti.template(),
+               val_start: ti.i32):
+    """Row i of a triangular sweep, for all lanes: ``y_i - sum_p val_p x_idx_p`` over the
+    row's stored entries, y lane b's row init[b] and x its row rows[b] of work (the pattern
+    and the factor's values read once for the lanes)."""
+    s = ti.Vector([state.work[_work_index(B, o, init[b], i, b)] for b in ti.static(range(B))])
     for p in range(ptr[o.row_ptr_start + i], ptr[o.row_ptr_start + i + 1]):
         j = idx[idx_start + p]
         v = val[val_start + p]
         for b in ti.static(range(B)):
-            s[b] -= v * state.work[_work_index(B, o, T, j, b)]
+            s[b] -= v * state.work[_work_index(B, o, rows[b], j, b)]
     return s
 
 
 @ti.func
 def solve(B: ti.template(), src: ti.i32, dst: ti.template(), mask: ti.template(), o: ti.template(),
           pattern: ti.template(), cases: ti.template(), state: ti.template()):
-    """work[dst[b]] = S^-1 work[src] for the lanes b in ``mask`` (S = P^T L U P, see
-    LinearCatenary.factor_arrays): forward sweep with L, backward with U, in row T."""
+    """work[dst[b]] = S^-1 work[src] for the lanes b in ``mask`` (S = L U, the DOFs in the
+    factors' order: LinearCatenary.factor_arrays): the forward sweep with L from row src
+    into the scratch row T, the backward one with U from T into dst (a lane outside
+    ``mask`` keeps its row). No copies: each pass reads its input where it is."""
     n = o.n_dofs
     for i in range(n):
-        pi = pattern.perm[o.perm_start + i]
-        for b in ti.static(range(B)):
-            state.work[_work_index(B, o, T, pi, b)] = state.work[_work_index(B, o, src, i, b)]
-    for i in range(n):
-        s = _row_minus(B, o, state, i, pattern.L_ptr, pattern.L_idx, o.L_idx_start, cases.L_val, o.L_val_start)
+        s = _row_minus(B, o, state, _lanes(B, src), _lanes(B, T), i, pattern.L_ptr, pattern.L_idx, o.L_idx_start,
+                       cases.L_val, o.L_val_start)
         for b in ti.static(range(B)):
             state.work[_work_index(B, o, T, i, b)] = s[b]
     for ii in range(n):
         i = n - 1 - ii
-        s = _row_minus(B, o, state, i, pattern.U_ptr, pattern.U_idx, o.U_idx_start, cases.U_val, o.U_val_start)
+        s = _row_minus(B, o, state, _lanes(B, T), dst, i, pattern.U_ptr, pattern.U_idx, o.U_idx_start, cases.U_val,
+                       o.U_val_start)
         d = cases.U_diag[o.factor_dof_start + i]
         for b in ti.static(range(B)):
-            state.work[_work_index(B, o, T, i, b)] = s[b] / d
-    for i in range(n):
-        pi = pattern.perm[o.perm_start + i]
-        for b in ti.static(range(B)):
             x = _work_index(B, o, dst[b], i, b)
-            state.work[x] = ti.select(mask[b] != 0, state.work[_work_index(B, o, T, pi, b)], state.work[x])
+            state.work[x] = ti.select(mask[b] != 0, s[b] / d, state.work[x])
 
 
 @ti.func
@@ -328,10 +324,9 @@ def local_solve(B: ti.template(), lo: ti.template(), first: ti.template(), hi: t
     rows outside its own window keep their zeros, so that its result is what it is alone."""
     local_sweeps(B, lo, first, hi, mask, o, pattern, cases, state)
     for i in range(o.n_dofs):
-        pi = pattern.perm[o.perm_start + i]
         for b in ti.static(range(B)):
             x = _work_index(B, o, dst[b], i, b)
-            v = ti.select((pi >= lo[b]) & (pi < hi[b]), state.work[_work_index(B, o, T, pi, b)], 0.0)
+            v = ti.select((i >= lo[b]) & (i < hi[b]), state.work[_work_index(B, o, T, i, b)], 0.0)
             state.work[x] = ti.select(mask[b] != 0, v, state.work[x])
 
 
@@ -342,14 +337,16 @@ def local_sweeps(B: ti.template(), lo: ti.template(), first: ti.template(), hi: 
     with U on lo[b]:hi[b], for the lanes in ``mask`` (over the union of their windows)."""
     a, z = _union(B, first, hi, mask)
     for i in range(a, z):
-        s = _row_minus(B, o, state, i, pattern.L_ptr, pattern.L_idx, o.L_idx_start, cases.L_val, o.L_val_start)
+        s = _row_minus(B, o, state, _lanes(B, T), _lanes(B, T), i, pattern.L_ptr, pattern.L_idx, o.L_idx_start,
+                       cases.L_val, o.L_val_start)
         for b in ti.static(range(B)):
             x = _work_index(B, o, T, i, b)
             state.work[x] = ti.select((i >= first[b]) & (i < hi[b]), s[b], state.work[x])
     a, z = _union(B, lo, hi, mask)
     for ii in range(a, z):
         i = a + z - 1 - ii
-        s = _row_minus(B, o, state, i, pattern.U_ptr, pattern.U_idx, o.U_idx_start, cases.U_val, o.U_val_start)
+        s = _row_minus(B, o, state, _lanes(B, T), _lanes(B, T), i, pattern.U_ptr, pattern.U_idx, o.U_idx_start,
+                       cases.U_val, o.U_val_start)
         d = cases.U_diag[o.factor_dof_start + i]
         for b in ti.static(range(B)):
             x = _work_index(B, o, T, i, b)
@@ -363,7 +360,7 @@ def correction(B: ti.template(), again: ti.template(), step: ti.template(), o: t
     re-solve with the new remainder, local. The right-hand side lies on the window's DOFs
     d_lo:d_hi, the solve on g_lo:g_hi (`kernels.layout`'s c_wrange: the twin's
     `linear_model.correction_window`), and ub changes there only. The factors' rows are
-    the DOFs (perm is the identity: `kernels.layout.pack` checks it)."""
+    the DOFs (`kernels.layout.correction_range` checks it)."""
     local_begin(B, step.g_lo, step.g_hi, again, o, state)
     a, z = _union(B, step.d_lo, step.d_hi, again)
     for i in range(a, z):
@@ -398,7 +395,7 @@ def _column_solve(B: ti.template(), h: ti.i32, node: ti.i32, need: ti.template()
         if node == 1:
             dof = step.dj[h, b]
         if need[b] != 0 and dof >= 0:
-            state.work[_work_index(B, o, T, pattern.perm[o.perm_start + dof], b)] = 1.0
+            state.work[_work_index(B, o, T, dof, b)] = 1.0
     local_solve(B, lo, first, hi, dst, need, o, pattern, cases, state)
 
 
@@ -795,9 +792,8 @@ def _dropper_solve(B: ti.template(), d: ti.i32, miss: ti.template(), dst: ti.tem
     for q in ti.static(range(6)):
         g = pattern.d_dof[w, q]
         if g >= 0:
-            r = pattern.perm[o.perm_start + g]
             for b in ti.static(range(B)):
-                x = _work_index(B, o, T, r, b)
+                x = _work_index(B, o, T, g, b)
                 state.work[x] = state.work[x] + cases.d_g[df * 6 + q]
     local_solve(B, lo, first, hi, dst, miss, o, pattern, cases, state)
 
@@ -973,8 +969,7 @@ def _run(variant: ti.template(), k_begin: ti.i32, k_end: ti.i32, pattern: Patter
     B, NH = ti.static(variant.lanes, variant.heads)
     for g in range(cases.grp_i.shape[0]):
         p = cases.grp_i[g, G_PAT]
-        o = Offsets(n_dofs=pattern.pat_i[p, P_N], perm_start=pattern.pat_i[p, P_DOF],
-                    row_ptr_start=pattern.pat_i[p, P_PTR], L_idx_start=pattern.pat_i[p, P_L],
+        o = Offsets(n_dofs=pattern.pat_i[p, P_N], row_ptr_start=pattern.pat_i[p, P_PTR], L_idx_start=pattern.pat_i[p, P_L],
                     U_idx_start=pattern.pat_i[p, P_U], K_idx_start=pattern.pat_i[p, P_K],
                     dropper_start=pattern.pat_i[p, P_D], n_droppers=pattern.pat_i[p, P_ND],
                     cw_start=pattern.pat_i[p, P_CW], sa_start=pattern.pat_i[p, P_SA],

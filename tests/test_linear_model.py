@@ -87,7 +87,7 @@ def test_factors_are_in_line_order_and_solve(cat):
     are banded and ``solve`` solves S x = b."""
     x_row = row_chainage_m(cat)
     assert np.all(np.diff(x_row) >= 0)
-    assert np.array_equal(cat.factor_arrays()["perm"], np.arange(cat.n))
+    assert np.array_equal(cat.lu.perm_r, np.arange(cat.n)) and np.array_equal(cat.lu.perm_c, np.arange(cat.n))
     assert 0 < cat.bandwidth < cat.n // 10
     b = np.random.default_rng(3).normal(size=cat.n)
     x = cat.solve(b)

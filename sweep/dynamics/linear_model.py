@@ -218,10 +218,9 @@ class LinearCatenary:
         return self._static_lu
 
     def factor_arrays(self) -> dict[str, np.ndarray]:
-        """CSR arrays of the LU factors for the kernels: ``S = P^T L U P`` with
-        ``(P b)[perm[i]] = b[i]`` (the identity: the DOFs are in the factors' order), L unit
-        lower (strict part stored), U upper (diagonal apart); ``x[i] = w[perm[i]]``. Made once
-        (do not modify the arrays)."""
+        """CSR arrays of the LU factors for the kernels: ``S = L U`` in the DOFs' order (no
+        permutation: `build_linear_catenary` refuses one), L unit lower (strict part stored),
+        U upper (diagonal apart). Made once (do not modify the arrays)."""
         if getattr(self, "_factor_arrays", None) is not None:
             return self._factor_arrays
         L = sp.tril(self.lu.L, k=-1).tocsr()
@@ -231,7 +230,6 @@ class LinearCatenary:
         for A in (L, U):
             A.sort_indices()
         self._factor_arrays = {
-            "perm": np.arange(self.n, dtype=np.int32),
             "L_ptr": L.indptr.astype(np.int64), "L_idx": L.indices.astype(np.int32), "L_val": L.data.astype(float),
             "U_ptr": U.indptr.astype(np.int64), "U_idx": U.indices.astype(np.int32), "U_val": U.data.astype(float),
             "U_diag": Ud,
