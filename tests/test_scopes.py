@@ -178,12 +178,15 @@ def test_a_new_per_case_scalar_reaches_the_ids_the_sharing_the_twin_and_the_kern
 
 
 # Digests of (case id, compute id, geometry id) of every case of the scenarios, computed by
-# the code before the declaration (a9f74ca, 2026-12-22): ids must never change.
+# the code before the declaration (a9f74ca, 2026-12-22): ids must never change. The two
+# studies were pinned when uq_paper.toml was rewritten (the same day; the Saltelli study it
+# had gave 22f8624a1f5c7791 there), by the code of ebf2d7d.
 IDS_BEFORE = {
     "quick.toml": ("490f44730df7c6b6", 9),
     "trains.toml": ("ec5c9cd4e05e9c84", 30),
     "defects.toml": ("80dae35e12851854", 80),
-    "uq_paper.toml": ("22f8624a1f5c7791", 1152),  # a study: a Saltelli sample
+    "uq_paper.toml": ("0af0fe46b5a736be", 256),  # a Sobol' sample crossed with span-locked realisations
+    "uq_paper_check.toml": ("575deecafde371ac", 3072),  # a Saltelli sample
 }
 
 
