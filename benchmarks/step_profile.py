@@ -14,9 +14,10 @@ over the repetitions of its variant's time less the plain kernel's in the same r
 (the range says how far one repetition can be off). Times are per lane-step (the lanes'
 steps summed).
 ``rhs``: the Newmark right-hand side with the Rayleigh product; ``remainder``: the cables'
-second-order force at the predictor; ``solve``: the step's main solves; ``assemble``:
-their right-hand sides; ``columns``, ``slack_solve``: the solves of the contact-wire
-columns and the slack droppers' S^-1 g_d; ``geometric``: the remainder's check. ``rest``
+second-order force at the predictor; ``solve``: the step's one full solve; ``assemble``:
+its right-hand side; ``columns``, ``slack_solve``: the solves of the contact-wire
+columns and the slack droppers' S^-1 g_d; ``geometric``: the remainder's check;
+``correction``: the geometric iteration's local re-solves. ``rest``
 (the total less these): the update, the slack iteration's passes, the contact and the
 pantograph. Read ratios: the machine is shared.
 """

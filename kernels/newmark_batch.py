@@ -179,8 +179,9 @@ class Step(NamedTuple):
 # ``assemble``: the right-hand side of the step's main solve (h + sum sigma g - rn);
 # ``columns``, ``slack_solve``: the solves of the contact-wire columns and of the slack
 # droppers' S^-1 g_d (where a step makes them); ``geometric``: the remainder's check at u
-# (u, the remainder there and the estimate; the decision once).
-REPEATABLE_STAGES = ("rhs", "remainder", "solve", "assemble", "columns", "slack_solve", "geometric")
+# (u, the remainder there and the estimate; the decision once); ``correction``: its local
+# re-solve (the solve into the scratch row; the add to ub once).
+REPEATABLE_STAGES = ("rhs", "remainder", "solve", "assemble", "columns", "slack_solve", "geometric", "correction")
 
 
 class Variant(NamedTuple):
@@ -197,6 +198,7 @@ class Variant(NamedTuple):
     columns_runs: int = 1
     slack_solve_runs: int = 1
     geometric_runs: int = 1
+    correction_runs: int = 1
 
 
 # Every stage below takes the lane width B (and the heads NH) as compile-time (template)
@@ -354,13 +356,13 @@ def local_sweeps(B: ti.template(), lo: ti.template(), first: ti.template(), hi: 
 
 
 @ti.func
-def correction(B: ti.template(), again: ti.template(), step: ti.template(), o: ti.template(),
-               pattern: ti.template(), cases: ti.template(), state: ti.template()):
-    """ub += S^-1 (rn - rn_new) for the lanes in ``again`` (rows UB, RN, RN2): the
-    re-solve with the new remainder, local. The right-hand side lies on the window's DOFs
-    d_lo:d_hi, the solve on g_lo:g_hi (`kernels.layout`'s c_wrange: the twin's
-    `linear_model.correction_window`), and ub changes there only. The factors' rows are
-    the DOFs (`kernels.layout.correction_range` checks it)."""
+def correction_solve(B: ti.template(), again: ti.template(), step: ti.template(), o: ti.template(),
+                     pattern: ti.template(), cases: ti.template(), state: ti.template()):
+    """Row T = S^-1 (rn - rn_new) for the lanes in ``again`` (rows RN, RN2), the local re-solve
+    of the geometric iteration: the right-hand side lies on the window's DOFs d_lo:d_hi, the
+    solve on g_lo:g_hi (`kernels.layout`'s c_wrange: the twin's
+    `linear_model.correction_window`), zero elsewhere. The factors' rows are the DOFs
+    (`build_linear_catenary` refuses a factorisation that pivots)."""
     local_begin(B, step.g_lo, step.g_hi, again, o, state)
     a, z = _union(B, step.d_lo, step.d_hi, again)
     for i in range(a, z):
@@ -370,6 +372,12 @@ def correction(B: ti.template(), again: ti.template(), step: ti.template(), o: t
             state.work[x] = ti.select(inside, state.work[_work_index(B, o, RN, i, b)]
                                       - state.work[_work_index(B, o, RN2, i, b)], state.work[x])
     local_sweeps(B, step.g_lo, step.d_lo, step.g_hi, again, o, pattern, cases, state)
+
+
+@ti.func
+def correction_add(B: ti.template(), again: ti.template(), step: ti.template(), o: ti.template(),
+                   state: ti.template()):
+    """ub += row T (`correction_solve`'s) on the lanes' windows g_lo:g_hi, for the lanes in ``again``."""
     a, z = _union(B, step.g_lo, step.g_hi, again)
     for i in range(a, z):
         for b in ti.static(range(B)):
@@ -801,12 +809,12 @@ def _dropper_solve(B: ti.template(), d: ti.i32, miss: ti.template(), dst: ti.tem
 @ti.func
 def geometric(B: ti.template(), NH: ti.template(), chk: ti.template(), done: ti.template(), lanes: ti.template(),
               step: ti.template(), o: ti.template(), pattern: ti.template(), cases: ti.template(),
-              state: ti.template(), runs: ti.template()):
+              state: ti.template(), runs: ti.template(), correction_runs: ti.template()):
     """For the lanes in ``chk``: u = ub + sum_h fc_h S^-1 N_h (row UC), the remainder there (row
     RN2); done when a re-solve would move u by <= tol_g: estimated DOF by DOF as
     |rnew - rn|_i / S_ii where S is mass-dominated, else measured between two solves;
-    otherwise ub is re-solved locally with the change of the remainder (`correction`) and the
-    new remainder becomes the current one (row RN)."""
+    otherwise ub is re-solved locally with the change of the remainder (`correction_solve`,
+    `correction_add`) and the new remainder becomes the current one (row RN)."""
     est = ti.Vector.zero(ti.f64, B)
     for _ in ti.static(range(runs)):
         est = _geometric_estimate(B, NH, chk, lanes, step, o, pattern, cases, state)
@@ -818,7 +826,9 @@ def geometric(B: ti.template(), NH: ti.template(), chk: ti.template(), done: ti.
             else:
                 again[b] = 1
     if _any(B, again) != 0:
-        correction(B, again, step, o, pattern, cases, state)
+        for _ in ti.static(range(correction_runs)):
+            correction_solve(B, again, step, o, pattern, cases, state)
+        correction_add(B, again, step, o, state)
         a, z = _union(B, step.d_lo, step.d_hi, again)
         for i in range(a, z):  # RN and RN2 are 0 outside the window
             for b in ti.static(range(B)):
@@ -1055,7 +1065,8 @@ def _run(variant: ti.template(), k_begin: ti.i32, k_end: ti.i32, pattern: Patter
                         else:
                             chk[b] = 1
                 if _any(B, chk) != 0:
-                    geometric(B, NH, chk, done, lanes, step, o, pattern, cases, state, variant.geometric_runs)
+                    geometric(B, NH, chk, done, lanes, step, o, pattern, cases, state, variant.geometric_runs,
+                              variant.correction_runs)
             ok = ti.Vector.zero(ti.i32, B)
             for b in range(B):
                 if act[b] != 0:
