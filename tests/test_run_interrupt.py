@@ -226,6 +226,25 @@ def test_sigint_during_start_up_exits_130_without_traceback(tmp_path, delay_s):
     assert lines and lines[0].startswith("interrupted (SIGINT)")
 
 
+@pytest.mark.parametrize("delay_s", [0.5, 1.2])
+def test_sigint_to_a_background_job_stops_it_in_its_start_up_too(tmp_path, delay_s):
+    """A background job of a shell script inherits an ignored SIGINT. The run stops on it once
+    it runs; in its start-up the signal used to stay ignored, so that a SIGINT in the first
+    seconds was lost and the run finished with exit 0 (the "SIGINT ignored" of a resumed
+    run on a loaded machine, whose start-up is longer). Now: exit 130 at any moment."""
+    scn = write(tmp_path / "s.toml", taichi_scenario())
+    cmd = [str(REPO / ".venv" / "bin" / "pantosweep"), "run", str(scn), "--out", str(tmp_path / "out")]
+    if not Path(cmd[0]).exists():
+        pytest.skip("the console script is installed by make install")
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    time.sleep(delay_s)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 130, err
+    assert "Traceback" not in err
+
+
 def test_the_bar_moves_within_a_batch_of_the_numpy_backend(tmp_path):
     """The numpy twin runs a batch case by case: each case's steps are reported as it ends,
     before the batch's cases are written."""

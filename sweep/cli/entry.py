@@ -6,7 +6,8 @@ Nothing heavy is imported before the signal handlers are in place (only the inte
 own start-up, some tens of milliseconds, comes before them; `sweep.cli.startup`) until a
 command installs its own (`pantosweep run` does, to keep its finished cases and running
 batches, and raises `sweep.run.interrupt.RunInterrupted`). A SIGINT that the parent process
-ignores (a background job) stays ignored.
+ignores (a background job of a shell script) stops the command too, at any moment, as it
+does once the run is under way (`sweep.cli.startup.install`).
 """
 
 from __future__ import annotations

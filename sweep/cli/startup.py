@@ -26,10 +26,13 @@ def handler(signum, frame):  # noqa: ANN001 - signal handler signature
 
 
 def install() -> None:
-    """The handler for SIGINT and SIGTERM, except where the parent ignores the signal."""
+    """The handler for SIGINT and SIGTERM, also where the parent ignores the signal (a
+    background job of a shell script inherits an ignored SIGINT): `pantosweep run` stops on
+    either once it runs (`sweep.run.interrupt.stop_on_signals`), so that a signal in its
+    start-up that stayed ignored made the command's answer depend on when the signal came
+    (one in the first seconds was lost, the run finished with exit 0)."""
     for s in SIGNALS:
-        if signal.getsignal(s) is not signal.SIG_IGN:
-            signal.signal(s, handler)
+        signal.signal(s, handler)
 
 
 def raise_if_interrupted() -> None:
