@@ -256,6 +256,14 @@ def _check_tables(check_dir: Path, resamples: int, facts: dict) -> str:
                     bad.append(f"{m} of `{p}`")
         agree.append((n, bad))
     same = next((n for n, t in pce.items() if _widest(t) <= w_ref), None)
+
+    def half(t, p, m):
+        r = _pick(t, parameter=p, measure=m)
+        return float((r.ci_high - r.ci_low).iloc[0] / 2) if len(r) else math.inf
+
+    # Stricter: every index's PCE interval at most as wide as Saltelli's own for that index.
+    each = next((n for n, t in pce.items()
+                 if all(half(t, p, m) <= half(ref, p, m) for p in names for m in ("S1", "ST"))), None)
     per_case = facts["core_s_per_case"]
     runs_sal = n_top * (2 * d + 2)
     out.append("| estimator | widest half-width (S1, ST) | runs | core-hours |")
@@ -263,19 +271,30 @@ def _check_tables(check_dir: Path, resamples: int, facts: dict) -> str:
     out.append(f"| Saltelli, N = {n_top} | ±{w_ref:.3f} | {runs_sal} design points ({facts['cases']} distinct cases "
                f"run) | {runs_sal * per_case / 3600:.2f} ({facts['cases'] * per_case / 3600:.2f} for the distinct cases) |")
     if same is not None:
-        out.append(f"| PCE, n = {same} (the first n with an interval as narrow) | ±{_widest(pce[same]):.3f} | {same} | "
-                   f"{same * per_case / 3600:.3f} |")
+        out.append(f"| PCE, n = {same} (the first n tried, from {min(pce)}, whose widest interval is as narrow) | "
+                   f"±{_widest(pce[same]):.3f} | {same} | {same * per_case / 3600:.3f} |")
+    if each is not None:
+        out.append(f"| PCE, n = {each} (the first n tried whose every interval is as narrow as Saltelli's for that "
+                   f"index) | ±{_widest(pce[each]):.3f} | {each} | {each * per_case / 3600:.3f} |")
     out.append("")
     text = [f"Reading: the run costs {per_case:.2f} core-s per case (one worker, this machine)."]
-    for n, bad in agree:
-        text.append(f"n = {n}: " + ("every PCE interval overlaps Saltelli's at N = " + str(n_top) if not bad
-                                    else "no overlap for " + ", ".join(bad)) + ".")
+    agreeing = [n for n, bad in agree if not bad]
+    if len(agreeing) == len(agree):
+        text.append(f"At every n ({', '.join(str(n) for n, _ in agree)}) each PCE interval overlaps Saltelli's at "
+                    f"N = {n_top} (S1 and ST of both inputs): the two estimators agree.")
+    else:
+        for n, bad in agree:
+            text.append(f"n = {n}: " + ("every PCE interval overlaps Saltelli's at N = " + str(n_top) if not bad
+                                        else "no overlap for " + ", ".join(bad)) + ".")
     if same is not None:
         text.append(f"For Saltelli's interval width at N = {n_top} (±{w_ref:.3f}) the PCE needs {same} runs against "
                     f"{runs_sal}: {runs_sal / same:.0f}× fewer ({facts['cases'] / same:.0f}× fewer than the "
                     f"{facts['cases']} distinct cases).")
     else:
         text.append(f"No PCE fit up to n = {max(pce)} reaches Saltelli's width ±{w_ref:.3f}.")
+    if each is not None:
+        text.append(f"Index by index (each PCE interval at most as wide as Saltelli's for the same index) it needs "
+                    f"{each} runs: {runs_sal / each:.0f}× fewer.")
     out.append(" ".join(text) + "\n")
     return "\n".join(out)
 
