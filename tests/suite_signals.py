@@ -103,9 +103,11 @@ def install() -> None:
     subprocess.Popen.__init__ = _popen_init
     for s in SIGNALS:  # pytest's own (its KeyboardInterrupt) and the default
         current = _real_getsignal(s)
-        if current not in (signal.SIG_IGN, None):
-            _real_signal(s, _tap(current if callable(current) else signal.default_int_handler
-                                 if s == signal.SIGINT else _terminate))
+        # An ignored SIGINT (the suite started as a background job of a script, `make test &`)
+        # is handled as from a terminal too: its children would inherit the ignored signal,
+        # and the tests that stop them with one would wait for nothing.
+        _real_signal(s, _tap(current if callable(current) else signal.default_int_handler
+                             if s == signal.SIGINT else _terminate))
 
 
 def _terminate(signum, frame):  # noqa: ANN001 - SIGTERM's default made a handler, so that it is counted

@@ -29,13 +29,14 @@ RECORD = (REPO / "data" / "synthetic_contact_wire_record.csv").as_posix()
 
 
 def taichi_scenario(speeds=(250, 300)) -> str:
-    """5 spans of the paper's catenary, 0.5 m elements, 1 ms steps: about 2000 steps (half a
-    second or more) a case, so that a pool's batches are still running when the parent
-    hears of their first chunk."""
+    """7 spans of the paper's catenary, 0.5 m elements, 1 ms steps: about 3200 steps a case
+    (about a second), so that a pool's batches are still running when the parent hears of
+    their first chunk (with 5 spans a case took a few tenths of a second once a step made one
+    full solve, and a batch could end before the stop reached it)."""
     return f"""
 [catenary]
 preset = "paper"
-n_spans = 5
+n_spans = 7
 [mesh]
 contact_element_m = 0.5
 [irregularity]
