@@ -73,9 +73,10 @@ LOCAL_REL_ERROR = 1e-12
 # but "" or "0"; the tests' ``--full-probes`` sets it) every node and every dropper is
 # probed (`default_probe_stride`, which `local_windows` reads where its ``probe_stride`` is None).
 PROBE_STRIDE = (16, 4)
-# The geometric corrections' probes: the elements within this half-width of an element
-# (the default `geometric_window_m`'s order; a wider window's right-hand side is a sum of
-# such pieces, each with its own margin of the half-width).
+# The geometric corrections' probes: the elements within this half-width of an element (a
+# piece of a head's window, 120 m by default: a whole window's right-hand side is a sum of
+# such pieces, each with its margin of the half-width, and tests/test_linear_model.py
+# checks windows of 15 m against full solves).
 PROBE_WINDOW_M = 10.0
 FULL_PROBES_ENV = "PANTOSWEEP_FULL_PROBES"
 
