@@ -214,7 +214,7 @@ class PackedBatch:
     d_dof: np.ndarray = _array(PATTERN, np.int32, 2)
     c_dof: np.ndarray = _array(PATTERN, np.int32, 2)
     c_drange: np.ndarray = _array(PATTERN, np.int32, 2)  # per cable element: `cable_dof_range`
-    c_wrange: np.ndarray = _array(PATTERN, np.int32, 2)  # and its local re-solve's: `correction_range`
+    c_wrange: np.ndarray = _array(PATTERN, np.int32, 2)  # and its local re-solve's: `LinearCatenary.correction_range`
     cw_dof: np.ndarray = _array(PATTERN, np.int32)
     cw_win: np.ndarray = _array(PATTERN, np.int32, 2)  # local-solve windows (lo, first, hi) of cw_dof's e_i
     d_win: np.ndarray = _array(PATTERN, np.int32, 2)  # and of the droppers' g
@@ -333,13 +333,6 @@ def cable_dof_range(cat) -> np.ndarray:
     return np.stack([np.minimum(lo, cat.n), np.maximum(hi, 0)], axis=1)
 
 
-def correction_range(cat) -> np.ndarray:
-    """(m_c, 2) the DOFs of the local re-solve of a remainder change on a window of cable
-    elements lo:hi, ``[r[lo, 0], r[hi - 1, 1])`` (`LinearCatenary.correction_range`). The
-    factors' rows are the DOFs (`build_linear_catenary` refuses a factorisation that pivots)."""
-    return np.asarray(cat.correction_range)
-
-
 def group_cases(prepared, lanes: int) -> list[list[int]]:
     """Lane groups (lists of case indices, at most ``lanes`` each) of cases that share a
     factor (one `LinearCatenary`: `kernels.layout`); within a factor, cases of similar
@@ -444,7 +437,7 @@ def _patterns(prepared, groups: list[list[int]]) -> tuple[list[int], dict[str, n
         d_dof=cat_(lambda c: c.dropper_dof).reshape(-1, 6) if pat_cats else np.zeros((1, 6), np.int32),
         c_dof=cat_(lambda c: c.cable_dof).reshape(-1, 6) if pat_cats else np.zeros((1, 6), np.int32),
         c_drange=cat_(cable_dof_range).reshape(-1, 2) if pat_cats else np.zeros((1, 2), np.int32),
-        c_wrange=cat_(correction_range).reshape(-1, 2) if pat_cats else np.zeros((1, 2), np.int32),
+        c_wrange=cat_(lambda c: c.correction_range).reshape(-1, 2) if pat_cats else np.zeros((1, 2), np.int32),
         cw_dof=cat_(lambda c: c.cw_dof), sa_dof=cat_(lambda c: c.sa_dof),
         cw_win=cat_(lambda c: c.cw_window).reshape(-1, 3) if pat_cats else np.zeros((1, 3), np.int32),
         d_win=cat_(lambda c: c.dropper_window).reshape(-1, 3) if pat_cats else np.zeros((1, 3), np.int32),

@@ -202,7 +202,7 @@ def test_geometric_corrections_meet_their_bound(long_cat):
     assert correction_window(cat, 5, 5) == (0, 0, 0)
 
 
-def test_one_full_solve_per_step_gives_the_full_re_solves():
+def test_one_full_solve_per_step_gives_the_full_re_solves(monkeypatch):
     """The twin's geometric iteration with its local re-solves against the same iteration
     re-solving on the whole line (what it did before): the same solve counts, forces within
     the kernel-to-twin bound (observed 4.2e-7 N on a σ of 58 N), and a step of either makes
@@ -214,12 +214,8 @@ def test_one_full_solve_per_step_gives_the_full_re_solves():
     state = solve_tcud(build_mesh(small_design(spans=(50.0,) * 4), 0.25))
     specs = [spec(state, 350.0, "a", geometric_window_m=30.0)]
     local = twin.run_numpy(specs)[0].output
-    orig = twin.correction
-    twin.correction = lambda pc, k, drn: pc.cat.solve(drn)
-    try:
-        full = twin.run_numpy(specs)[0].output
-    finally:
-        twin.correction = orig
+    monkeypatch.setattr(twin, "correction", lambda pc, k, drn: pc.cat.solve(drn))
+    full = twin.run_numpy(specs)[0].output
     assert local.solves[1:].mean() > 1.3  # corrections happen
     np.testing.assert_array_equal(local.solves, full.solves)
     assert np.max(np.abs(local.contact_force_N - full.contact_force_N)) <= TWIN_FORCE_BOUND_N

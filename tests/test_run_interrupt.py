@@ -207,17 +207,22 @@ def test_a_stopped_batch_of_other_code_needs_the_acceptance_and_runs_from_its_st
     assert_same_tables(out, whole)
 
 
-@pytest.mark.parametrize("delay_s", [0.15, 0.5, 1.2])
-def test_sigint_during_start_up_exits_130_without_traceback(tmp_path, delay_s):
-    """The CLI as a subprocess (SIGINT's default disposition restored, as in a terminal),
-    interrupted while it imports and plans: exit 130, one line on stderr, no traceback.
+@pytest.mark.parametrize("inherited, delay_s", [(signal.SIG_DFL, 0.15), (signal.SIG_DFL, 0.5), (signal.SIG_DFL, 1.2),
+                                                (signal.SIG_IGN, 0.5), (signal.SIG_IGN, 1.2)],
+                         ids=["terminal-0.15", "terminal-0.5", "terminal-1.2", "background-0.5", "background-1.2"])
+def test_sigint_during_start_up_exits_130_without_traceback(tmp_path, inherited, delay_s):
+    """The CLI as a subprocess interrupted while it imports and plans: exit 130, one line on
+    stderr, no traceback. SIGINT's disposition as in a terminal (default), or as a background
+    job of a shell script inherits it (ignored): there the start-up used to leave it ignored,
+    so that a SIGINT in the first seconds was lost and the run finished with exit 0 (the
+    "SIGINT ignored" of a resumed run on a loaded machine, whose start-up is longer).
     (Before 0.1 s the interpreter may still be starting, ahead of any of our code.)"""
     scn = write(tmp_path / "s.toml", taichi_scenario())
     cmd = [str(REPO / ".venv" / "bin" / "pantosweep"), "run", str(scn), "--out", str(tmp_path / "out")]
     if not Path(cmd[0]).exists():
         pytest.skip("the console script is installed by make install")
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, inherited))
     time.sleep(delay_s)
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=120)
@@ -225,25 +230,6 @@ def test_sigint_during_start_up_exits_130_without_traceback(tmp_path, delay_s):
     assert "Traceback" not in err and "Aborted" not in err
     lines = [ln for ln in err.splitlines() if ln.strip() and "━" not in ln]
     assert lines and lines[0].startswith("interrupted (SIGINT)")
-
-
-@pytest.mark.parametrize("delay_s", [0.5, 1.2])
-def test_sigint_to_a_background_job_stops_it_in_its_start_up_too(tmp_path, delay_s):
-    """A background job of a shell script inherits an ignored SIGINT. The run stops on it once
-    it runs; in its start-up the signal used to stay ignored, so that a SIGINT in the first
-    seconds was lost and the run finished with exit 0 (the "SIGINT ignored" of a resumed
-    run on a loaded machine, whose start-up is longer). Now: exit 130 at any moment."""
-    scn = write(tmp_path / "s.toml", taichi_scenario())
-    cmd = [str(REPO / ".venv" / "bin" / "pantosweep"), "run", str(scn), "--out", str(tmp_path / "out")]
-    if not Path(cmd[0]).exists():
-        pytest.skip("the console script is installed by make install")
-    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
-    time.sleep(delay_s)
-    p.send_signal(signal.SIGINT)
-    _, err = p.communicate(timeout=120)
-    assert p.returncode == 130, err
-    assert "Traceback" not in err
 
 
 def test_the_bar_moves_within_a_batch_of_the_numpy_backend(tmp_path):
